@@ -1,0 +1,391 @@
+//! Typed errors. Small `Copy` enums without strings, so firmware can match on them and log a code.
+
+use core::fmt;
+
+use crate::format::{Dimension, ModelKind};
+use crate::real::ScalarType;
+
+/// A part of a model, named in errors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Field {
+    /// The categorical prior p(o).
+    Prior,
+    /// The per-dimension training range of the context.
+    ContextBounds,
+    /// Mean of a context Gaussian p(c|o).
+    ContextMean,
+    /// Cholesky factor of the precision of a context Gaussian.
+    ContextPrecision,
+    /// Expert matrix A_o (slopes and bias).
+    ExpertMean,
+    /// Cholesky factor of an expert covariance.
+    ExpertCovariance,
+    /// ProMP basis width (variance in phase units).
+    BasisWidth,
+    /// ProMP basis centres.
+    BasisCentres,
+    /// ProMP movement duration.
+    Duration,
+}
+
+impl fmt::Display for Field {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Field::Prior => "prior p(o)",
+            Field::ContextBounds => "context bounds",
+            Field::ContextMean => "context mean",
+            Field::ContextPrecision => "context precision Cholesky factor",
+            Field::ExpertMean => "expert matrix",
+            Field::ExpertCovariance => "expert covariance Cholesky factor",
+            Field::BasisWidth => "basis width",
+            Field::BasisCentres => "basis centres",
+            Field::Duration => "duration",
+        })
+    }
+}
+
+/// A model value that breaks an invariant. Raised by the decoder and, for the same rules, by the
+/// encoder: no file that the decoder would reject can be written.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// A NaN or infinity.
+    NonFinite {
+        /// Where.
+        field: Field,
+        /// Component index (0 for fields without components).
+        component: usize,
+        /// Index of the value inside the field, in file order.
+        index: usize,
+    },
+    /// A prior probability that is not strictly positive.
+    PriorNotPositive {
+        /// Component index.
+        component: usize,
+    },
+    /// Prior probabilities that do not sum to 1 (within the scalar's tolerance).
+    PriorNotNormalised {
+        /// The sum found.
+        sum: f64,
+    },
+    /// A Cholesky factor with a diagonal entry that is not strictly positive.
+    NonPositiveDiagonal {
+        /// Which factor.
+        field: Field,
+        /// Component index.
+        component: usize,
+        /// Row of the diagonal entry.
+        row: usize,
+    },
+    /// Context bounds with lower > upper.
+    InvalidBounds {
+        /// Context dimension.
+        dim: usize,
+    },
+    /// A setting outside its domain (basis width <= 0, duration <= 0).
+    InvalidSetting {
+        /// Which setting.
+        field: Field,
+    },
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            ModelError::NonFinite {
+                field,
+                component,
+                index,
+            } => {
+                write!(
+                    f,
+                    "non-finite value in {field} of component {component} at index {index}"
+                )
+            }
+            ModelError::PriorNotPositive { component } => {
+                write!(f, "prior of component {component} is not strictly positive")
+            }
+            ModelError::PriorNotNormalised { sum } => {
+                write!(f, "prior probabilities sum to {sum}, not 1")
+            }
+            ModelError::NonPositiveDiagonal {
+                field,
+                component,
+                row,
+            } => {
+                write!(
+                    f,
+                    "{field} of component {component} has a non-positive diagonal at row {row}"
+                )
+            }
+            ModelError::InvalidBounds { dim } => {
+                write!(f, "context bounds of dimension {dim} have lower > upper")
+            }
+            ModelError::InvalidSetting { field } => write!(f, "{field} must be finite and > 0"),
+        }
+    }
+}
+
+impl core::error::Error for ModelError {}
+
+/// Why a model file was rejected. Each check has its own variant; decoding never panics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum DecodeError {
+    /// The input ends before the header or the payload announced by the header.
+    Truncated {
+        /// Bytes the file needs.
+        needed: usize,
+        /// Bytes given.
+        available: usize,
+    },
+    /// The file does not start with the model file magic bytes.
+    BadMagic,
+    /// The file has another format version.
+    VersionMismatch {
+        /// Version this decoder reads.
+        expected: u16,
+        /// Version in the file.
+        found: u16,
+    },
+    /// The scalar tag is not one this format defines.
+    UnknownScalarType {
+        /// The tag byte.
+        found: u8,
+    },
+    /// The file's scalar type is not the one the model was instantiated with.
+    ScalarMismatch {
+        /// The model's scalar type.
+        expected: ScalarType,
+        /// The file's scalar type.
+        found: ScalarType,
+    },
+    /// The model kind byte is not one this format defines.
+    UnknownKind {
+        /// The kind byte.
+        found: u8,
+    },
+    /// A vector model was read as a ProMP model or the other way round.
+    KindMismatch {
+        /// The kind being decoded.
+        expected: ModelKind,
+        /// The kind in the file.
+        found: ModelKind,
+    },
+    /// A dimension differs from the const generics of the model being decoded into.
+    DimensionMismatch {
+        /// Which dimension.
+        dimension: Dimension,
+        /// Value of the const generic.
+        expected: usize,
+        /// Value in the file.
+        found: usize,
+    },
+    /// The header's dimensions describe no valid model (K = 0, W = 0, S not 0 or W, W != D B,
+    /// or a size that overflows).
+    InvalidDimensions,
+    /// Reserved header bytes are not zero.
+    ReservedNotZero,
+    /// The payload length in the header does not match the dimensions.
+    PayloadLength {
+        /// Length implied by the dimensions.
+        expected: usize,
+        /// Length in the header.
+        found: usize,
+    },
+    /// Bytes follow the checksum.
+    TrailingBytes {
+        /// How many.
+        count: usize,
+    },
+    /// The CRC-32 over header and payload does not match: the file is corrupted.
+    ChecksumMismatch {
+        /// Checksum stored in the file.
+        stored: u32,
+        /// Checksum computed over the bytes.
+        computed: u32,
+    },
+    /// The payload is not valid postcard for this layout.
+    MalformedPayload,
+    /// A value breaks a model invariant.
+    Invalid(ModelError),
+}
+
+impl From<ModelError> for DecodeError {
+    fn from(e: ModelError) -> Self {
+        DecodeError::Invalid(e)
+    }
+}
+
+impl fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            DecodeError::Truncated { needed, available } => {
+                write!(
+                    f,
+                    "model file truncated: needs {needed} bytes, got {available}"
+                )
+            }
+            DecodeError::BadMagic => f.write_str("not an mlcur model file (bad magic bytes)"),
+            DecodeError::VersionMismatch { expected, found } => {
+                write!(
+                    f,
+                    "model format version {found}, this build reads version {expected}"
+                )
+            }
+            DecodeError::UnknownScalarType { found } => {
+                write!(f, "unknown scalar type tag {found}")
+            }
+            DecodeError::ScalarMismatch { expected, found } => {
+                write!(f, "model file holds {found} values, expected {expected}")
+            }
+            DecodeError::UnknownKind { found } => write!(f, "unknown model kind {found}"),
+            DecodeError::KindMismatch { expected, found } => {
+                write!(
+                    f,
+                    "model file is a {found} model, expected a {expected} model"
+                )
+            }
+            DecodeError::DimensionMismatch {
+                dimension,
+                expected,
+                found,
+            } => {
+                write!(
+                    f,
+                    "model file has {dimension} = {found}, expected {expected}"
+                )
+            }
+            DecodeError::InvalidDimensions => {
+                f.write_str("header dimensions describe no valid model")
+            }
+            DecodeError::ReservedNotZero => f.write_str("reserved header bytes are not zero"),
+            DecodeError::PayloadLength { expected, found } => {
+                write!(
+                    f,
+                    "payload length {found} does not match the dimensions ({expected})"
+                )
+            }
+            DecodeError::TrailingBytes { count } => {
+                write!(f, "{count} unexpected bytes after the checksum")
+            }
+            DecodeError::ChecksumMismatch { stored, computed } => write!(
+                f,
+                "checksum mismatch (stored {stored:#010x}, computed {computed:#010x}): file corrupted"
+            ),
+            DecodeError::MalformedPayload => f.write_str("malformed payload"),
+            DecodeError::Invalid(e) => write!(f, "invalid model: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for DecodeError {}
+
+/// Why a model could not be encoded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum EncodeError {
+    /// The output buffer is too small.
+    BufferTooSmall {
+        /// Bytes the file needs.
+        needed: usize,
+        /// Bytes available.
+        available: usize,
+    },
+    /// The dimensions are not a valid model shape (K = 0, W = 0, S not 0 or W, W != D * B, ...).
+    InvalidDimensions,
+    /// A value breaks a model invariant.
+    Invalid(ModelError),
+}
+
+impl From<ModelError> for EncodeError {
+    fn from(e: ModelError) -> Self {
+        EncodeError::Invalid(e)
+    }
+}
+
+impl fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            EncodeError::BufferTooSmall { needed, available } => {
+                write!(
+                    f,
+                    "output buffer too small: needs {needed} bytes, has {available}"
+                )
+            }
+            EncodeError::InvalidDimensions => f.write_str("invalid model dimensions"),
+            EncodeError::Invalid(e) => write!(f, "cannot encode an invalid model: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for EncodeError {}
+
+/// A run-time input the model cannot evaluate. Inputs are checked; a valid input never gives NaN.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum InputError {
+    /// A context entry is NaN or infinite.
+    NonFiniteContext {
+        /// Context dimension.
+        index: usize,
+    },
+    /// The context is so far from every component that no likelihood is representable.
+    ContextOutOfRange,
+    /// The phase is NaN or infinite (finite phases outside [0, 1] are clamped).
+    NonFinitePhase,
+    /// The movement duration is not finite and > 0.
+    InvalidDuration,
+    /// The model file stores no duration and none was given.
+    DurationUnknown,
+    /// Output slices of different lengths, or a slice of the wrong length.
+    LengthMismatch {
+        /// Length required.
+        expected: usize,
+        /// Length given.
+        found: usize,
+    },
+    /// The uniform number for sampling is NaN or infinite (finite values are clamped to [0, 1)).
+    NonFiniteUniform,
+    /// A standard-normal number for sampling is NaN or infinite.
+    NonFiniteNoise {
+        /// Index of the number.
+        index: usize,
+    },
+    /// A component index >= K.
+    ComponentOutOfRange {
+        /// Index given.
+        component: usize,
+        /// Number of components.
+        count: usize,
+    },
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            InputError::NonFiniteContext { index } => {
+                write!(f, "context entry {index} is not finite")
+            }
+            InputError::ContextOutOfRange => {
+                f.write_str("context too far from every component to evaluate")
+            }
+            InputError::NonFinitePhase => f.write_str("phase is not finite"),
+            InputError::InvalidDuration => f.write_str("duration must be finite and > 0"),
+            InputError::DurationUnknown => f.write_str("model stores no duration; pass one"),
+            InputError::LengthMismatch { expected, found } => {
+                write!(f, "slice length {found}, expected {expected}")
+            }
+            InputError::NonFiniteUniform => f.write_str("uniform sample is not finite"),
+            InputError::NonFiniteNoise { index } => {
+                write!(f, "standard-normal sample {index} is not finite")
+            }
+            InputError::ComponentOutOfRange { component, count } => {
+                write!(f, "component {component} out of range (model has {count})")
+            }
+        }
+    }
+}
+
+impl core::error::Error for InputError {}

@@ -1,0 +1,491 @@
+//! The model file format, version 1 (specified in `docs/model-format.md`): a fixed 44-byte
+//! little-endian header, a postcard payload whose layout is fully determined by the header, and a
+//! CRC-32 over everything before it. The payload order is defined once, by [`for_each_slot`], and
+//! used by the encoder, the validating decoder and the host-side visitor alike.
+
+use core::fmt;
+
+use crate::error::{DecodeError, Field, ModelError};
+use crate::real::{Real, ScalarType};
+
+/// First 8 bytes of every model file. The high byte catches 7-bit transfers and the CR LF
+/// catches line-ending conversion (the PNG trick).
+pub const MAGIC: [u8; 8] = [0x89, b'M', b'L', b'C', b'U', b'R', b'\r', b'\n'];
+/// Format version this crate writes and reads.
+pub const VERSION: u16 = 1;
+/// Header length in bytes.
+pub const HEADER_LEN: usize = 44;
+/// Checksum length in bytes (after the payload).
+pub const CHECKSUM_LEN: usize = 4;
+
+/// CRC-32/ISO-HDLC: the CRC of zlib, PNG and Ethernet, so any tool can check a file.
+pub(crate) const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// What a model predicts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ModelKind {
+    /// The output vector is the prediction (e.g. joint angles of the planar reacher).
+    Vector,
+    /// The output vector holds ProMP weights; the file carries the basis settings.
+    ProMp,
+}
+
+impl ModelKind {
+    const fn tag(self) -> u8 {
+        match self {
+            ModelKind::Vector => 0,
+            ModelKind::ProMp => 1,
+        }
+    }
+
+    const fn from_tag(tag: u8) -> Option<Self> {
+        match tag {
+            0 => Some(ModelKind::Vector),
+            1 => Some(ModelKind::ProMp),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ModelKind::Vector => "vector",
+            ModelKind::ProMp => "ProMP",
+        })
+    }
+}
+
+/// A dimension of a model, named in errors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Dimension {
+    /// K, the number of components.
+    Components,
+    /// C, the context dimension.
+    Context,
+    /// W, the output dimension (D * B for ProMP models).
+    Output,
+    /// S, the side of the stored expert covariance factor (0 or W).
+    Covariance,
+    /// D, the number of joints (ProMP models; 0 otherwise).
+    Joints,
+    /// B, basis functions per joint (ProMP models; 0 otherwise).
+    Basis,
+}
+
+impl fmt::Display for Dimension {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Dimension::Components => "components K",
+            Dimension::Context => "context dimension C",
+            Dimension::Output => "output dimension W",
+            Dimension::Covariance => "covariance side S",
+            Dimension::Joints => "joints D",
+            Dimension::Basis => "basis functions B",
+        })
+    }
+}
+
+/// Every dimension of a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dims {
+    /// Vector or ProMP model.
+    pub kind: ModelKind,
+    /// K.
+    pub components: usize,
+    /// C.
+    pub context: usize,
+    /// W.
+    pub output: usize,
+    /// S: 0 or W.
+    pub covariance: usize,
+    /// D (0 for vector models).
+    pub joints: usize,
+    /// B (0 for vector models).
+    pub basis: usize,
+}
+
+impl Dims {
+    /// Whether these dimensions describe a model this format can hold.
+    pub fn is_valid(&self) -> bool {
+        let shape = match self.kind {
+            ModelKind::Vector => self.joints == 0 && self.basis == 0,
+            ModelKind::ProMp => {
+                self.joints > 0
+                    && self.basis > 0
+                    && self.joints.checked_mul(self.basis) == Some(self.output)
+            }
+        };
+        shape
+            && self.components > 0
+            && self.output > 0
+            && (self.covariance == 0 || self.covariance == self.output)
+            && u32::try_from(self.components).is_ok()
+            && u32::try_from(self.context).is_ok()
+            && u32::try_from(self.output).is_ok()
+    }
+
+    /// Number of scalars in the payload (without the duration), or `None` on overflow.
+    pub fn scalar_count(&self) -> Option<usize> {
+        let k = self.components;
+        let c = self.context;
+        let tri = |n: usize| n.checked_mul(n.checked_add(1)?).map(|x| x / 2);
+        let per_component = c
+            .checked_add(tri(c)?)?
+            .checked_add(c.checked_add(1)?.checked_mul(self.output)?)?
+            .checked_add(tri(self.covariance)?)?;
+        let promp = match self.kind {
+            ModelKind::Vector => 0,
+            ModelKind::ProMp => self.basis.checked_add(1)?,
+        };
+        k.checked_add(c.checked_mul(2)?)?
+            .checked_add(k.checked_mul(per_component)?)?
+            .checked_add(promp)
+    }
+
+    /// Payload length in bytes for scalars of `scalar` type, or `None` on overflow.
+    pub fn payload_len(&self, scalar: ScalarType, has_duration: bool) -> Option<usize> {
+        let mut n = self.scalar_count()?.checked_mul(scalar.size())?;
+        if self.kind == ModelKind::ProMp {
+            // postcard Option: one tag byte, then the value if present.
+            n = n.checked_add(1 + if has_duration { scalar.size() } else { 0 })?;
+        }
+        Some(n)
+    }
+
+    /// Length of the whole file, or `None` on overflow.
+    pub fn file_len(&self, scalar: ScalarType, has_duration: bool) -> Option<usize> {
+        self.payload_len(scalar, has_duration)?
+            .checked_add(HEADER_LEN + CHECKSUM_LEN)
+    }
+
+    /// Compares against the dimensions a decoder was instantiated with.
+    pub(crate) fn expect(&self, expected: &Dims) -> Result<(), DecodeError> {
+        if self.kind != expected.kind {
+            return Err(DecodeError::KindMismatch {
+                expected: expected.kind,
+                found: self.kind,
+            });
+        }
+        let pairs = [
+            (Dimension::Components, expected.components, self.components),
+            (Dimension::Context, expected.context, self.context),
+            (Dimension::Output, expected.output, self.output),
+            (Dimension::Covariance, expected.covariance, self.covariance),
+            (Dimension::Joints, expected.joints, self.joints),
+            (Dimension::Basis, expected.basis, self.basis),
+        ];
+        for (dimension, expected, found) in pairs {
+            if expected != found {
+                return Err(DecodeError::DimensionMismatch {
+                    dimension,
+                    expected,
+                    found,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A parsed and checked header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Header {
+    /// Format version (always [`VERSION`] after a successful parse).
+    pub version: u16,
+    /// Scalar type of every value.
+    pub scalar: ScalarType,
+    /// Dimensions.
+    pub dims: Dims,
+    /// Payload length in bytes.
+    pub payload_len: usize,
+    /// Whether a ProMP model stores its movement duration.
+    pub has_duration: bool,
+    /// The CRC-32 stored at the end of the file.
+    pub checksum: u32,
+}
+
+fn u16_at(b: &[u8], at: usize) -> u16 {
+    u16::from_le_bytes([b[at], b[at + 1]])
+}
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+/// Writes a header for `dims` into `out[..HEADER_LEN]`.
+pub(crate) fn write_header(
+    out: &mut [u8; HEADER_LEN],
+    scalar: ScalarType,
+    dims: &Dims,
+    payload_len: u32,
+) {
+    out.fill(0);
+    out[0..8].copy_from_slice(&MAGIC);
+    out[8..10].copy_from_slice(&VERSION.to_le_bytes());
+    out[10] = scalar.tag();
+    out[11] = dims.kind.tag();
+    // 12..16 reserved (zero).
+    let fields = [
+        dims.components,
+        dims.context,
+        dims.output,
+        dims.covariance,
+        dims.joints,
+        dims.basis,
+    ];
+    for (i, v) in fields.iter().enumerate() {
+        // `Dims::is_valid` was checked by the caller: every value fits in u32.
+        let v = u32::try_from(*v).unwrap_or(u32::MAX);
+        out[16 + 4 * i..20 + 4 * i].copy_from_slice(&v.to_le_bytes());
+    }
+    out[40..44].copy_from_slice(&payload_len.to_le_bytes());
+}
+
+/// Parses and checks the header, the lengths and the checksum of a model file. On success the
+/// returned payload slice is exactly the bytes the header announces and passed the CRC.
+///
+/// `typed` is the scalar type and dimensions a fixed-size decoder needs, checked before the
+/// lengths so a good file of another shape is named as such rather than as truncated.
+pub(crate) fn parse<'a>(
+    bytes: &'a [u8],
+    typed: Option<(ScalarType, &Dims)>,
+) -> Result<(Header, &'a [u8]), DecodeError> {
+    let head = bytes.get(..MAGIC.len().min(bytes.len())).unwrap_or(&[]);
+    if head != &MAGIC[..head.len()] {
+        return Err(DecodeError::BadMagic);
+    }
+    if bytes.len() < HEADER_LEN {
+        return Err(DecodeError::Truncated {
+            needed: HEADER_LEN,
+            available: bytes.len(),
+        });
+    }
+    let version = u16_at(bytes, 8);
+    if version != VERSION {
+        return Err(DecodeError::VersionMismatch {
+            expected: VERSION,
+            found: version,
+        });
+    }
+    let scalar = ScalarType::from_tag(bytes[10])
+        .ok_or(DecodeError::UnknownScalarType { found: bytes[10] })?;
+    let kind =
+        ModelKind::from_tag(bytes[11]).ok_or(DecodeError::UnknownKind { found: bytes[11] })?;
+    if bytes[12..16] != [0; 4] {
+        return Err(DecodeError::ReservedNotZero);
+    }
+    let dim = |i: usize| u32_at(bytes, 16 + 4 * i) as usize;
+    let dims = Dims {
+        kind,
+        components: dim(0),
+        context: dim(1),
+        output: dim(2),
+        covariance: dim(3),
+        joints: dim(4),
+        basis: dim(5),
+    };
+    if let Some((expected_scalar, expected_dims)) = typed {
+        if scalar != expected_scalar {
+            return Err(DecodeError::ScalarMismatch {
+                expected: expected_scalar,
+                found: scalar,
+            });
+        }
+        dims.expect(expected_dims)?;
+    }
+    if !dims.is_valid() {
+        return Err(DecodeError::InvalidDimensions);
+    }
+    let payload_len = u32_at(bytes, 40) as usize;
+    let without = dims
+        .payload_len(scalar, false)
+        .ok_or(DecodeError::InvalidDimensions)?;
+    let has_duration = if payload_len == without {
+        false
+    } else if dims.kind == ModelKind::ProMp && dims.payload_len(scalar, true) == Some(payload_len) {
+        true
+    } else {
+        return Err(DecodeError::PayloadLength {
+            expected: without,
+            found: payload_len,
+        });
+    };
+    let total = payload_len
+        .checked_add(HEADER_LEN + CHECKSUM_LEN)
+        .ok_or(DecodeError::InvalidDimensions)?;
+    if bytes.len() < total {
+        return Err(DecodeError::Truncated {
+            needed: total,
+            available: bytes.len(),
+        });
+    }
+    if bytes.len() > total {
+        return Err(DecodeError::TrailingBytes {
+            count: bytes.len() - total,
+        });
+    }
+    let checksum = u32_at(bytes, HEADER_LEN + payload_len);
+    let computed = CRC.checksum(&bytes[..HEADER_LEN + payload_len]);
+    if checksum != computed {
+        return Err(DecodeError::ChecksumMismatch {
+            stored: checksum,
+            computed,
+        });
+    }
+    let header = Header {
+        version,
+        scalar,
+        dims,
+        payload_len,
+        has_duration,
+        checksum,
+    };
+    Ok((header, &bytes[HEADER_LEN..HEADER_LEN + payload_len]))
+}
+
+/// One value of the payload, in file order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slot {
+    /// Which part of the model.
+    pub field: Field,
+    /// Component index (0 for fields without components).
+    pub component: usize,
+    /// Running index of the value inside (field, component).
+    pub index: usize,
+    /// Row: context dimension, Cholesky row, expert input (C = bias) or basis index.
+    pub row: usize,
+    /// Column: Cholesky column, expert output, or 0/1 for lower/upper context bound.
+    pub col: usize,
+}
+
+/// Calls `f` for every payload value in file order. The [`Field::Duration`] slot stands for the
+/// optional duration (a postcard `Option`). This is the single definition of the payload layout.
+pub fn for_each_slot<E>(dims: &Dims, mut f: impl FnMut(Slot) -> Result<(), E>) -> Result<(), E> {
+    let slot = |field, component, index, row, col| Slot {
+        field,
+        component,
+        index,
+        row,
+        col,
+    };
+    for o in 0..dims.components {
+        f(slot(Field::Prior, o, 0, 0, 0))?;
+    }
+    for i in 0..dims.context {
+        f(slot(Field::ContextBounds, 0, 2 * i, i, 0))?;
+        f(slot(Field::ContextBounds, 0, 2 * i + 1, i, 1))?;
+    }
+    for o in 0..dims.components {
+        for i in 0..dims.context {
+            f(slot(Field::ContextMean, o, i, i, 0))?;
+        }
+        let mut index = 0;
+        for r in 0..dims.context {
+            for c in 0..=r {
+                f(slot(Field::ContextPrecision, o, index, r, c))?;
+                index += 1;
+            }
+        }
+        let mut index = 0;
+        for j in 0..dims.output {
+            for i in 0..=dims.context {
+                f(slot(Field::ExpertMean, o, index, i, j))?;
+                index += 1;
+            }
+        }
+        let mut index = 0;
+        for r in 0..dims.covariance {
+            for c in 0..=r {
+                f(slot(Field::ExpertCovariance, o, index, r, c))?;
+                index += 1;
+            }
+        }
+    }
+    if dims.kind == ModelKind::ProMp {
+        f(slot(Field::BasisWidth, 0, 0, 0, 0))?;
+        for b in 0..dims.basis {
+            f(slot(Field::BasisCentres, 0, b, b, 0))?;
+        }
+        f(slot(Field::Duration, 0, 0, 0, 0))?;
+    }
+    Ok(())
+}
+
+/// The value rules of a model, applied while streaming over the slots (by the encoder before
+/// anything is written, by the decoder before anything is stored).
+#[derive(Debug)]
+pub(crate) struct Validator<T> {
+    prior_sum: f64,
+    lower: T,
+}
+
+impl<T: Real> Validator<T> {
+    pub(crate) fn new() -> Self {
+        Validator {
+            prior_sum: 0.0,
+            lower: T::ZERO,
+        }
+    }
+
+    pub(crate) fn check(&mut self, slot: &Slot, value: T) -> Result<(), ModelError> {
+        let Slot {
+            field,
+            component,
+            index,
+            row,
+            col,
+        } = *slot;
+        // Every comparison below relies on this check: no NaN gets past it.
+        if !value.is_finite() {
+            return Err(ModelError::NonFinite {
+                field,
+                component,
+                index,
+            });
+        }
+        match field {
+            Field::Prior => {
+                if value <= T::ZERO {
+                    return Err(ModelError::PriorNotPositive { component });
+                }
+                self.prior_sum += value.to_f64();
+            }
+            Field::ContextBounds => {
+                if col == 0 {
+                    self.lower = value;
+                } else if self.lower > value {
+                    return Err(ModelError::InvalidBounds { dim: row });
+                }
+            }
+            Field::ContextPrecision | Field::ExpertCovariance => {
+                if row == col && value <= T::ZERO {
+                    return Err(ModelError::NonPositiveDiagonal {
+                        field,
+                        component,
+                        row,
+                    });
+                }
+            }
+            Field::BasisWidth | Field::Duration => {
+                if value <= T::ZERO {
+                    return Err(ModelError::InvalidSetting { field });
+                }
+            }
+            Field::ContextMean | Field::ExpertMean | Field::BasisCentres => {}
+        }
+        Ok(())
+    }
+
+    pub(crate) fn finish(&self) -> Result<(), ModelError> {
+        let tolerance = T::PRIOR_TOLERANCE.to_f64();
+        if (self.prior_sum - 1.0).abs() > tolerance {
+            return Err(ModelError::PriorNotNormalised {
+                sum: self.prior_sum,
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,327 @@
+//! The ML-Cur mixture: a categorical prior p(o), a Gaussian context distribution p(c|o) per
+//! component (whose Bayes inversion is the gating p(o|c)), and linear-Gaussian experts
+//! p(w|c,o) = N(A_o^T [c; 1], S_o).
+
+use nalgebra::SMatrix;
+
+use crate::error::InputError;
+use crate::real::Real;
+
+/// A mixture of `K` linear experts over contexts of dimension `C` (`C1 = C + 1`) predicting
+/// vectors of dimension `W`. `S` is the side of the stored expert covariance factor: `W` to
+/// sample with noise, or 0 to store none (the firmware default: it needs W^2 values per component).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mixture<
+    T,
+    const K: usize,
+    const C: usize,
+    const C1: usize,
+    const W: usize,
+    const S: usize,
+> {
+    /// p(o), as stored in the file.
+    pub(crate) prior: [T; K],
+    /// ln p(o). Derived on decode.
+    pub(crate) log_prior: [T; K],
+    /// Per-dimension range of the training contexts.
+    pub(crate) context_lower: [T; C],
+    pub(crate) context_upper: [T; C],
+    /// Mean of p(c|o).
+    pub(crate) context_mean: [[T; C]; K],
+    /// Lower Cholesky factor L of the precision of p(c|o) (precision = L L^T).
+    pub(crate) context_precision: [SMatrix<T, C, C>; K],
+    /// ln of the normaliser of p(c|o): -C/2 ln(2 pi) + sum ln L_ii. Derived on decode.
+    pub(crate) context_log_norm: [T; K],
+    /// A_o: column j holds the C slopes then the bias of output j.
+    pub(crate) expert: [SMatrix<T, C1, W>; K],
+    /// Lower Cholesky factor of the expert covariance S_o (S = W), or nothing (S = 0).
+    pub(crate) expert_covariance: [SMatrix<T, S, S>; K],
+}
+
+/// Index of the largest value; ties go to the lowest index.
+#[inline]
+pub fn argmax<T: Real>(values: &[T]) -> usize {
+    let mut best = 0;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, const S: usize>
+    Mixture<T, K, C, C1, W, S>
+{
+    pub(crate) const SHAPE: () = {
+        assert!(K > 0, "a mixture needs at least one component");
+        assert!(W > 0, "the output needs at least one dimension");
+        assert!(C1 == C + 1, "C1 must equal C + 1");
+        assert!(S == 0 || S == W, "S must be 0 (no covariance) or W");
+    };
+
+    /// All-zero placeholder: the initial value of a `static` (it lives in `.bss`, costing no
+    /// flash) before a model file is decoded into it. It is inert: uniform gating, zero output.
+    pub const fn zeroed() -> Self {
+        let () = Self::SHAPE;
+        Mixture {
+            prior: [T::ZERO; K],
+            log_prior: [T::ZERO; K],
+            context_lower: [T::ZERO; C],
+            context_upper: [T::ZERO; C],
+            context_mean: [[T::ZERO; C]; K],
+            context_precision: [SMatrix::from_array_storage(nalgebra::ArrayStorage(
+                [[T::ZERO; C]; C],
+            )); K],
+            context_log_norm: [T::ZERO; K],
+            expert: [SMatrix::from_array_storage(nalgebra::ArrayStorage([[T::ZERO; C1]; W])); K],
+            expert_covariance: [SMatrix::from_array_storage(nalgebra::ArrayStorage(
+                [[T::ZERO; S]; S],
+            )); K],
+        }
+    }
+
+    /// Whether an expert covariance is stored (S = W), so [`Mixture::sample`] adds noise.
+    pub const fn has_covariance() -> bool {
+        S > 0
+    }
+
+    /// Prior p(o).
+    pub fn prior(&self, o: usize) -> Result<T, InputError> {
+        let o = check_component::<K>(o)?;
+        Ok(self.prior[o])
+    }
+
+    /// Range of the training contexts, per dimension: (lower, upper).
+    pub fn context_bounds(&self) -> (&[T; C], &[T; C]) {
+        (&self.context_lower, &self.context_upper)
+    }
+
+    /// Whether every entry of `context` lies inside the training range.
+    pub fn in_training_range(&self, context: &[T; C]) -> bool {
+        context
+            .iter()
+            .zip(self.context_lower.iter().zip(&self.context_upper))
+            .all(|(&c, (&lo, &hi))| c >= lo && c <= hi)
+    }
+
+    /// Clamps `context` into the training range (a policy the caller may choose for contexts the
+    /// model has never seen). NaN entries become the lower bound.
+    pub fn clamp_to_training_range(&self, context: &mut [T; C]) {
+        for (c, (&lo, &hi)) in context
+            .iter_mut()
+            .zip(self.context_lower.iter().zip(&self.context_upper))
+        {
+            if *c > hi {
+                *c = hi;
+            } else if *c >= lo {
+                // inside
+            } else {
+                *c = lo; // below, or NaN
+            }
+        }
+    }
+
+    /// Mean of the context Gaussian of component `o`.
+    pub fn context_mean(&self, o: usize) -> Result<&[T; C], InputError> {
+        Ok(&self.context_mean[check_component::<K>(o)?])
+    }
+
+    /// Lower Cholesky factor of the context precision of component `o`.
+    pub fn context_precision_cholesky(&self, o: usize) -> Result<&SMatrix<T, C, C>, InputError> {
+        Ok(&self.context_precision[check_component::<K>(o)?])
+    }
+
+    /// Expert matrix A_o of component `o` (column j: slopes, then bias, of output j).
+    pub fn expert_matrix(&self, o: usize) -> Result<&SMatrix<T, C1, W>, InputError> {
+        Ok(&self.expert[check_component::<K>(o)?])
+    }
+
+    /// Lower Cholesky factor of the expert covariance of component `o` (empty when S = 0).
+    pub fn expert_covariance_cholesky(&self, o: usize) -> Result<&SMatrix<T, S, S>, InputError> {
+        Ok(&self.expert_covariance[check_component::<K>(o)?])
+    }
+
+    /// ln p(c|o) + ln p(o) for every component, -inf where the likelihood underflows.
+    fn joint_log(&self, context: &[T; C], out: &mut [T; K]) -> Result<T, InputError> {
+        for (index, c) in context.iter().enumerate() {
+            if !c.is_finite() {
+                return Err(InputError::NonFiniteContext { index });
+            }
+        }
+        let mut max = -T::MAX;
+        let mut any = false;
+        for o in 0..K {
+            let mut diff = [T::ZERO; C];
+            for ((d, &c), &m) in diff.iter_mut().zip(context).zip(&self.context_mean[o]) {
+                *d = c - m;
+            }
+            // q = |L^T d|^2; column j of L holds rows j..C below the diagonal.
+            let l = self.context_precision[o].as_slice();
+            let mut q = T::ZERO;
+            for j in 0..C {
+                let mut y = T::ZERO;
+                for (&lij, &di) in l[j * C + j..(j + 1) * C].iter().zip(&diff[j..]) {
+                    y += lij * di;
+                }
+                q += y * y;
+            }
+            let v = self.log_prior[o] + self.context_log_norm[o] - T::HALF * q;
+            // A finite context with a finite model only fails to give a finite value by overflow:
+            // the component is infinitely far away.
+            if v.is_finite() {
+                out[o] = v;
+                any = true;
+                if v > max {
+                    max = v;
+                }
+            } else {
+                out[o] = -T::MAX;
+            }
+        }
+        if any {
+            Ok(max)
+        } else {
+            Err(InputError::ContextOutOfRange)
+        }
+    }
+
+    /// Gating p(o|c) into `gating`, with a log-sum-exp per context: a context far from every
+    /// component still gives a distribution (the nearest component in Mahalanobis terms wins).
+    /// Returns the most likely component.
+    pub fn gating(&self, context: &[T; C], gating: &mut [T; K]) -> Result<usize, InputError> {
+        let max = self.joint_log(context, gating)?;
+        let mut sum = T::ZERO;
+        for g in gating.iter_mut() {
+            let p = (*g - max).exp();
+            *g = p;
+            sum += p;
+        }
+        // sum >= 1 because the maximum contributes exp(0).
+        let inv = T::ONE / sum;
+        for g in gating.iter_mut() {
+            *g *= inv;
+        }
+        Ok(argmax(gating))
+    }
+
+    /// ln p(o|c) for every component (finite; -inf is replaced by a very negative finite value).
+    pub fn log_gating(
+        &self,
+        context: &[T; C],
+        log_gating: &mut [T; K],
+    ) -> Result<usize, InputError> {
+        let max = self.joint_log(context, log_gating)?;
+        let mut sum = T::ZERO;
+        for &g in log_gating.iter() {
+            sum += (g - max).exp();
+        }
+        let log_z = max + sum.ln();
+        for g in log_gating.iter_mut() {
+            let v = *g - log_z;
+            *g = if v.is_finite() { v } else { -T::MAX };
+        }
+        Ok(argmax(log_gating))
+    }
+
+    /// Expert mean A_o^T [c; 1] of component `o` into `out`.
+    pub fn expert_mean(
+        &self,
+        o: usize,
+        context: &[T; C],
+        out: &mut [T; W],
+    ) -> Result<(), InputError> {
+        let o = check_component::<K>(o)?;
+        for (index, c) in context.iter().enumerate() {
+            if !c.is_finite() {
+                return Err(InputError::NonFiniteContext { index });
+            }
+        }
+        self.expert_mean_unchecked_inputs(o, context, out);
+        Ok(())
+    }
+
+    #[inline]
+    fn expert_mean_unchecked_inputs(&self, o: usize, context: &[T; C], out: &mut [T; W]) {
+        let a = self.expert[o].as_slice();
+        for (y, col) in out.iter_mut().zip(a.chunks_exact(C1)) {
+            let mut acc = col[C];
+            for (&aij, &c) in col.iter().zip(context) {
+                acc += aij * c;
+            }
+            *y = acc;
+        }
+    }
+
+    /// Deterministic prediction: the mean of the most likely component. Returns that component.
+    pub fn predict(&self, context: &[T; C], out: &mut [T; W]) -> Result<usize, InputError> {
+        let mut gating = [T::ZERO; K];
+        let o = self.gating(context, &mut gating)?;
+        self.expert_mean_unchecked_inputs(o, context, out);
+        Ok(o)
+    }
+
+    /// Stochastic prediction: o ~ p(o|c) by inverse CDF of `uniform` (finite; clamped to [0, 1)),
+    /// then w = A_o^T [c; 1] + L_o `normal` with `normal` standard-normal numbers (ignored when
+    /// S = 0, where the sample is the component mean). The caller brings the random numbers, so
+    /// the core needs no RNG. Returns the component drawn.
+    pub fn sample(
+        &self,
+        context: &[T; C],
+        uniform: T,
+        normal: &[T; S],
+        out: &mut [T; W],
+    ) -> Result<usize, InputError> {
+        if !uniform.is_finite() {
+            return Err(InputError::NonFiniteUniform);
+        }
+        for (index, z) in normal.iter().enumerate() {
+            if !z.is_finite() {
+                return Err(InputError::NonFiniteNoise { index });
+            }
+        }
+        let mut gating = [T::ZERO; K];
+        let mode = self.gating(context, &mut gating)?;
+        let o = pick(&gating, uniform, mode);
+        self.expert_mean_unchecked_inputs(o, context, out);
+        // out += L z, column by column: column j of L holds rows j..S.
+        let l = self.expert_covariance[o].as_slice();
+        for j in 0..S {
+            let zj = normal[j];
+            for (y, &lij) in out[j..].iter_mut().zip(&l[j * S + j..(j + 1) * S]) {
+                *y += lij * zj;
+            }
+        }
+        Ok(o)
+    }
+}
+
+/// Component whose cumulative probability first exceeds `u`; never one with probability 0.
+fn pick<T: Real>(p: &[T], u: T, fallback: usize) -> usize {
+    let u = if u < T::ZERO { T::ZERO } else { u };
+    let mut cumulative = T::ZERO;
+    let mut last_positive = fallback;
+    for (o, &po) in p.iter().enumerate() {
+        if po > T::ZERO {
+            cumulative += po;
+            last_positive = o;
+            if u < cumulative {
+                return o;
+            }
+        }
+    }
+    // u >= 1, or rounding left the sum just below u.
+    last_positive
+}
+
+#[inline]
+pub(crate) fn check_component<const K: usize>(o: usize) -> Result<usize, InputError> {
+    if o < K {
+        Ok(o)
+    } else {
+        Err(InputError::ComponentOutOfRange {
+            component: o,
+            count: K,
+        })
+    }
+}

@@ -1,0 +1,334 @@
+//! Decodable models: a plain vector [`Mixture`] and a [`ProMpModel`] (mixture over ProMP weights
+//! plus the ProMP settings), with their link to the file format.
+
+use nalgebra::SMatrix;
+
+use crate::decode::decode_checked;
+use crate::error::{DecodeError, Field, InputError};
+use crate::format::{Dims, ModelKind, Slot};
+use crate::mixture::Mixture;
+use crate::promp::ProMp;
+use crate::real::Real;
+use crate::source::ModelSource;
+
+fn set<T: Real, const R: usize, const C: usize>(
+    m: &mut SMatrix<T, R, C>,
+    r: usize,
+    c: usize,
+    v: T,
+) {
+    if let Some(x) = m.get_mut((r, c)) {
+        *x = v;
+    }
+}
+
+fn get<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, r: usize, c: usize) -> f64 {
+    m.get((r, c)).map_or(0.0, |x| x.to_f64())
+}
+
+impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, const S: usize>
+    Mixture<T, K, C, C1, W, S>
+{
+    /// Dimensions of this model type, as a vector model.
+    pub const fn dims() -> Dims {
+        Dims {
+            kind: ModelKind::Vector,
+            components: K,
+            context: C,
+            output: W,
+            covariance: S,
+            joints: 0,
+            basis: 0,
+        }
+    }
+
+    /// Decodes a vector model file into `self`, in place. Every check runs before anything is
+    /// stored: on error `self` is unchanged.
+    ///
+    /// ```
+    /// use mlcur_core::{Mixture, DecodeError};
+    /// let mut model = Mixture::<f32, 2, 1, 2, 3, 0>::zeroed();
+    /// assert_eq!(model.decode_into(b"not a model"), Err(DecodeError::BadMagic));
+    /// ```
+    pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), DecodeError> {
+        let () = Self::SHAPE;
+        // The closure only runs once every check has passed.
+        let mut started = false;
+        decode_checked::<T>(bytes, Some(&Self::dims()), |slot, v| {
+            if !started {
+                started = true;
+                self.clear_factors();
+            }
+            self.store(slot, v);
+        })?;
+        self.derive();
+        Ok(())
+    }
+
+    /// Zeroes the Cholesky factors, whose upper triangles the file does not hold.
+    fn clear_factors(&mut self) {
+        for m in self.context_precision.iter_mut() {
+            m.fill(T::ZERO);
+        }
+        for m in self.expert_covariance.iter_mut() {
+            m.fill(T::ZERO);
+        }
+    }
+
+    /// Stores one decoded value (indices come from a layout checked against K, C, W, S).
+    pub(crate) fn store(&mut self, slot: &Slot, v: T) {
+        let Slot {
+            field,
+            component: o,
+            row,
+            col,
+            ..
+        } = *slot;
+        match field {
+            Field::Prior => {
+                if let Some(x) = self.prior.get_mut(o) {
+                    *x = v;
+                }
+            }
+            Field::ContextBounds => {
+                let bounds = if col == 0 {
+                    &mut self.context_lower
+                } else {
+                    &mut self.context_upper
+                };
+                if let Some(x) = bounds.get_mut(row) {
+                    *x = v;
+                }
+            }
+            Field::ContextMean => {
+                if let Some(x) = self.context_mean.get_mut(o).and_then(|m| m.get_mut(row)) {
+                    *x = v;
+                }
+            }
+            Field::ContextPrecision => {
+                if let Some(m) = self.context_precision.get_mut(o) {
+                    set(m, row, col, v);
+                }
+            }
+            Field::ExpertMean => {
+                if let Some(m) = self.expert.get_mut(o) {
+                    set(m, row, col, v);
+                }
+            }
+            Field::ExpertCovariance => {
+                if let Some(m) = self.expert_covariance.get_mut(o) {
+                    set(m, row, col, v);
+                }
+            }
+            Field::BasisWidth | Field::BasisCentres | Field::Duration => {}
+        }
+    }
+
+    /// Computes what evaluation needs from the stored values: ln p(o) and the log-normalisers.
+    fn derive(&mut self) {
+        let half_c = T::HALF * T::from_usize(C);
+        for o in 0..K {
+            self.log_prior[o] = self.prior[o].ln();
+            let mut log_det = T::ZERO;
+            for i in 0..C {
+                log_det += self.context_precision[o][(i, i)].ln();
+            }
+            self.context_log_norm[o] = log_det - half_c * T::LN_2PI;
+        }
+    }
+}
+
+impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, const S: usize>
+    ModelSource for Mixture<T, K, C, C1, W, S>
+{
+    fn dims(&self) -> Dims {
+        Self::dims()
+    }
+    fn prior(&self, o: usize) -> f64 {
+        self.prior.get(o).map_or(0.0, |x| x.to_f64())
+    }
+    fn context_bounds(&self, dim: usize) -> (f64, f64) {
+        let lo = self.context_lower.get(dim).map_or(0.0, |x| x.to_f64());
+        let hi = self.context_upper.get(dim).map_or(0.0, |x| x.to_f64());
+        (lo, hi)
+    }
+    fn context_mean(&self, o: usize, i: usize) -> f64 {
+        self.context_mean
+            .get(o)
+            .and_then(|m| m.get(i))
+            .map_or(0.0, |x| x.to_f64())
+    }
+    fn context_precision_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
+        self.context_precision
+            .get(o)
+            .map_or(0.0, |m| get(m, row, col))
+    }
+    fn expert(&self, o: usize, input: usize, output: usize) -> f64 {
+        self.expert.get(o).map_or(0.0, |m| get(m, input, output))
+    }
+    fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
+        self.expert_covariance
+            .get(o)
+            .map_or(0.0, |m| get(m, row, col))
+    }
+}
+
+/// A mixture of `K` linear experts over ProMP weights: contexts of dimension `C` (`C1 = C + 1`),
+/// `D` joints with `B` basis functions each (`W = D * B` weights), expert covariance side `S`
+/// (0 or W). For example the Franka Panda obstacle task on firmware:
+/// `ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProMpModel<
+    T,
+    const K: usize,
+    const C: usize,
+    const C1: usize,
+    const D: usize,
+    const B: usize,
+    const W: usize,
+    const S: usize,
+> {
+    pub(crate) mixture: Mixture<T, K, C, C1, W, S>,
+    pub(crate) promp: ProMp<T, D, B, W>,
+}
+
+impl<
+    T: Real,
+    const K: usize,
+    const C: usize,
+    const C1: usize,
+    const D: usize,
+    const B: usize,
+    const W: usize,
+    const S: usize,
+> ProMpModel<T, K, C, C1, D, B, W, S>
+{
+    /// All-zero placeholder for a `static`, before [`ProMpModel::decode_into`]. Inert: uniform
+    /// gating, zero weights, and no duration.
+    pub const fn zeroed() -> Self {
+        let () = ProMp::<T, D, B, W>::SHAPE;
+        ProMpModel {
+            mixture: Mixture::zeroed(),
+            promp: ProMp::zeroed(),
+        }
+    }
+
+    /// Dimensions of this model type.
+    pub const fn dims() -> Dims {
+        Dims {
+            kind: ModelKind::ProMp,
+            components: K,
+            context: C,
+            output: W,
+            covariance: S,
+            joints: D,
+            basis: B,
+        }
+    }
+
+    /// Decodes a ProMP model file into `self`, in place; on error `self` is unchanged.
+    pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), DecodeError> {
+        let () = ProMp::<T, D, B, W>::SHAPE;
+        let () = Mixture::<T, K, C, C1, W, S>::SHAPE;
+        // Check first (the closure below only runs after every check passed).
+        let mut started = false;
+        let mixture = &mut self.mixture;
+        let promp = &mut self.promp;
+        decode_checked::<T>(bytes, Some(&Self::dims()), |slot, v| {
+            if !started {
+                started = true;
+                mixture.clear_factors();
+                promp.duration = T::ZERO;
+            }
+            match slot.field {
+                Field::BasisWidth => {
+                    promp.basis.width = v;
+                    promp.basis.scale = crate::basis::exponent_scale(v);
+                }
+                Field::BasisCentres => {
+                    if let Some(c) = promp.basis.centres.get_mut(slot.row) {
+                        *c = v;
+                    }
+                }
+                Field::Duration => promp.duration = v,
+                _ => mixture.store(slot, v),
+            }
+        })?;
+        mixture.derive();
+        Ok(())
+    }
+
+    /// The mixture over ProMP weights.
+    pub fn mixture(&self) -> &Mixture<T, K, C, C1, W, S> {
+        &self.mixture
+    }
+
+    /// The ProMP (basis and duration).
+    pub fn promp(&self) -> &ProMp<T, D, B, W> {
+        &self.promp
+    }
+
+    /// ProMP weights of the most likely component for `context`; returns that component.
+    pub fn weights(&self, context: &[T; C], weights: &mut [T; W]) -> Result<usize, InputError> {
+        self.mixture.predict(context, weights)
+    }
+
+    /// The trajectory of the most likely component for `context`, `position.len()` steps from
+    /// phase 0 to 1 (see [`ProMp::trajectory`]). Returns the component.
+    pub fn trajectory(
+        &self,
+        context: &[T; C],
+        duration: Option<T>,
+        position: &mut [[T; D]],
+        velocity: &mut [[T; D]],
+    ) -> Result<usize, InputError> {
+        let mut weights = [T::ZERO; W];
+        let o = self.mixture.predict(context, &mut weights)?;
+        self.promp
+            .trajectory(&weights, duration, position, velocity)?;
+        Ok(o)
+    }
+}
+
+impl<
+    T: Real,
+    const K: usize,
+    const C: usize,
+    const C1: usize,
+    const D: usize,
+    const B: usize,
+    const W: usize,
+    const S: usize,
+> ModelSource for ProMpModel<T, K, C, C1, D, B, W, S>
+{
+    fn dims(&self) -> Dims {
+        Self::dims()
+    }
+    fn prior(&self, o: usize) -> f64 {
+        self.mixture.prior(o).map_or(0.0, |x| x.to_f64())
+    }
+    fn context_bounds(&self, dim: usize) -> (f64, f64) {
+        ModelSource::context_bounds(&self.mixture, dim)
+    }
+    fn context_mean(&self, o: usize, i: usize) -> f64 {
+        ModelSource::context_mean(&self.mixture, o, i)
+    }
+    fn context_precision_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
+        ModelSource::context_precision_cholesky(&self.mixture, o, row, col)
+    }
+    fn expert(&self, o: usize, input: usize, output: usize) -> f64 {
+        ModelSource::expert(&self.mixture, o, input, output)
+    }
+    fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
+        ModelSource::expert_covariance_cholesky(&self.mixture, o, row, col)
+    }
+    fn basis_width(&self) -> f64 {
+        self.promp.basis.width.to_f64()
+    }
+    fn basis_centre(&self, b: usize) -> f64 {
+        self.promp.basis.centres.get(b).map_or(0.0, |x| x.to_f64())
+    }
+    fn duration(&self) -> Option<f64> {
+        self.promp.duration().map(|d| d.to_f64())
+    }
+}

@@ -1,0 +1,262 @@
+//! Probabilistic Movement Primitive playback: joint positions and velocities from ProMP weights.
+//!
+//! Weights are joint-major: joint `j` uses `w[j * B .. (j + 1) * B]`. Position of joint j at phase
+//! z is `sum_b phi_b(z) w[j B + b]`; its velocity is `sum_b phi'_b(z) w[j B + b] / duration`
+//! (the phase runs from 0 to 1 over the movement, so dz/dt = 1 / duration).
+
+use crate::basis::Basis;
+use crate::error::{Field, InputError, ModelError};
+use crate::real::Real;
+
+/// Clamps a finite phase to [0, 1]; NaN and infinities are an error.
+#[inline]
+pub fn clamp_phase<T: Real>(z: T) -> Result<T, InputError> {
+    if !z.is_finite() {
+        return Err(InputError::NonFinitePhase);
+    }
+    Ok(if z < T::ZERO {
+        T::ZERO
+    } else if z > T::ONE {
+        T::ONE
+    } else {
+        z
+    })
+}
+
+/// Checks a movement duration: finite and > 0.
+#[inline]
+pub fn check_duration<T: Real>(duration: T) -> Result<T, InputError> {
+    if duration.is_finite() && duration > T::ZERO {
+        Ok(duration)
+    } else {
+        Err(InputError::InvalidDuration)
+    }
+}
+
+/// Phase of step `t` of a trajectory of `steps` samples: t / (steps - 1), 0 for one step.
+#[inline]
+pub fn phase_of_step<T: Real>(t: usize, steps: usize) -> T {
+    if steps <= 1 {
+        T::ZERO
+    } else {
+        T::from_usize(t) / T::from_usize(steps - 1)
+    }
+}
+
+/// out[j] = sum_b basis[b] * weights[j * B + b] for every joint j, where B = basis.len() and the
+/// number of joints is out.len(). The one combination rule shared by trainer and firmware.
+pub fn combine<T: Real>(basis: &[T], weights: &[T], out: &mut [T]) -> Result<(), InputError> {
+    let expected = basis.len() * out.len();
+    if weights.len() != expected || basis.is_empty() {
+        return Err(InputError::LengthMismatch {
+            expected,
+            found: weights.len(),
+        });
+    }
+    combine_same_len(basis, weights, out);
+    Ok(())
+}
+
+#[inline]
+fn combine_same_len<T: Real>(basis: &[T], weights: &[T], out: &mut [T]) {
+    for (o, w) in out.iter_mut().zip(weights.chunks_exact(basis.len())) {
+        let mut acc = T::ZERO;
+        for (&p, &wb) in basis.iter().zip(w) {
+            acc += p * wb;
+        }
+        *o = acc;
+    }
+}
+
+/// Positions and velocities of all joints at one time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State<T, const D: usize> {
+    /// Joint positions.
+    pub position: [T; D],
+    /// Joint velocities (position units per second when the duration is in seconds).
+    pub velocity: [T; D],
+}
+
+/// A ProMP with `D` joints, `B` basis functions per joint and `W = D * B` weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProMp<T, const D: usize, const B: usize, const W: usize> {
+    pub(crate) basis: Basis<T, B>,
+    /// Duration of the demonstrations in seconds; 0 when unknown.
+    pub(crate) duration: T,
+}
+
+impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> {
+    pub(crate) const SHAPE: () = {
+        assert!(D > 0, "a ProMP needs at least one joint");
+        assert!(B > 0, "a ProMP needs at least one basis function");
+        assert!(W == D * B, "W must equal D * B");
+    };
+
+    /// All-zero placeholder (see [`Basis::zeroed`]).
+    pub const fn zeroed() -> Self {
+        ProMp {
+            basis: Basis::zeroed(),
+            duration: T::ZERO,
+        }
+    }
+
+    /// A ProMP over `basis`, with the movement duration if known.
+    pub fn new(basis: Basis<T, B>, duration: Option<T>) -> Result<Self, ModelError> {
+        let () = Self::SHAPE;
+        let duration = match duration {
+            Some(d) if d.is_finite() && d > T::ZERO => d,
+            Some(_) => {
+                return Err(ModelError::InvalidSetting {
+                    field: Field::Duration,
+                });
+            }
+            None => T::ZERO,
+        };
+        Ok(ProMp { basis, duration })
+    }
+
+    /// The basis.
+    pub fn basis(&self) -> &Basis<T, B> {
+        &self.basis
+    }
+
+    /// Movement duration stored with the model, if known.
+    pub fn duration(&self) -> Option<T> {
+        if self.duration > T::ZERO {
+            Some(self.duration)
+        } else {
+            None
+        }
+    }
+
+    fn resolve_duration(&self, duration: Option<T>) -> Result<T, InputError> {
+        match duration {
+            Some(d) => check_duration(d),
+            None => self.duration().ok_or(InputError::DurationUnknown),
+        }
+    }
+
+    /// Joint positions at phase `z` (finite; clamped to [0, 1]).
+    pub fn position(
+        &self,
+        z: T,
+        weights: &[T; W],
+        position: &mut [T; D],
+    ) -> Result<(), InputError> {
+        let z = clamp_phase(z)?;
+        let mut phi = [T::ZERO; B];
+        self.basis.values(z, &mut phi);
+        combine_same_len(&phi, weights, position);
+        Ok(())
+    }
+
+    /// Joint positions and velocities at phase `z` (clamped to [0, 1]) for a movement of
+    /// `duration` seconds (`None`: the duration stored in the model). The B basis values are
+    /// computed once and shared by all joints.
+    pub fn state(
+        &self,
+        z: T,
+        weights: &[T; W],
+        duration: Option<T>,
+    ) -> Result<State<T, D>, InputError> {
+        let z = clamp_phase(z)?;
+        let inv_duration = T::ONE / self.resolve_duration(duration)?;
+        Ok(self.state_unchecked_inputs(z, weights, inv_duration))
+    }
+
+    #[inline]
+    fn state_unchecked_inputs(&self, z: T, weights: &[T; W], inv_duration: T) -> State<T, D> {
+        let mut phi = [T::ZERO; B];
+        let mut dphi = [T::ZERO; B];
+        self.basis.values_and_derivatives(z, &mut phi, &mut dphi);
+        for d in dphi.iter_mut() {
+            *d *= inv_duration;
+        }
+        let mut state = State {
+            position: [T::ZERO; D],
+            velocity: [T::ZERO; D],
+        };
+        combine_same_len(&phi, weights, &mut state.position);
+        combine_same_len(&dphi, weights, &mut state.velocity);
+        state
+    }
+
+    /// The whole trajectory: `position.len()` equally spaced steps from phase 0 to 1, written into
+    /// the caller's slices (which must have equal lengths).
+    pub fn trajectory(
+        &self,
+        weights: &[T; W],
+        duration: Option<T>,
+        position: &mut [[T; D]],
+        velocity: &mut [[T; D]],
+    ) -> Result<(), InputError> {
+        if position.len() != velocity.len() {
+            return Err(InputError::LengthMismatch {
+                expected: position.len(),
+                found: velocity.len(),
+            });
+        }
+        for (state, (p, v)) in self
+            .steps(weights, duration, position.len())?
+            .zip(position.iter_mut().zip(velocity))
+        {
+            *p = state.position;
+            *v = state.velocity;
+        }
+        Ok(())
+    }
+
+    /// Iterator over `steps` equally spaced states from phase 0 to 1: what a control loop calls
+    /// once per tick. Each step costs the same: B basis values, then 2 D B multiply-adds.
+    pub fn steps<'a>(
+        &'a self,
+        weights: &'a [T; W],
+        duration: Option<T>,
+        steps: usize,
+    ) -> Result<Steps<'a, T, D, B, W>, InputError> {
+        let inv_duration = T::ONE / self.resolve_duration(duration)?;
+        Ok(Steps {
+            promp: self,
+            weights,
+            inv_duration,
+            next: 0,
+            steps,
+        })
+    }
+}
+
+/// Step-by-step playback of a ProMP trajectory; see [`ProMp::steps`].
+#[derive(Debug, Clone)]
+pub struct Steps<'a, T, const D: usize, const B: usize, const W: usize> {
+    promp: &'a ProMp<T, D, B, W>,
+    weights: &'a [T; W],
+    inv_duration: T,
+    next: usize,
+    steps: usize,
+}
+
+impl<T: Real, const D: usize, const B: usize, const W: usize> Iterator for Steps<'_, T, D, B, W> {
+    type Item = State<T, D>;
+
+    fn next(&mut self) -> Option<State<T, D>> {
+        if self.next >= self.steps {
+            return None;
+        }
+        let z = phase_of_step(self.next, self.steps);
+        self.next += 1;
+        Some(
+            self.promp
+                .state_unchecked_inputs(z, self.weights, self.inv_duration),
+        )
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let left = self.steps - self.next;
+        (left, Some(left))
+    }
+}
+
+impl<T: Real, const D: usize, const B: usize, const W: usize> ExactSizeIterator
+    for Steps<'_, T, D, B, W>
+{
+}

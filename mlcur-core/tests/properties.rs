@@ -1,0 +1,238 @@
+//! Property tests of the core against the independent f64 reference in `reference/`.
+
+mod reference;
+
+use mlcur_core::{InputError, ModelKind, ModelSource, ProMpModel, encode, encoded_len};
+use proptest::prelude::*;
+use reference::{RefModel, random_model};
+
+type Host = ProMpModel<f64, 3, 2, 3, 2, 4, 8, 8>;
+type Firmware = ProMpModel<f32, 3, 2, 3, 2, 4, 8, 0>;
+
+fn to_bytes<T: mlcur_core::Real>(m: &impl ModelSource) -> Vec<u8> {
+    let mut buf = vec![0u8; encoded_len::<T>(m).unwrap()];
+    let n = encode::<T>(m, &mut buf).unwrap();
+    assert_eq!(n, buf.len());
+    buf
+}
+
+fn host(seed: u64) -> (RefModel, Box<Host>) {
+    let r = random_model(seed, ModelKind::ProMp, 3, 2, 2, 4, true);
+    let mut m = Box::new(Host::zeroed());
+    m.decode_into(&to_bytes::<f64>(&r)).unwrap();
+    (r, m)
+}
+
+fn rel_close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn gating_sums_to_one_and_matches_reference(seed in any::<u64>(), c0 in -4.0..4.0f64, c1 in -4.0..4.0f64) {
+        let (r, m) = host(seed);
+        let mut g = [0.0; 3];
+        let best = m.mixture().gating(&[c0, c1], &mut g).unwrap();
+        let expected = r.gating(&[c0, c1]);
+        prop_assert!((g.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        for o in 0..3 {
+            prop_assert!(rel_close(g[o], expected[o], 1e-9), "{g:?} vs {expected:?}");
+        }
+        prop_assert!(g[best] >= g.iter().cloned().fold(0.0, f64::max));
+        // Log-space gating agrees with the probabilities.
+        let mut lg = [0.0; 3];
+        m.mixture().log_gating(&[c0, c1], &mut lg).unwrap();
+        for o in 0..3 {
+            prop_assert!(rel_close(lg[o].exp(), g[o], 1e-9));
+        }
+    }
+
+    #[test]
+    fn far_contexts_still_give_a_distribution(seed in any::<u64>(), scale in 1e3..1e12f64, dir in 0.0..6.28f64) {
+        let (_, m) = host(seed);
+        let ctx = [scale * dir.cos(), scale * dir.sin()];
+        let mut g = [0.0; 3];
+        m.mixture().gating(&ctx, &mut g).unwrap();
+        prop_assert!(g.iter().all(|p| p.is_finite() && *p >= 0.0));
+        prop_assert!((g.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        prop_assert!(g.iter().any(|p| *p > 0.0));
+    }
+
+    #[test]
+    fn expert_mean_matches_reference(seed in any::<u64>(), c0 in -4.0..4.0f64, c1 in -4.0..4.0f64, o in 0usize..3) {
+        let (r, m) = host(seed);
+        let mut w = [0.0; 8];
+        m.mixture().expert_mean(o, &[c0, c1], &mut w).unwrap();
+        let expected = r.expert_mean(o, &[c0, c1]);
+        for j in 0..8 {
+            prop_assert!(rel_close(w[j], expected[j], 1e-12));
+        }
+    }
+
+    #[test]
+    fn sample_is_mean_plus_cholesky_noise(seed in any::<u64>(), u in 0.0..1.0f64, z in prop::array::uniform8(-3.0..3.0f64)) {
+        let (r, m) = host(seed);
+        let ctx = [0.3, -0.7];
+        let mut w = [0.0; 8];
+        let o = m.mixture().sample(&ctx, u, &z, &mut w).unwrap();
+        // The component is the inverse CDF of u under the gating.
+        let g = r.gating(&ctx);
+        let mut cum = 0.0;
+        let pick = (0..3).find(|&i| { cum += g[i]; u < cum }).unwrap_or(2);
+        prop_assert_eq!(o, pick);
+        let expected = r.sample(o, &ctx, &z);
+        for j in 0..8 {
+            prop_assert!(rel_close(w[j], expected[j], 1e-12));
+        }
+    }
+
+    #[test]
+    fn promp_positions_match_reference(seed in any::<u64>(), z in -0.2..1.2f64, weights in prop::array::uniform8(-5.0..5.0f64)) {
+        let (r, m) = host(seed);
+        let mut pos = [0.0; 2];
+        m.promp().position(z, &weights, &mut pos).unwrap();
+        let expected = r.positions(z, &weights);
+        for j in 0..2 {
+            prop_assert!(rel_close(pos[j], expected[j], 1e-12), "{pos:?} {expected:?}");
+        }
+        // Normalised basis: constant weights give that constant.
+        m.promp().position(z, &[2.5; 8], &mut pos).unwrap();
+        prop_assert!(pos.iter().all(|p| (p - 2.5).abs() < 1e-12));
+    }
+
+    #[test]
+    fn velocity_is_the_finite_difference_of_positions(seed in any::<u64>(), z in 0.01..0.99f64, weights in prop::array::uniform8(-5.0..5.0f64), duration in 0.1..10.0f64) {
+        let (_, m) = host(seed);
+        let h = 1e-6;
+        let (mut lo, mut hi) = ([0.0; 2], [0.0; 2]);
+        m.promp().position(z - h, &weights, &mut lo).unwrap();
+        m.promp().position(z + h, &weights, &mut hi).unwrap();
+        let state = m.promp().state(z, &weights, Some(duration)).unwrap();
+        for j in 0..2 {
+            let fd = (hi[j] - lo[j]) / (2.0 * h) / duration;
+            prop_assert!((state.velocity[j] - fd).abs() < 1e-5 * (1.0 + fd.abs()), "{} vs {fd}", state.velocity[j]);
+        }
+    }
+
+    #[test]
+    fn encode_decode_round_trip_is_exact(seed in any::<u64>()) {
+        let r = random_model(seed, ModelKind::ProMp, 3, 2, 2, 4, true);
+        let bytes = to_bytes::<f64>(&r);
+        let mut m = Box::new(Host::zeroed());
+        m.decode_into(&bytes).unwrap();
+        // Every value survives, and re-encoding the decoded model gives the same bytes.
+        prop_assert_eq!(to_bytes::<f64>(&*m), bytes.clone());
+        prop_assert_eq!(m.prior(1), r.prior[1]);
+        prop_assert_eq!(m.expert(2, 2, 7), r.expert[2][2][7]);
+        prop_assert_eq!(m.promp().duration(), r.duration);
+        // f32: decoded values are the f64 values rounded once.
+        let bytes32 = to_bytes::<f32>(&r);
+        let mut f = Box::new(Firmware::zeroed());
+        let r0 = RefModel { s: 0, ..r.clone() };
+        f.decode_into(&to_bytes::<f32>(&r0)).unwrap();
+        prop_assert_eq!(f.expert(1, 0, 3), r.expert[1][0][3] as f32 as f64);
+        prop_assert!(bytes32.len() > 0);
+    }
+
+    #[test]
+    fn f32_model_agrees_with_f64(seed in any::<u64>(), c0 in -2.0..2.0f64, c1 in -2.0..2.0f64) {
+        let r = random_model(seed, ModelKind::ProMp, 3, 2, 2, 4, false);
+        let mut f = Box::new(Firmware::zeroed());
+        f.decode_into(&to_bytes::<f32>(&r)).unwrap();
+        let mut g = [0.0f32; 3];
+        f.mixture().gating(&[c0 as f32, c1 as f32], &mut g).unwrap();
+        let expected = r.gating(&[c0, c1]);
+        for o in 0..3 {
+            prop_assert!((g[o] as f64 - expected[o]).abs() < 1e-4);
+        }
+    }
+}
+
+#[test]
+fn invalid_inputs_are_errors_not_nan() {
+    let (_, m) = host(7);
+    let mut g = [0.0; 3];
+    assert_eq!(
+        m.mixture().gating(&[f64::NAN, 0.0], &mut g),
+        Err(InputError::NonFiniteContext { index: 0 })
+    );
+    assert_eq!(
+        m.mixture().gating(&[0.0, f64::INFINITY], &mut g),
+        Err(InputError::NonFiniteContext { index: 1 })
+    );
+    // Finite but beyond what the squared distance can represent.
+    assert_eq!(
+        m.mixture().gating(&[1e300, 1e300], &mut g),
+        Err(InputError::ContextOutOfRange)
+    );
+    let w = [0.0; 8];
+    assert_eq!(
+        m.promp().state(f64::NAN, &w, Some(1.0)).err(),
+        Some(InputError::NonFinitePhase)
+    );
+    assert_eq!(
+        m.promp().state(0.5, &w, Some(0.0)).err(),
+        Some(InputError::InvalidDuration)
+    );
+    assert_eq!(
+        m.promp().state(0.5, &w, Some(-1.0)).err(),
+        Some(InputError::InvalidDuration)
+    );
+    let mut out = [0.0; 8];
+    assert_eq!(
+        m.mixture()
+            .sample(&[0.0, 0.0], f64::NAN, &[0.0; 8], &mut out),
+        Err(InputError::NonFiniteUniform)
+    );
+    let mut z = [0.0; 8];
+    z[3] = f64::NAN;
+    assert_eq!(
+        m.mixture().sample(&[0.0, 0.0], 0.5, &z, &mut out),
+        Err(InputError::NonFiniteNoise { index: 3 })
+    );
+    assert_eq!(
+        m.mixture().expert_mean(3, &[0.0, 0.0], &mut out),
+        Err(InputError::ComponentOutOfRange {
+            component: 3,
+            count: 3
+        })
+    );
+    // Phases outside [0, 1] are clamped.
+    let inside = m
+        .promp()
+        .state(1.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None)
+        .unwrap();
+    let outside = m
+        .promp()
+        .state(7.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None)
+        .unwrap();
+    assert_eq!(inside, outside);
+}
+
+#[test]
+fn trajectory_matches_step_by_step_and_reference() {
+    let (r, m) = host(11);
+    let ctx = [0.5, -0.25];
+    let mut weights = [0.0; 8];
+    let o = m.weights(&ctx, &mut weights).unwrap();
+    let (mut pos, mut vel) = (vec![[0.0; 2]; 50], vec![[0.0; 2]; 50]);
+    assert_eq!(m.trajectory(&ctx, None, &mut pos, &mut vel).unwrap(), o);
+    for (t, state) in m.promp().steps(&weights, None, 50).unwrap().enumerate() {
+        assert_eq!(state.position, pos[t]);
+        assert_eq!(state.velocity, vel[t]);
+        let expected = r.positions(t as f64 / 49.0, &weights);
+        for j in 0..2 {
+            assert!((pos[t][j] - expected[j]).abs() < 1e-12);
+        }
+    }
+    let mut short = vec![[0.0; 2]; 3];
+    assert_eq!(
+        m.trajectory(&ctx, None, &mut pos, &mut short),
+        Err(InputError::LengthMismatch {
+            expected: 50,
+            found: 3
+        })
+    );
+}
