@@ -15,10 +15,12 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, DecodeError> {
 }
 
 /// Streams the payload, calling `f` with each value (the duration slot only when present).
+/// `f` is a trait object so the checking and the storing pass share one copy of the layout walk
+/// (firmware flash).
 fn stream<T: Real>(
     header: &Header,
     payload: &[u8],
-    mut f: impl FnMut(&Slot, T) -> Result<(), DecodeError>,
+    f: &mut dyn FnMut(&Slot, T) -> Result<(), DecodeError>,
 ) -> Result<(), DecodeError> {
     let mut de = postcard::Deserializer::from_bytes(payload);
     for_each_slot(&header.dims, |slot| {
@@ -51,17 +53,14 @@ pub(crate) fn decode_checked<T: Real>(
 ) -> Result<Header, DecodeError> {
     let (header, payload) = format::parse(bytes, typed.map(|d| (T::TYPE, d)))?;
     if header.scalar != T::TYPE {
-        return Err(DecodeError::ScalarMismatch {
-            expected: T::TYPE,
-            found: header.scalar,
-        });
+        return Err(DecodeError::ScalarMismatch { expected: T::TYPE, found: header.scalar });
     }
     let mut validator = Validator::<T>::new();
-    stream::<T>(&header, payload, |slot, v| {
+    stream::<T>(&header, payload, &mut |slot, v| {
         validator.check(slot, v).map_err(DecodeError::from)
     })?;
     validator.finish()?;
-    stream::<T>(&header, payload, |slot, v| {
+    stream::<T>(&header, payload, &mut |slot, v| {
         store(slot, v);
         Ok(())
     })?;

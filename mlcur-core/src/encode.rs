@@ -15,8 +15,7 @@ pub fn encoded_len<T: Real>(src: &impl ModelSource) -> Result<usize, EncodeError
         return Err(EncodeError::InvalidDimensions);
     }
     let has_duration = dims.kind == format::ModelKind::ProMp && src.duration().is_some();
-    dims.file_len(T::TYPE, has_duration)
-        .ok_or(EncodeError::InvalidDimensions)
+    dims.file_len(T::TYPE, has_duration).ok_or(EncodeError::InvalidDimensions)
 }
 
 /// Encodes `src` as a model file with scalar type `T` into `out`; returns the bytes written.
@@ -27,10 +26,7 @@ pub fn encode<T: Real>(src: &impl ModelSource, out: &mut [u8]) -> Result<usize, 
     let dims = src.dims();
     let total = encoded_len::<T>(src)?;
     if out.len() < total {
-        return Err(EncodeError::BufferTooSmall {
-            needed: total,
-            available: out.len(),
-        });
+        return Err(EncodeError::BufferTooSmall { needed: total, available: out.len() });
     }
     let payload_len = total - HEADER_LEN - CHECKSUM_LEN;
     let payload_u32 = u32::try_from(payload_len).map_err(|_| EncodeError::InvalidDimensions)?;
@@ -56,17 +52,13 @@ pub fn encode<T: Real>(src: &impl ModelSource, out: &mut [u8]) -> Result<usize, 
             value.serialize(&mut ser)
         };
         // The buffer was sized from the same layout, so postcard cannot run out of space.
-        result.map_err(|_| EncodeError::BufferTooSmall {
-            needed: total,
-            available: total,
-        })
+        result.map_err(|_| EncodeError::BufferTooSmall { needed: total, available: total })
     });
     written?;
     validator.finish().map_err(EncodeError::from)?;
 
-    let header: &mut [u8; HEADER_LEN] = header
-        .try_into()
-        .map_err(|_| EncodeError::InvalidDimensions)?;
+    let header: &mut [u8; HEADER_LEN] =
+        header.try_into().map_err(|_| EncodeError::InvalidDimensions)?;
     format::write_header(header, T::TYPE, &dims, payload_u32);
     let crc = CRC.checksum(&out[..HEADER_LEN + payload_len]);
     out[HEADER_LEN + payload_len..total].copy_from_slice(&crc.to_le_bytes());

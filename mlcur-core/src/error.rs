@@ -93,15 +93,8 @@ pub enum ModelError {
 impl fmt::Display for ModelError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            ModelError::NonFinite {
-                field,
-                component,
-                index,
-            } => {
-                write!(
-                    f,
-                    "non-finite value in {field} of component {component} at index {index}"
-                )
+            ModelError::NonFinite { field, component, index } => {
+                write!(f, "non-finite value in {field} of component {component} at index {index}")
             }
             ModelError::PriorNotPositive { component } => {
                 write!(f, "prior of component {component} is not strictly positive")
@@ -109,11 +102,7 @@ impl fmt::Display for ModelError {
             ModelError::PriorNotNormalised { sum } => {
                 write!(f, "prior probabilities sum to {sum}, not 1")
             }
-            ModelError::NonPositiveDiagonal {
-                field,
-                component,
-                row,
-            } => {
+            ModelError::NonPositiveDiagonal { field, component, row } => {
                 write!(
                     f,
                     "{field} of component {component} has a non-positive diagonal at row {row}"
@@ -222,17 +211,11 @@ impl fmt::Display for DecodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             DecodeError::Truncated { needed, available } => {
-                write!(
-                    f,
-                    "model file truncated: needs {needed} bytes, got {available}"
-                )
+                write!(f, "model file truncated: needs {needed} bytes, got {available}")
             }
             DecodeError::BadMagic => f.write_str("not an mlcur model file (bad magic bytes)"),
             DecodeError::VersionMismatch { expected, found } => {
-                write!(
-                    f,
-                    "model format version {found}, this build reads version {expected}"
-                )
+                write!(f, "model format version {found}, this build reads version {expected}")
             }
             DecodeError::UnknownScalarType { found } => {
                 write!(f, "unknown scalar type tag {found}")
@@ -242,30 +225,17 @@ impl fmt::Display for DecodeError {
             }
             DecodeError::UnknownKind { found } => write!(f, "unknown model kind {found}"),
             DecodeError::KindMismatch { expected, found } => {
-                write!(
-                    f,
-                    "model file is a {found} model, expected a {expected} model"
-                )
+                write!(f, "model file is a {found} model, expected a {expected} model")
             }
-            DecodeError::DimensionMismatch {
-                dimension,
-                expected,
-                found,
-            } => {
-                write!(
-                    f,
-                    "model file has {dimension} = {found}, expected {expected}"
-                )
+            DecodeError::DimensionMismatch { dimension, expected, found } => {
+                write!(f, "model file has {dimension} = {found}, expected {expected}")
             }
             DecodeError::InvalidDimensions => {
                 f.write_str("header dimensions describe no valid model")
             }
             DecodeError::ReservedNotZero => f.write_str("reserved header bytes are not zero"),
             DecodeError::PayloadLength { expected, found } => {
-                write!(
-                    f,
-                    "payload length {found} does not match the dimensions ({expected})"
-                )
+                write!(f, "payload length {found} does not match the dimensions ({expected})")
             }
             DecodeError::TrailingBytes { count } => {
                 write!(f, "{count} unexpected bytes after the checksum")
@@ -309,10 +279,7 @@ impl fmt::Display for EncodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             EncodeError::BufferTooSmall { needed, available } => {
-                write!(
-                    f,
-                    "output buffer too small: needs {needed} bytes, has {available}"
-                )
+                write!(f, "output buffer too small: needs {needed} bytes, has {available}")
             }
             EncodeError::InvalidDimensions => f.write_str("invalid model dimensions"),
             EncodeError::Invalid(e) => write!(f, "cannot encode an invalid model: {e}"),

@@ -157,17 +157,13 @@ impl Dims {
 
     /// Length of the whole file, or `None` on overflow.
     pub fn file_len(&self, scalar: ScalarType, has_duration: bool) -> Option<usize> {
-        self.payload_len(scalar, has_duration)?
-            .checked_add(HEADER_LEN + CHECKSUM_LEN)
+        self.payload_len(scalar, has_duration)?.checked_add(HEADER_LEN + CHECKSUM_LEN)
     }
 
     /// Compares against the dimensions a decoder was instantiated with.
     pub(crate) fn expect(&self, expected: &Dims) -> Result<(), DecodeError> {
         if self.kind != expected.kind {
-            return Err(DecodeError::KindMismatch {
-                expected: expected.kind,
-                found: self.kind,
-            });
+            return Err(DecodeError::KindMismatch { expected: expected.kind, found: self.kind });
         }
         let pairs = [
             (Dimension::Components, expected.components, self.components),
@@ -179,11 +175,7 @@ impl Dims {
         ];
         for (dimension, expected, found) in pairs {
             if expected != found {
-                return Err(DecodeError::DimensionMismatch {
-                    dimension,
-                    expected,
-                    found,
-                });
+                return Err(DecodeError::DimensionMismatch { dimension, expected, found });
             }
         }
         Ok(())
@@ -228,14 +220,8 @@ pub(crate) fn write_header(
     out[10] = scalar.tag();
     out[11] = dims.kind.tag();
     // 12..16 reserved (zero).
-    let fields = [
-        dims.components,
-        dims.context,
-        dims.output,
-        dims.covariance,
-        dims.joints,
-        dims.basis,
-    ];
+    let fields =
+        [dims.components, dims.context, dims.output, dims.covariance, dims.joints, dims.basis];
     for (i, v) in fields.iter().enumerate() {
         // `Dims::is_valid` was checked by the caller: every value fits in u32.
         let v = u32::try_from(*v).unwrap_or(u32::MAX);
@@ -258,17 +244,11 @@ pub(crate) fn parse<'a>(
         return Err(DecodeError::BadMagic);
     }
     if bytes.len() < HEADER_LEN {
-        return Err(DecodeError::Truncated {
-            needed: HEADER_LEN,
-            available: bytes.len(),
-        });
+        return Err(DecodeError::Truncated { needed: HEADER_LEN, available: bytes.len() });
     }
     let version = u16_at(bytes, 8);
     if version != VERSION {
-        return Err(DecodeError::VersionMismatch {
-            expected: VERSION,
-            found: version,
-        });
+        return Err(DecodeError::VersionMismatch { expected: VERSION, found: version });
     }
     let scalar = ScalarType::from_tag(bytes[10])
         .ok_or(DecodeError::UnknownScalarType { found: bytes[10] })?;
@@ -289,10 +269,7 @@ pub(crate) fn parse<'a>(
     };
     if let Some((expected_scalar, expected_dims)) = typed {
         if scalar != expected_scalar {
-            return Err(DecodeError::ScalarMismatch {
-                expected: expected_scalar,
-                found: scalar,
-            });
+            return Err(DecodeError::ScalarMismatch { expected: expected_scalar, found: scalar });
         }
         dims.expect(expected_dims)?;
     }
@@ -300,49 +277,28 @@ pub(crate) fn parse<'a>(
         return Err(DecodeError::InvalidDimensions);
     }
     let payload_len = u32_at(bytes, 40) as usize;
-    let without = dims
-        .payload_len(scalar, false)
-        .ok_or(DecodeError::InvalidDimensions)?;
+    let without = dims.payload_len(scalar, false).ok_or(DecodeError::InvalidDimensions)?;
     let has_duration = if payload_len == without {
         false
     } else if dims.kind == ModelKind::ProMp && dims.payload_len(scalar, true) == Some(payload_len) {
         true
     } else {
-        return Err(DecodeError::PayloadLength {
-            expected: without,
-            found: payload_len,
-        });
+        return Err(DecodeError::PayloadLength { expected: without, found: payload_len });
     };
-    let total = payload_len
-        .checked_add(HEADER_LEN + CHECKSUM_LEN)
-        .ok_or(DecodeError::InvalidDimensions)?;
+    let total =
+        payload_len.checked_add(HEADER_LEN + CHECKSUM_LEN).ok_or(DecodeError::InvalidDimensions)?;
     if bytes.len() < total {
-        return Err(DecodeError::Truncated {
-            needed: total,
-            available: bytes.len(),
-        });
+        return Err(DecodeError::Truncated { needed: total, available: bytes.len() });
     }
     if bytes.len() > total {
-        return Err(DecodeError::TrailingBytes {
-            count: bytes.len() - total,
-        });
+        return Err(DecodeError::TrailingBytes { count: bytes.len() - total });
     }
     let checksum = u32_at(bytes, HEADER_LEN + payload_len);
     let computed = CRC.checksum(&bytes[..HEADER_LEN + payload_len]);
     if checksum != computed {
-        return Err(DecodeError::ChecksumMismatch {
-            stored: checksum,
-            computed,
-        });
+        return Err(DecodeError::ChecksumMismatch { stored: checksum, computed });
     }
-    let header = Header {
-        version,
-        scalar,
-        dims,
-        payload_len,
-        has_duration,
-        checksum,
-    };
+    let header = Header { version, scalar, dims, payload_len, has_duration, checksum };
     Ok((header, &bytes[HEADER_LEN..HEADER_LEN + payload_len]))
 }
 
@@ -364,13 +320,7 @@ pub struct Slot {
 /// Calls `f` for every payload value in file order. The [`Field::Duration`] slot stands for the
 /// optional duration (a postcard `Option`). This is the single definition of the payload layout.
 pub fn for_each_slot<E>(dims: &Dims, mut f: impl FnMut(Slot) -> Result<(), E>) -> Result<(), E> {
-    let slot = |field, component, index, row, col| Slot {
-        field,
-        component,
-        index,
-        row,
-        col,
-    };
+    let slot = |field, component, index, row, col| Slot { field, component, index, row, col };
     for o in 0..dims.components {
         f(slot(Field::Prior, o, 0, 0, 0))?;
     }
@@ -424,27 +374,14 @@ pub(crate) struct Validator<T> {
 
 impl<T: Real> Validator<T> {
     pub(crate) fn new() -> Self {
-        Validator {
-            prior_sum: 0.0,
-            lower: T::ZERO,
-        }
+        Validator { prior_sum: 0.0, lower: T::ZERO }
     }
 
     pub(crate) fn check(&mut self, slot: &Slot, value: T) -> Result<(), ModelError> {
-        let Slot {
-            field,
-            component,
-            index,
-            row,
-            col,
-        } = *slot;
+        let Slot { field, component, index, row, col } = *slot;
         // Every comparison below relies on this check: no NaN gets past it.
         if !value.is_finite() {
-            return Err(ModelError::NonFinite {
-                field,
-                component,
-                index,
-            });
+            return Err(ModelError::NonFinite { field, component, index });
         }
         match field {
             Field::Prior => {
@@ -462,11 +399,7 @@ impl<T: Real> Validator<T> {
             }
             Field::ContextPrecision | Field::ExpertCovariance => {
                 if row == col && value <= T::ZERO {
-                    return Err(ModelError::NonPositiveDiagonal {
-                        field,
-                        component,
-                        row,
-                    });
+                    return Err(ModelError::NonPositiveDiagonal { field, component, row });
                 }
             }
             Field::BasisWidth | Field::Duration => {
@@ -482,9 +415,7 @@ impl<T: Real> Validator<T> {
     pub(crate) fn finish(&self) -> Result<(), ModelError> {
         let tolerance = T::PRIOR_TOLERANCE.to_f64();
         if (self.prior_sum - 1.0).abs() > tolerance {
-            return Err(ModelError::PriorNotNormalised {
-                sum: self.prior_sum,
-            });
+            return Err(ModelError::PriorNotNormalised { sum: self.prior_sum });
         }
         Ok(())
     }

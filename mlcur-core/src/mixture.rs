@@ -108,9 +108,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// Clamps `context` into the training range (a policy the caller may choose for contexts the
     /// model has never seen). NaN entries become the lower bound.
     pub fn clamp_to_training_range(&self, context: &mut [T; C]) {
-        for (c, (&lo, &hi)) in context
-            .iter_mut()
-            .zip(self.context_lower.iter().zip(&self.context_upper))
+        for (c, (&lo, &hi)) in
+            context.iter_mut().zip(self.context_lower.iter().zip(&self.context_upper))
         {
             if *c > hi {
                 *c = hi;
@@ -179,11 +178,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 out[o] = -T::MAX;
             }
         }
-        if any {
-            Ok(max)
-        } else {
-            Err(InputError::ContextOutOfRange)
-        }
+        if any { Ok(max) } else { Err(InputError::ContextOutOfRange) }
     }
 
     /// Gating p(o|c) into `gating`, with a log-sum-exp per context: a context far from every
@@ -222,6 +217,22 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             *g = if v.is_finite() { v } else { -T::MAX };
         }
         Ok(argmax(log_gating))
+    }
+
+    /// Components ordered from most to least likely for `context`, with their gating
+    /// probability: a controller whose first choice fails a check (a collision test, a joint
+    /// limit) can fall back to the next mode without another gating pass.
+    pub fn ranked(&self, context: &[T; C]) -> Result<heapless::Vec<(usize, T), K>, InputError> {
+        let mut gating = [T::ZERO; K];
+        self.gating(context, &mut gating)?;
+        let mut ranked = heapless::Vec::<(usize, T), K>::new();
+        for (o, &p) in gating.iter().enumerate() {
+            // Insertion sort: K is small, and equal probabilities keep index order.
+            let at = ranked.iter().position(|&(_, q)| p > q).unwrap_or(ranked.len());
+            // K slots for K components: the insert cannot fail.
+            let _ = ranked.insert(at, (o, p));
+        }
+        Ok(ranked)
     }
 
     /// Expert mean A_o^T [c; 1] of component `o` into `out`.
@@ -316,12 +327,5 @@ fn pick<T: Real>(p: &[T], u: T, fallback: usize) -> usize {
 
 #[inline]
 pub(crate) fn check_component<const K: usize>(o: usize) -> Result<usize, InputError> {
-    if o < K {
-        Ok(o)
-    } else {
-        Err(InputError::ComponentOutOfRange {
-            component: o,
-            count: K,
-        })
-    }
+    if o < K { Ok(o) } else { Err(InputError::ComponentOutOfRange { component: o, count: K }) }
 }

@@ -77,13 +77,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
 
     /// Stores one decoded value (indices come from a layout checked against K, C, W, S).
     pub(crate) fn store(&mut self, slot: &Slot, v: T) {
-        let Slot {
-            field,
-            component: o,
-            row,
-            col,
-            ..
-        } = *slot;
+        let Slot { field, component: o, row, col, .. } = *slot;
         match field {
             Field::Prior => {
                 if let Some(x) = self.prior.get_mut(o) {
@@ -91,11 +85,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 }
             }
             Field::ContextBounds => {
-                let bounds = if col == 0 {
-                    &mut self.context_lower
-                } else {
-                    &mut self.context_upper
-                };
+                let bounds =
+                    if col == 0 { &mut self.context_lower } else { &mut self.context_upper };
                 if let Some(x) = bounds.get_mut(row) {
                     *x = v;
                 }
@@ -153,23 +144,16 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         (lo, hi)
     }
     fn context_mean(&self, o: usize, i: usize) -> f64 {
-        self.context_mean
-            .get(o)
-            .and_then(|m| m.get(i))
-            .map_or(0.0, |x| x.to_f64())
+        self.context_mean.get(o).and_then(|m| m.get(i)).map_or(0.0, |x| x.to_f64())
     }
     fn context_precision_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
-        self.context_precision
-            .get(o)
-            .map_or(0.0, |m| get(m, row, col))
+        self.context_precision.get(o).map_or(0.0, |m| get(m, row, col))
     }
     fn expert(&self, o: usize, input: usize, output: usize) -> f64 {
         self.expert.get(o).map_or(0.0, |m| get(m, input, output))
     }
     fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
-        self.expert_covariance
-            .get(o)
-            .map_or(0.0, |m| get(m, row, col))
+        self.expert_covariance.get(o).map_or(0.0, |m| get(m, row, col))
     }
 }
 
@@ -207,10 +191,7 @@ impl<
     /// gating, zero weights, and no duration.
     pub const fn zeroed() -> Self {
         let () = ProMp::<T, D, B, W>::SHAPE;
-        ProMpModel {
-            mixture: Mixture::zeroed(),
-            promp: ProMp::zeroed(),
-        }
+        ProMpModel { mixture: Mixture::zeroed(), promp: ProMp::zeroed() }
     }
 
     /// Dimensions of this model type.
@@ -241,10 +222,7 @@ impl<
                 promp.duration = T::ZERO;
             }
             match slot.field {
-                Field::BasisWidth => {
-                    promp.basis.width = v;
-                    promp.basis.scale = crate::basis::exponent_scale(v);
-                }
+                Field::BasisWidth => promp.basis.width = v,
                 Field::BasisCentres => {
                     if let Some(c) = promp.basis.centres.get_mut(slot.row) {
                         *c = v;
@@ -255,6 +233,7 @@ impl<
             }
         })?;
         mixture.derive();
+        promp.basis.derive();
         Ok(())
     }
 
@@ -284,8 +263,7 @@ impl<
     ) -> Result<usize, InputError> {
         let mut weights = [T::ZERO; W];
         let o = self.mixture.predict(context, &mut weights)?;
-        self.promp
-            .trajectory(&weights, duration, position, velocity)?;
+        self.promp.trajectory(&weights, duration, position, velocity)?;
         Ok(o)
     }
 }

@@ -36,22 +36,15 @@ pub fn check_duration<T: Real>(duration: T) -> Result<T, InputError> {
 /// Phase of step `t` of a trajectory of `steps` samples: t / (steps - 1), 0 for one step.
 #[inline]
 pub fn phase_of_step<T: Real>(t: usize, steps: usize) -> T {
-    if steps <= 1 {
-        T::ZERO
-    } else {
-        T::from_usize(t) / T::from_usize(steps - 1)
-    }
+    if steps <= 1 { T::ZERO } else { T::from_usize(t) / T::from_usize(steps - 1) }
 }
 
-/// out[j] = sum_b basis[b] * weights[j * B + b] for every joint j, where B = basis.len() and the
+/// `out[j] = sum_b basis[b] * weights[j * B + b]` for every joint j, where B = basis.len() and the
 /// number of joints is out.len(). The one combination rule shared by trainer and firmware.
 pub fn combine<T: Real>(basis: &[T], weights: &[T], out: &mut [T]) -> Result<(), InputError> {
     let expected = basis.len() * out.len();
     if weights.len() != expected || basis.is_empty() {
-        return Err(InputError::LengthMismatch {
-            expected,
-            found: weights.len(),
-        });
+        return Err(InputError::LengthMismatch { expected, found: weights.len() });
     }
     combine_same_len(basis, weights, out);
     Ok(())
@@ -94,10 +87,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
 
     /// All-zero placeholder (see [`Basis::zeroed`]).
     pub const fn zeroed() -> Self {
-        ProMp {
-            basis: Basis::zeroed(),
-            duration: T::ZERO,
-        }
+        ProMp { basis: Basis::zeroed(), duration: T::ZERO }
     }
 
     /// A ProMP over `basis`, with the movement duration if known.
@@ -106,9 +96,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
         let duration = match duration {
             Some(d) if d.is_finite() && d > T::ZERO => d,
             Some(_) => {
-                return Err(ModelError::InvalidSetting {
-                    field: Field::Duration,
-                });
+                return Err(ModelError::InvalidSetting { field: Field::Duration });
             }
             None => T::ZERO,
         };
@@ -122,11 +110,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
 
     /// Movement duration stored with the model, if known.
     pub fn duration(&self) -> Option<T> {
-        if self.duration > T::ZERO {
-            Some(self.duration)
-        } else {
-            None
-        }
+        if self.duration > T::ZERO { Some(self.duration) } else { None }
     }
 
     fn resolve_duration(&self, duration: Option<T>) -> Result<T, InputError> {
@@ -169,15 +153,20 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
         let mut phi = [T::ZERO; B];
         let mut dphi = [T::ZERO; B];
         self.basis.values_and_derivatives(z, &mut phi, &mut dphi);
-        for d in dphi.iter_mut() {
-            *d *= inv_duration;
+        // Basis-major loop: each basis value is loaded once and the 2 D sums stay in registers.
+        // Every joint still adds its terms in basis order, as `combine` does.
+        let mut state = State { position: [T::ZERO; D], velocity: [T::ZERO; D] };
+        for b in 0..B {
+            let (p, dp) = (phi[b], dphi[b]);
+            for j in 0..D {
+                let w = weights[j * B + b];
+                state.position[j] += p * w;
+                state.velocity[j] += dp * w;
+            }
         }
-        let mut state = State {
-            position: [T::ZERO; D],
-            velocity: [T::ZERO; D],
-        };
-        combine_same_len(&phi, weights, &mut state.position);
-        combine_same_len(&dphi, weights, &mut state.velocity);
+        for v in state.velocity.iter_mut() {
+            *v *= inv_duration;
+        }
         state
     }
 
@@ -196,9 +185,8 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
                 found: velocity.len(),
             });
         }
-        for (state, (p, v)) in self
-            .steps(weights, duration, position.len())?
-            .zip(position.iter_mut().zip(velocity))
+        for (state, (p, v)) in
+            self.steps(weights, duration, position.len())?.zip(position.iter_mut().zip(velocity))
         {
             *p = state.position;
             *v = state.velocity;
@@ -215,13 +203,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
         steps: usize,
     ) -> Result<Steps<'a, T, D, B, W>, InputError> {
         let inv_duration = T::ONE / self.resolve_duration(duration)?;
-        Ok(Steps {
-            promp: self,
-            weights,
-            inv_duration,
-            next: 0,
-            steps,
-        })
+        Ok(Steps { promp: self, weights, inv_duration, next: 0, steps })
     }
 }
 
@@ -244,10 +226,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> Iterator for Steps
         }
         let z = phase_of_step(self.next, self.steps);
         self.next += 1;
-        Some(
-            self.promp
-                .state_unchecked_inputs(z, self.weights, self.inv_duration),
-        )
+        Some(self.promp.state_unchecked_inputs(z, self.weights, self.inv_duration))
     }
 
     fn size_hint(&self) -> (usize, Option<usize>) {

@@ -87,6 +87,8 @@ pub trait Real:
     const LN_2PI: Self;
     /// Largest finite value.
     const MAX: Self;
+    /// Machine epsilon.
+    const EPSILON: Self;
     /// The header tag of this type.
     const TYPE: ScalarType;
     /// Allowed |sum(prior) - 1| when a model file is decoded (rounding of K values).
@@ -108,6 +110,8 @@ pub trait Real:
     fn to_f64(self) -> f64;
     /// A count as a scalar.
     fn from_usize(n: usize) -> Self;
+    /// Truncation towards zero to an index, saturating (NaN and negatives give 0).
+    fn to_index(self) -> usize;
 }
 
 impl Real for f32 {
@@ -116,6 +120,7 @@ impl Real for f32 {
     const HALF: Self = 0.5;
     const LN_2PI: Self = 1.837_877_1;
     const MAX: Self = f32::MAX;
+    const EPSILON: Self = f32::EPSILON;
     const TYPE: ScalarType = ScalarType::F32;
     const PRIOR_TOLERANCE: Self = 1e-4;
 
@@ -151,6 +156,10 @@ impl Real for f32 {
     fn from_usize(n: usize) -> Self {
         n as f32
     }
+    #[inline]
+    fn to_index(self) -> usize {
+        self as usize
+    }
 }
 
 impl Real for f64 {
@@ -159,6 +168,7 @@ impl Real for f64 {
     const HALF: Self = 0.5;
     const LN_2PI: Self = 1.837_877_066_409_345_5;
     const MAX: Self = f64::MAX;
+    const EPSILON: Self = f64::EPSILON;
     const TYPE: ScalarType = ScalarType::F64;
     const PRIOR_TOLERANCE: Self = 1e-9;
 
@@ -193,5 +203,9 @@ impl Real for f64 {
     #[inline]
     fn from_usize(n: usize) -> Self {
         n as f64
+    }
+    #[inline]
+    fn to_index(self) -> usize {
+        self as usize
     }
 }

@@ -42,12 +42,7 @@ pub trait ModelSource {
 
 /// The value of `slot` in `src` (the duration slot reads as 0 when absent).
 pub(crate) fn value_of(src: &impl ModelSource, slot: &Slot) -> f64 {
-    let Slot {
-        component: o,
-        row,
-        col,
-        ..
-    } = *slot;
+    let Slot { component: o, row, col, .. } = *slot;
     match slot.field {
         Field::Prior => src.prior(o),
         Field::ContextBounds => {

@@ -71,26 +71,11 @@ fn good_file_decodes() {
 #[test]
 fn truncated_header_and_payload() {
     let b = good();
-    assert_eq!(
-        decode(&b[..10]),
-        Err(DecodeError::Truncated {
-            needed: HEADER_LEN,
-            available: 10
-        })
-    );
-    assert_eq!(
-        decode(&[]),
-        Err(DecodeError::Truncated {
-            needed: HEADER_LEN,
-            available: 0
-        })
-    );
+    assert_eq!(decode(&b[..10]), Err(DecodeError::Truncated { needed: HEADER_LEN, available: 10 }));
+    assert_eq!(decode(&[]), Err(DecodeError::Truncated { needed: HEADER_LEN, available: 0 }));
     assert_eq!(
         decode(&b[..b.len() - 1]),
-        Err(DecodeError::Truncated {
-            needed: b.len(),
-            available: b.len() - 1
-        })
+        Err(DecodeError::Truncated { needed: b.len(), available: b.len() - 1 })
     );
 }
 
@@ -106,13 +91,7 @@ fn bad_magic() {
 fn other_version() {
     let mut b = good();
     b[8] = 2;
-    assert_eq!(
-        decode(&b),
-        Err(DecodeError::VersionMismatch {
-            expected: 1,
-            found: 2
-        })
-    );
+    assert_eq!(decode(&b), Err(DecodeError::VersionMismatch { expected: 1, found: 2 }));
 }
 
 #[test]
@@ -123,10 +102,7 @@ fn unknown_and_other_scalar_type() {
     let b64 = bytes_of::<f64>(&model());
     assert_eq!(
         decode(&b64),
-        Err(DecodeError::ScalarMismatch {
-            expected: ScalarType::F32,
-            found: ScalarType::F64
-        })
+        Err(DecodeError::ScalarMismatch { expected: ScalarType::F32, found: ScalarType::F64 })
     );
 }
 
@@ -138,18 +114,12 @@ fn unknown_and_other_kind() {
     let vector = random_model(3, ModelKind::Vector, 2, 2, 2, 3, false);
     assert_eq!(
         decode(&bytes_of::<f32>(&vector)),
-        Err(DecodeError::KindMismatch {
-            expected: ModelKind::ProMp,
-            found: ModelKind::Vector
-        })
+        Err(DecodeError::KindMismatch { expected: ModelKind::ProMp, found: ModelKind::Vector })
     );
     let mut mixture = Box::new(Mixture::<f32, 2, 2, 3, 6, 0>::zeroed());
     assert_eq!(
         mixture.decode_into(&good()),
-        Err(DecodeError::KindMismatch {
-            expected: ModelKind::Vector,
-            found: ModelKind::ProMp
-        })
+        Err(DecodeError::KindMismatch { expected: ModelKind::Vector, found: ModelKind::ProMp })
     );
     mixture.decode_into(&bytes_of::<f32>(&vector)).unwrap();
 }
@@ -157,61 +127,29 @@ fn unknown_and_other_kind() {
 #[test]
 fn every_dimension_mismatch() {
     let cases = [
-        (
-            random_model(3, ModelKind::ProMp, 3, 2, 2, 3, false),
-            Dimension::Components,
-            2,
-            3,
-        ),
-        (
-            random_model(3, ModelKind::ProMp, 2, 1, 2, 3, false),
-            Dimension::Context,
-            2,
-            1,
-        ),
-        (
-            random_model(3, ModelKind::ProMp, 2, 2, 2, 3, true),
-            Dimension::Covariance,
-            0,
-            6,
-        ),
-        (
-            random_model(3, ModelKind::ProMp, 2, 2, 3, 2, false),
-            Dimension::Joints,
-            2,
-            3,
-        ),
+        (random_model(3, ModelKind::ProMp, 3, 2, 2, 3, false), Dimension::Components, 2, 3),
+        (random_model(3, ModelKind::ProMp, 2, 1, 2, 3, false), Dimension::Context, 2, 1),
+        (random_model(3, ModelKind::ProMp, 2, 2, 2, 3, true), Dimension::Covariance, 0, 6),
+        (random_model(3, ModelKind::ProMp, 2, 2, 3, 2, false), Dimension::Joints, 2, 3),
     ];
     for (m, dimension, expected, found) in cases {
         assert_eq!(
             decode(&bytes_of::<f32>(&m)),
-            Err(DecodeError::DimensionMismatch {
-                dimension,
-                expected,
-                found
-            }),
+            Err(DecodeError::DimensionMismatch { dimension, expected, found }),
             "{dimension}"
         );
     }
     let wider = random_model(3, ModelKind::ProMp, 2, 2, 2, 4, false);
     assert_eq!(
         decode(&bytes_of::<f32>(&wider)),
-        Err(DecodeError::DimensionMismatch {
-            dimension: Dimension::Output,
-            expected: 6,
-            found: 8
-        })
+        Err(DecodeError::DimensionMismatch { dimension: Dimension::Output, expected: 6, found: 8 })
     );
     // Same W = 6 with another split into joints and basis functions.
     let mut split = random_model(3, ModelKind::ProMp, 2, 2, 1, 6, false);
     split.d = 1;
     assert_eq!(
         decode(&bytes_of::<f32>(&split)),
-        Err(DecodeError::DimensionMismatch {
-            dimension: Dimension::Joints,
-            expected: 2,
-            found: 1
-        })
+        Err(DecodeError::DimensionMismatch { dimension: Dimension::Joints, expected: 2, found: 1 })
     );
     let mut m = Box::new(ProMpModel::<f32, 2, 2, 3, 1, 6, 6, 0>::zeroed());
     m.decode_into(&bytes_of::<f32>(&split)).unwrap();
@@ -220,11 +158,7 @@ fn every_dimension_mismatch() {
     b[36..40].copy_from_slice(&2u32.to_le_bytes());
     assert_eq!(
         decode(&b),
-        Err(DecodeError::DimensionMismatch {
-            dimension: Dimension::Basis,
-            expected: 3,
-            found: 2
-        })
+        Err(DecodeError::DimensionMismatch { dimension: Dimension::Basis, expected: 3, found: 2 })
     );
     assert_eq!(read_header(&b), Err(DecodeError::InvalidDimensions));
 }
@@ -242,10 +176,7 @@ fn invalid_dimensions_reserved_and_payload_length() {
     b[40..44].copy_from_slice(&(len + 4).to_le_bytes());
     assert_eq!(
         decode(&b),
-        Err(DecodeError::PayloadLength {
-            expected: len as usize - 4,
-            found: len as usize + 4
-        })
+        Err(DecodeError::PayloadLength { expected: len as usize - 4, found: len as usize + 4 })
     );
 }
 
@@ -260,17 +191,11 @@ fn trailing_bytes() {
 fn bad_checksum() {
     let mut b = good();
     b[HEADER_LEN + 5] ^= 0x10;
-    assert!(matches!(
-        decode(&b),
-        Err(DecodeError::ChecksumMismatch { .. })
-    ));
+    assert!(matches!(decode(&b), Err(DecodeError::ChecksumMismatch { .. })));
     let mut b = good();
     let n = b.len();
     b[n - 1] ^= 1;
-    assert!(matches!(
-        decode(&b),
-        Err(DecodeError::ChecksumMismatch { .. })
-    ));
+    assert!(matches!(decode(&b), Err(DecodeError::ChecksumMismatch { .. })));
 }
 
 #[test]
@@ -303,11 +228,7 @@ fn non_finite_values() {
         for v in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
             assert_eq!(
                 decode(&patched(field, component, index, v)),
-                Err(DecodeError::Invalid(ModelError::NonFinite {
-                    field,
-                    component,
-                    index
-                })),
+                Err(DecodeError::Invalid(ModelError::NonFinite { field, component, index })),
                 "{field} {v}"
             );
         }
@@ -318,15 +239,11 @@ fn non_finite_values() {
 fn prior_rules() {
     assert_eq!(
         decode(&patched(Field::Prior, 0, 0, 0.0)),
-        Err(DecodeError::Invalid(ModelError::PriorNotPositive {
-            component: 0
-        }))
+        Err(DecodeError::Invalid(ModelError::PriorNotPositive { component: 0 }))
     );
     assert_eq!(
         decode(&patched(Field::Prior, 1, 0, -0.5)),
-        Err(DecodeError::Invalid(ModelError::PriorNotPositive {
-            component: 1
-        }))
+        Err(DecodeError::Invalid(ModelError::PriorNotPositive { component: 1 }))
     );
     let m = model();
     let sum = m.prior[0] as f32 as f64 + 0.9f64 as f32 as f64;
@@ -376,9 +293,7 @@ fn bounds_and_settings() {
     );
     assert_eq!(
         decode(&patched(Field::BasisWidth, 0, 0, 0.0)),
-        Err(DecodeError::Invalid(ModelError::InvalidSetting {
-            field: Field::BasisWidth
-        }))
+        Err(DecodeError::Invalid(ModelError::InvalidSetting { field: Field::BasisWidth }))
     );
     let m = model();
     let mut b = good();
@@ -387,9 +302,7 @@ fn bounds_and_settings() {
     fix_crc(&mut b);
     assert_eq!(
         decode(&b),
-        Err(DecodeError::Invalid(ModelError::InvalidSetting {
-            field: Field::Duration
-        }))
+        Err(DecodeError::Invalid(ModelError::InvalidSetting { field: Field::Duration }))
     );
 }
 
@@ -399,10 +312,7 @@ fn rejected_file_leaves_the_model_untouched() {
     m.decode_into(&good()).unwrap();
     let before = m.clone();
     // The bad value sits at the very end of the payload, after everything else was read.
-    assert!(
-        m.decode_into(&patched(Field::BasisCentres, 0, 2, f32::NAN))
-            .is_err()
-    );
+    assert!(m.decode_into(&patched(Field::BasisCentres, 0, 2, f32::NAN)).is_err());
     assert_eq!(*m, *before);
 }
 
@@ -429,24 +339,16 @@ fn encoder_refuses_what_the_decoder_rejects() {
     let m = model();
     assert_eq!(
         encode::<f32>(&m, &mut buf[..10]),
-        Err(EncodeError::BufferTooSmall {
-            needed: encoded_len::<f32>(&m).unwrap(),
-            available: 10
-        })
+        Err(EncodeError::BufferTooSmall { needed: encoded_len::<f32>(&m).unwrap(), available: 10 })
     );
     let mut m = model();
     m.d = 4;
-    assert_eq!(
-        encode::<f32>(&m, &mut buf),
-        Err(EncodeError::InvalidDimensions)
-    );
+    assert_eq!(encode::<f32>(&m, &mut buf), Err(EncodeError::InvalidDimensions));
     let mut m = model();
     m.duration = Some(0.0);
     assert_eq!(
         encode::<f32>(&m, &mut buf),
-        Err(EncodeError::Invalid(ModelError::InvalidSetting {
-            field: Field::Duration
-        }))
+        Err(EncodeError::Invalid(ModelError::InvalidSetting { field: Field::Duration }))
     );
 }
 

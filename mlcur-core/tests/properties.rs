@@ -50,7 +50,7 @@ proptest! {
     }
 
     #[test]
-    fn far_contexts_still_give_a_distribution(seed in any::<u64>(), scale in 1e3..1e12f64, dir in 0.0..6.28f64) {
+    fn far_contexts_still_give_a_distribution(seed in any::<u64>(), scale in 1e3..1e12f64, dir in 0.0..std::f64::consts::TAU) {
         let (_, m) = host(seed);
         let ctx = [scale * dir.cos(), scale * dir.sin()];
         let mut g = [0.0; 3];
@@ -128,12 +128,13 @@ proptest! {
         prop_assert_eq!(m.expert(2, 2, 7), r.expert[2][2][7]);
         prop_assert_eq!(m.promp().duration(), r.duration);
         // f32: decoded values are the f64 values rounded once.
-        let bytes32 = to_bytes::<f32>(&r);
-        let mut f = Box::new(Firmware::zeroed());
-        let r0 = RefModel { s: 0, ..r.clone() };
-        f.decode_into(&to_bytes::<f32>(&r0)).unwrap();
+        let mut f = Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 8>::zeroed());
+        f.decode_into(&to_bytes::<f32>(&r)).unwrap();
         prop_assert_eq!(f.expert(1, 0, 3), r.expert[1][0][3] as f32 as f64);
-        prop_assert!(bytes32.len() > 0);
+        prop_assert_eq!(
+            f.expert_covariance_cholesky(2, 5, 3),
+            r.cov_chol[2][5][3] as f32 as f64
+        );
     }
 
     #[test]
@@ -163,27 +164,14 @@ fn invalid_inputs_are_errors_not_nan() {
         Err(InputError::NonFiniteContext { index: 1 })
     );
     // Finite but beyond what the squared distance can represent.
-    assert_eq!(
-        m.mixture().gating(&[1e300, 1e300], &mut g),
-        Err(InputError::ContextOutOfRange)
-    );
+    assert_eq!(m.mixture().gating(&[1e300, 1e300], &mut g), Err(InputError::ContextOutOfRange));
     let w = [0.0; 8];
-    assert_eq!(
-        m.promp().state(f64::NAN, &w, Some(1.0)).err(),
-        Some(InputError::NonFinitePhase)
-    );
-    assert_eq!(
-        m.promp().state(0.5, &w, Some(0.0)).err(),
-        Some(InputError::InvalidDuration)
-    );
-    assert_eq!(
-        m.promp().state(0.5, &w, Some(-1.0)).err(),
-        Some(InputError::InvalidDuration)
-    );
+    assert_eq!(m.promp().state(f64::NAN, &w, Some(1.0)).err(), Some(InputError::NonFinitePhase));
+    assert_eq!(m.promp().state(0.5, &w, Some(0.0)).err(), Some(InputError::InvalidDuration));
+    assert_eq!(m.promp().state(0.5, &w, Some(-1.0)).err(), Some(InputError::InvalidDuration));
     let mut out = [0.0; 8];
     assert_eq!(
-        m.mixture()
-            .sample(&[0.0, 0.0], f64::NAN, &[0.0; 8], &mut out),
+        m.mixture().sample(&[0.0, 0.0], f64::NAN, &[0.0; 8], &mut out),
         Err(InputError::NonFiniteUniform)
     );
     let mut z = [0.0; 8];
@@ -194,20 +182,11 @@ fn invalid_inputs_are_errors_not_nan() {
     );
     assert_eq!(
         m.mixture().expert_mean(3, &[0.0, 0.0], &mut out),
-        Err(InputError::ComponentOutOfRange {
-            component: 3,
-            count: 3
-        })
+        Err(InputError::ComponentOutOfRange { component: 3, count: 3 })
     );
     // Phases outside [0, 1] are clamped.
-    let inside = m
-        .promp()
-        .state(1.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None)
-        .unwrap();
-    let outside = m
-        .promp()
-        .state(7.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None)
-        .unwrap();
+    let inside = m.promp().state(1.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None).unwrap();
+    let outside = m.promp().state(7.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None).unwrap();
     assert_eq!(inside, outside);
 }
 
@@ -230,9 +209,20 @@ fn trajectory_matches_step_by_step_and_reference() {
     let mut short = vec![[0.0; 2]; 3];
     assert_eq!(
         m.trajectory(&ctx, None, &mut pos, &mut short),
-        Err(InputError::LengthMismatch {
-            expected: 50,
-            found: 3
-        })
+        Err(InputError::LengthMismatch { expected: 50, found: 3 })
     );
+}
+
+#[test]
+fn ranked_components_follow_the_gating() {
+    let (r, m) = host(5);
+    for ctx in [[0.0, 0.0], [1.0, -2.0], [-3.0, 3.0]] {
+        let ranked = m.mixture().ranked(&ctx).unwrap();
+        assert_eq!(ranked.len(), 3);
+        let g = r.gating(&ctx);
+        let mut expected: Vec<usize> = (0..3).collect();
+        expected.sort_by(|&a, &b| g[b].total_cmp(&g[a]));
+        assert_eq!(ranked.iter().map(|x| x.0).collect::<Vec<_>>(), expected);
+        assert!(ranked.windows(2).all(|w| w[0].1 >= w[1].1));
+    }
 }

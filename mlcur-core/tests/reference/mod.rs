@@ -91,9 +91,7 @@ pub fn det(m: &[Vec<f64>]) -> f64 {
     let mut a = m.to_vec();
     let mut det = 1.0;
     for col in 0..n {
-        let piv = (col..n)
-            .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
-            .unwrap();
+        let piv = (col..n).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs())).unwrap();
         if a[piv][col] == 0.0 {
             return 0.0;
         }
@@ -129,9 +127,8 @@ impl RefModel {
 
     /// p(o|c) by the textbook formula (with a max shift so it does not underflow).
     pub fn gating(&self, ctx: &[f64]) -> Vec<f64> {
-        let logs: Vec<f64> = (0..self.k)
-            .map(|o| self.prior[o].ln() + self.context_log_density(o, ctx))
-            .collect();
+        let logs: Vec<f64> =
+            (0..self.k).map(|o| self.prior[o].ln() + self.context_log_density(o, ctx)).collect();
         let max = logs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let e: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
         let s: f64 = e.iter().sum();
@@ -152,20 +149,15 @@ impl RefModel {
 
     /// Basis values at z, straight from the definition.
     pub fn basis(&self, z: f64) -> Vec<f64> {
-        let raw: Vec<f64> = self
-            .centres
-            .iter()
-            .map(|c| (-(z - c) * (z - c) / (2.0 * self.width)).exp())
-            .collect();
+        let raw: Vec<f64> =
+            self.centres.iter().map(|c| (-(z - c) * (z - c) / (2.0 * self.width)).exp()).collect();
         let s: f64 = raw.iter().sum();
         raw.iter().map(|r| r / s).collect()
     }
 
     pub fn positions(&self, z: f64, weights: &[f64]) -> Vec<f64> {
         let phi = self.basis(z.clamp(0.0, 1.0));
-        (0..self.d)
-            .map(|j| (0..self.b).map(|b| phi[b] * weights[j * self.b + b]).sum())
-            .collect()
+        (0..self.d).map(|j| (0..self.b).map(|b| phi[b] * weights[j * self.b + b]).sum()).collect()
     }
 
     /// Sample given a component and standard normals: mean + L z.
@@ -185,10 +177,7 @@ pub struct Lcg(pub u64);
 
 impl Lcg {
     pub fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
     pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
@@ -228,11 +217,7 @@ pub fn random_model(
             })
             .collect()
     };
-    let (d, b) = if kind == ModelKind::Vector {
-        (0, 0)
-    } else {
-        (d, b)
-    };
+    let (d, b) = if kind == ModelKind::Vector { (0, 0) } else { (d, b) };
     RefModel {
         kind,
         k,
@@ -244,26 +229,14 @@ pub fn random_model(
         prior: raw.iter().map(|x| x / total).collect(),
         lower: vec![-3.0; c],
         upper: vec![3.0; c],
-        mean: (0..k)
-            .map(|_| (0..c).map(|_| r.range(-2.0, 2.0)).collect())
-            .collect(),
+        mean: (0..k).map(|_| (0..c).map(|_| r.range(-2.0, 2.0)).collect()).collect(),
         prec_chol: (0..k).map(|_| chol(&mut r, c)).collect(),
         expert: (0..k)
-            .map(|_| {
-                (0..=c)
-                    .map(|_| (0..w).map(|_| r.range(-2.0, 2.0)).collect())
-                    .collect()
-            })
+            .map(|_| (0..=c).map(|_| (0..w).map(|_| r.range(-2.0, 2.0)).collect()).collect())
             .collect(),
         cov_chol: (0..k).map(|_| chol(&mut r, s)).collect(),
         width: 0.02,
-        centres: (0..b)
-            .map(|i| -0.1 + 1.2 * i as f64 / (b.max(2) - 1) as f64)
-            .collect(),
-        duration: if kind == ModelKind::ProMp {
-            Some(1.5)
-        } else {
-            None
-        },
+        centres: (0..b).map(|i| -0.1 + 1.2 * i as f64 / (b.max(2) - 1) as f64).collect(),
+        duration: if kind == ModelKind::ProMp { Some(1.5) } else { None },
     }
 }

@@ -1,0 +1,38 @@
+//! Builds and runs the firmware checks and prints the figures BENCHMARKS.md reports: instructions
+//! per control step and per new context, peak stack, and the flash the core costs.
+
+use anyhow::Result;
+use mlcur_tests::qemu;
+
+fn main() -> Result<()> {
+    qemu::build()?;
+    let r = qemu::parse(&qemu::run("mlcur-firmware-check")?)?;
+    let probe = qemu::section_sizes("size")?;
+    let baseline = qemu::section_sizes("baseline")?;
+    let model = qemu::file_len(&qemu::model_file())?;
+    let code = qemu::flash(&probe) - model - qemu::flash(&baseline);
+    let ram = probe.get(".bss").copied().unwrap_or(0) + probe.get(".data").copied().unwrap_or(0);
+    println!(
+        "Panda-sized model K=12 C=4 D=7 B=20, f32, no expert covariance; Cortex-M4F (QEMU mps2-an386, -icount shift=0)"
+    );
+    println!();
+    println!("| figure | measured | target |");
+    println!("|---|---|---|");
+    println!(
+        "| instructions per control step (positions + velocities, 7 joints) | {} | <= 2,000 |",
+        r.instructions_per_step
+    );
+    println!(
+        "| instructions per new context (gating + expert mean) | {} | <= 10,000 |",
+        r.instructions_per_context
+    );
+    println!(
+        "| flash of mlcur-core code (no model, no formatting) | {} B ({:.1} KiB) | <= 16 KiB |",
+        code,
+        code as f64 / 1024.0
+    );
+    println!("| peak stack, decode | {} B | <= 8 KiB |", r.stack_decode);
+    println!("| peak stack, inference | {} B | <= 4 KiB |", r.stack_inference);
+    println!("| model file (flash) / decoded model (RAM, static) | {model} B / {ram} B | |");
+    Ok(())
+}

@@ -1,0 +1,46 @@
+//! The firmware check under QEMU agrees bit for bit with the host running the same f32 code.
+
+use mlcur_tests::qemu;
+
+type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
+
+#[test]
+fn firmware_output_is_bit_identical_to_the_host() {
+    qemu::build().unwrap();
+    let report = qemu::parse(&qemu::run("mlcur-firmware-check").unwrap()).unwrap();
+
+    let bytes = std::fs::read(qemu::model_file()).unwrap();
+    let mut model = Box::new(PandaModel::zeroed());
+    model.decode_into(&bytes).unwrap();
+
+    assert_eq!(report.contexts.len(), 4);
+    let mut compared = 0usize;
+    for (&i, ctx) in &report.contexts {
+        let ctx: [f32; 4] = ctx.as_slice().try_into().unwrap();
+        let mut gating = [0.0f32; 12];
+        let best = model.mixture().gating(&ctx, &mut gating).unwrap();
+        let (fw_best, fw_gating) = &report.gating[&i];
+        assert_eq!(*fw_best, best, "context {i}");
+        // Tolerance: 0 ulp. Both sides run the same code with IEEE single precision and libm's
+        // exp/log, and Rust never contracts a*b+c into an FMA, so every bit must agree.
+        assert_eq!(bits(fw_gating), bits(&gating), "gating of context {i}");
+        let mut w = [0.0f32; 140];
+        model.weights(&ctx, &mut w).unwrap();
+        assert_eq!(bits(&report.weights[&i]), bits(&w), "weights of context {i}");
+        for (t, s) in model.promp().steps(&w, None, 25).unwrap().enumerate() {
+            let (p, v) = &report.steps[&(i, t)];
+            assert_eq!(bits(p), bits(&s.position), "position, context {i} step {t}");
+            assert_eq!(bits(v), bits(&s.velocity), "velocity, context {i} step {t}");
+            compared += 14;
+        }
+        compared += 12 + 140;
+    }
+    assert_eq!(compared, 4 * (12 + 140 + 25 * 14));
+    // The counters ran (their targets are reported by `firmware-report`, see BENCHMARKS.md).
+    assert!(report.instructions_per_step > 0 && report.instructions_per_context > 0);
+    assert!(report.stack_decode > 0 && report.stack_inference > 0);
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}

@@ -1,0 +1,4 @@
+//! End-to-end tests across the crates (one test binary, one module per subject).
+
+mod firmware;
+mod golden;

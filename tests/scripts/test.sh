@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Every test of the project: formatting, lints, docs, the no_std build, unit/property/end-to-end
+# tests (including the firmware under QEMU), and the firmware figures. Installs what it needs.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+bash tests/scripts/setup.sh
+
+step() { printf '\n== %s\n' "$*"; }
+
+step "format"
+cargo fmt --all -- --check
+(cd tests/firmware && cargo fmt -- --check)
+
+step "clippy"
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+(cd tests/firmware && cargo clippy --release --quiet -- -D warnings)
+
+step "docs"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+
+step "mlcur-core builds for thumbv7em-none-eabihf (no_std)"
+cargo build -p mlcur-core --target thumbv7em-none-eabihf --release --quiet
+
+step "tests"
+cargo test --workspace --release
+
+step "firmware figures (BENCHMARKS.md)"
+cargo run --release --quiet -p mlcur-tests --bin firmware-report
