@@ -55,7 +55,7 @@ pub(crate) fn decode_checked<T: Real>(
     if header.scalar != T::TYPE {
         return Err(DecodeError::ScalarMismatch { expected: T::TYPE, found: header.scalar });
     }
-    let mut validator = Validator::<T>::new();
+    let mut validator = Validator::<T>::new(&header.dims);
     stream::<T>(&header, payload, &mut |slot, v| {
         validator.check(slot, v).map_err(DecodeError::from)
     })?;

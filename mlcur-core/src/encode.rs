@@ -36,7 +36,7 @@ pub fn encode<T: Real>(src: &impl ModelSource, out: &mut [u8]) -> Result<usize, 
     let mut ser = postcard::Serializer {
         output: postcard::ser_flavors::Slice::new(&mut rest[..payload_len]),
     };
-    let mut validator = Validator::<T>::new();
+    let mut validator = Validator::<T>::new(&dims);
     let written = for_each_slot(&dims, |slot| {
         let value = T::from_f64(value_of(src, &slot));
         let result = if slot.field == Field::Duration {

@@ -17,6 +17,8 @@ pub enum Field {
     ContextMean,
     /// Cholesky factor of the precision of a context Gaussian.
     ContextPrecision,
+    /// Softmax gating weights g_o (slopes, then bias).
+    GatingWeights,
     /// Expert matrix A_o (slopes and bias).
     ExpertMean,
     /// Cholesky factor of an expert covariance.
@@ -36,6 +38,7 @@ impl fmt::Display for Field {
             Field::ContextBounds => "context bounds",
             Field::ContextMean => "context mean",
             Field::ContextPrecision => "context precision Cholesky factor",
+            Field::GatingWeights => "softmax gating weights",
             Field::ExpertMean => "expert matrix",
             Field::ExpertCovariance => "expert covariance Cholesky factor",
             Field::BasisWidth => "basis width",
@@ -171,6 +174,11 @@ pub enum DecodeError {
         /// Value in the file.
         found: usize,
     },
+    /// The gating byte is not one this format defines.
+    UnknownGating {
+        /// The gating byte.
+        found: u8,
+    },
     /// The header's dimensions describe no valid model (K = 0, W = 0, S not 0 or W, W != D B,
     /// or a size that overflows).
     InvalidDimensions,
@@ -230,6 +238,7 @@ impl fmt::Display for DecodeError {
             DecodeError::DimensionMismatch { dimension, expected, found } => {
                 write!(f, "model file has {dimension} = {found}, expected {expected}")
             }
+            DecodeError::UnknownGating { found } => write!(f, "unknown gating kind {found}"),
             DecodeError::InvalidDimensions => {
                 f.write_str("header dimensions describe no valid model")
             }

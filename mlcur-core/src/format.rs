@@ -57,6 +57,43 @@ impl fmt::Display for ModelKind {
     }
 }
 
+/// How a model computes its gating p(o|c).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Gating {
+    /// ML-Cur's: a Gaussian context distribution p(c|o) per component and a prior p(o), inverted
+    /// by Bayes' rule.
+    Context,
+    /// The standard mixture of experts' (EM baseline): p(o|c) = softmax_o(g_o^T [c; 1]).
+    Softmax,
+}
+
+impl Gating {
+    const fn tag(self) -> u8 {
+        match self {
+            Gating::Context => 0,
+            Gating::Softmax => 1,
+        }
+    }
+
+    const fn from_tag(tag: u8) -> Option<Self> {
+        match tag {
+            0 => Some(Gating::Context),
+            1 => Some(Gating::Softmax),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for Gating {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Gating::Context => "context-Gaussian",
+            Gating::Softmax => "softmax",
+        })
+    }
+}
+
 /// A dimension of a model, named in errors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
@@ -93,6 +130,8 @@ impl fmt::Display for Dimension {
 pub struct Dims {
     /// Vector or ProMP model.
     pub kind: ModelKind,
+    /// How the gating is computed.
+    pub gating: Gating,
     /// K.
     pub components: usize,
     /// C.
@@ -132,15 +171,20 @@ impl Dims {
         let k = self.components;
         let c = self.context;
         let tri = |n: usize| n.checked_mul(n.checked_add(1)?).map(|x| x / 2);
-        let per_component = c
-            .checked_add(tri(c)?)?
+        let gating = match self.gating {
+            Gating::Context => c.checked_add(tri(c)?)?,
+            Gating::Softmax => c.checked_add(1)?,
+        };
+        let per_component = gating
             .checked_add(c.checked_add(1)?.checked_mul(self.output)?)?
             .checked_add(tri(self.covariance)?)?;
+        let prior = if self.gating == Gating::Context { k } else { 0 };
         let promp = match self.kind {
             ModelKind::Vector => 0,
             ModelKind::ProMp => self.basis.checked_add(1)?,
         };
-        k.checked_add(c.checked_mul(2)?)?
+        prior
+            .checked_add(c.checked_mul(2)?)?
             .checked_add(k.checked_mul(per_component)?)?
             .checked_add(promp)
     }
@@ -160,7 +204,8 @@ impl Dims {
         self.payload_len(scalar, has_duration)?.checked_add(HEADER_LEN + CHECKSUM_LEN)
     }
 
-    /// Compares against the dimensions a decoder was instantiated with.
+    /// Compares against the dimensions a decoder was instantiated with (the gating is stored in
+    /// the model, so either kind decodes into the same type).
     pub(crate) fn expect(&self, expected: &Dims) -> Result<(), DecodeError> {
         if self.kind != expected.kind {
             return Err(DecodeError::KindMismatch { expected: expected.kind, found: self.kind });
@@ -219,7 +264,8 @@ pub(crate) fn write_header(
     out[8..10].copy_from_slice(&VERSION.to_le_bytes());
     out[10] = scalar.tag();
     out[11] = dims.kind.tag();
-    // 12..16 reserved (zero).
+    out[12] = dims.gating.tag();
+    // 13..16 reserved (zero).
     let fields =
         [dims.components, dims.context, dims.output, dims.covariance, dims.joints, dims.basis];
     for (i, v) in fields.iter().enumerate() {
@@ -254,12 +300,15 @@ pub(crate) fn parse<'a>(
         .ok_or(DecodeError::UnknownScalarType { found: bytes[10] })?;
     let kind =
         ModelKind::from_tag(bytes[11]).ok_or(DecodeError::UnknownKind { found: bytes[11] })?;
-    if bytes[12..16] != [0; 4] {
+    let gating =
+        Gating::from_tag(bytes[12]).ok_or(DecodeError::UnknownGating { found: bytes[12] })?;
+    if bytes[13..16] != [0; 3] {
         return Err(DecodeError::ReservedNotZero);
     }
     let dim = |i: usize| u32_at(bytes, 16 + 4 * i) as usize;
     let dims = Dims {
         kind,
+        gating,
         components: dim(0),
         context: dim(1),
         output: dim(2),
@@ -321,22 +370,31 @@ pub struct Slot {
 /// optional duration (a postcard `Option`). This is the single definition of the payload layout.
 pub fn for_each_slot<E>(dims: &Dims, mut f: impl FnMut(Slot) -> Result<(), E>) -> Result<(), E> {
     let slot = |field, component, index, row, col| Slot { field, component, index, row, col };
-    for o in 0..dims.components {
-        f(slot(Field::Prior, o, 0, 0, 0))?;
+    let context_gating = dims.gating == Gating::Context;
+    if context_gating {
+        for o in 0..dims.components {
+            f(slot(Field::Prior, o, 0, 0, 0))?;
+        }
     }
     for i in 0..dims.context {
         f(slot(Field::ContextBounds, 0, 2 * i, i, 0))?;
         f(slot(Field::ContextBounds, 0, 2 * i + 1, i, 1))?;
     }
     for o in 0..dims.components {
-        for i in 0..dims.context {
-            f(slot(Field::ContextMean, o, i, i, 0))?;
-        }
-        let mut index = 0;
-        for r in 0..dims.context {
-            for c in 0..=r {
-                f(slot(Field::ContextPrecision, o, index, r, c))?;
-                index += 1;
+        if context_gating {
+            for i in 0..dims.context {
+                f(slot(Field::ContextMean, o, i, i, 0))?;
+            }
+            let mut index = 0;
+            for r in 0..dims.context {
+                for c in 0..=r {
+                    f(slot(Field::ContextPrecision, o, index, r, c))?;
+                    index += 1;
+                }
+            }
+        } else {
+            for i in 0..=dims.context {
+                f(slot(Field::GatingWeights, o, i, i, 0))?;
             }
         }
         let mut index = 0;
@@ -370,11 +428,12 @@ pub fn for_each_slot<E>(dims: &Dims, mut f: impl FnMut(Slot) -> Result<(), E>) -
 pub(crate) struct Validator<T> {
     prior_sum: f64,
     lower: T,
+    gating: Gating,
 }
 
 impl<T: Real> Validator<T> {
-    pub(crate) fn new() -> Self {
-        Validator { prior_sum: 0.0, lower: T::ZERO }
+    pub(crate) fn new(dims: &Dims) -> Self {
+        Validator { prior_sum: 0.0, lower: T::ZERO, gating: dims.gating }
     }
 
     pub(crate) fn check(&mut self, slot: &Slot, value: T) -> Result<(), ModelError> {
@@ -407,12 +466,16 @@ impl<T: Real> Validator<T> {
                     return Err(ModelError::InvalidSetting { field });
                 }
             }
-            Field::ContextMean | Field::ExpertMean | Field::BasisCentres => {}
+            Field::ContextMean | Field::ExpertMean | Field::BasisCentres | Field::GatingWeights => {
+            }
         }
         Ok(())
     }
 
     pub(crate) fn finish(&self) -> Result<(), ModelError> {
+        if self.gating != Gating::Context {
+            return Ok(());
+        }
         let tolerance = T::PRIOR_TOLERANCE.to_f64();
         if (self.prior_sum - 1.0).abs() > tolerance {
             return Err(ModelError::PriorNotNormalised { sum: self.prior_sum });

@@ -20,14 +20,14 @@
 //! compile time.
 //!
 //! ```
-//! use mlcur_core::{Dims, ModelKind, ModelSource, ProMpModel, encode, encoded_len};
+//! use mlcur_core::{Dims, Gating, ModelKind, ModelSource, ProMpModel, encode, encoded_len};
 //!
 //! // A one-component ProMP model (1-D context, 1 joint, 2 basis functions) from any source; the
 //! // trainer implements `ModelSource` for its own models.
 //! struct Tiny;
 //! impl ModelSource for Tiny {
 //!     fn dims(&self) -> Dims {
-//!         Dims { kind: ModelKind::ProMp, components: 1, context: 1, output: 2, covariance: 0, joints: 1, basis: 2 }
+//!         Dims { kind: ModelKind::ProMp, gating: Gating::Context, components: 1, context: 1, output: 2, covariance: 0, joints: 1, basis: 2 }
 //!     }
 //!     fn prior(&self, _: usize) -> f64 { 1.0 }
 //!     fn context_bounds(&self, _: usize) -> (f64, f64) { (-1.0, 1.0) }
@@ -76,7 +76,7 @@ pub use basis::Basis;
 pub use decode::{read, read_f64, read_header};
 pub use encode::{encode, encoded_len};
 pub use error::{DecodeError, EncodeError, Field, InputError, ModelError};
-pub use format::{Dimension, Dims, Header, ModelKind, Slot};
+pub use format::{Dimension, Dims, Gating, Header, ModelKind, Slot};
 pub use mixture::{Mixture, argmax};
 pub use model::ProMpModel;
 pub use promp::{ProMp, State, Steps};

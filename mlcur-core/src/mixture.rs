@@ -36,6 +36,10 @@ pub struct Mixture<
     pub(crate) expert: [SMatrix<T, C1, W>; K],
     /// Lower Cholesky factor of the expert covariance S_o (S = W), or nothing (S = 0).
     pub(crate) expert_covariance: [SMatrix<T, S, S>; K],
+    /// Softmax gating weights g_o (slopes, then bias); used when `softmax` is set.
+    pub(crate) gating_weights: [[T; C1]; K],
+    /// Softmax gating (an EM-trained standard mixture of experts) instead of context Gaussians.
+    pub(crate) softmax: bool,
 }
 
 /// Index of the largest value; ties go to the lowest index.
@@ -78,6 +82,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             expert_covariance: [SMatrix::from_array_storage(nalgebra::ArrayStorage(
                 [[T::ZERO; S]; S],
             )); K],
+            gating_weights: [[T::ZERO; C1]; K],
+            softmax: false,
         }
     }
 
@@ -86,10 +92,14 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         S > 0
     }
 
-    /// Prior p(o).
-    pub fn prior(&self, o: usize) -> Result<T, InputError> {
-        let o = check_component::<K>(o)?;
-        Ok(self.prior[o])
+    /// How this model computes its gating.
+    pub fn gating_kind(&self) -> crate::format::Gating {
+        if self.softmax { crate::format::Gating::Softmax } else { crate::format::Gating::Context }
+    }
+
+    /// Prior p(o); `None` for softmax-gated models (they have none) or `o` >= K.
+    pub fn prior(&self, o: usize) -> Option<T> {
+        if self.softmax { None } else { self.prior.get(o).copied() }
     }
 
     /// Range of the training contexts, per dimension: (lower, upper).
@@ -141,7 +151,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         Ok(&self.expert_covariance[check_component::<K>(o)?])
     }
 
-    /// ln p(c|o) + ln p(o) for every component, -inf where the likelihood underflows.
+    /// Unnormalised log gating: ln p(c|o) + ln p(o) (context gating) or g_o^T [c; 1] (softmax),
+    /// a very negative number where the value overflows. Returns the maximum.
     fn joint_log(&self, context: &[T; C], out: &mut [T; K]) -> Result<T, InputError> {
         for (index, c) in context.iter().enumerate() {
             if !c.is_finite() {
@@ -151,23 +162,18 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         let mut max = -T::MAX;
         let mut any = false;
         for o in 0..K {
-            let mut diff = [T::ZERO; C];
-            for ((d, &c), &m) in diff.iter_mut().zip(context).zip(&self.context_mean[o]) {
-                *d = c - m;
-            }
-            // q = |L^T d|^2; column j of L holds rows j..C below the diagonal.
-            let l = self.context_precision[o].as_slice();
-            let mut q = T::ZERO;
-            for j in 0..C {
-                let mut y = T::ZERO;
-                for (&lij, &di) in l[j * C + j..(j + 1) * C].iter().zip(&diff[j..]) {
-                    y += lij * di;
+            let v = if self.softmax {
+                let g = &self.gating_weights[o];
+                let mut v = g[C];
+                for (&gi, &c) in g.iter().zip(context) {
+                    v += gi * c;
                 }
-                q += y * y;
-            }
-            let v = self.log_prior[o] + self.context_log_norm[o] - T::HALF * q;
+                v
+            } else {
+                self.context_log_joint(o, context)
+            };
             // A finite context with a finite model only fails to give a finite value by overflow:
-            // the component is infinitely far away.
+            // the component is infinitely far away (or infinitely unlikely).
             if v.is_finite() {
                 out[o] = v;
                 any = true;
@@ -179,6 +185,26 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             }
         }
         if any { Ok(max) } else { Err(InputError::ContextOutOfRange) }
+    }
+
+    /// ln p(c|o) + ln p(o).
+    #[inline]
+    fn context_log_joint(&self, o: usize, context: &[T; C]) -> T {
+        let mut diff = [T::ZERO; C];
+        for ((d, &c), &m) in diff.iter_mut().zip(context).zip(&self.context_mean[o]) {
+            *d = c - m;
+        }
+        // q = |L^T d|^2; column j of L holds rows j..C below the diagonal.
+        let l = self.context_precision[o].as_slice();
+        let mut q = T::ZERO;
+        for j in 0..C {
+            let mut y = T::ZERO;
+            for (&lij, &di) in l[j * C + j..(j + 1) * C].iter().zip(&diff[j..]) {
+                y += lij * di;
+            }
+            q += y * y;
+        }
+        self.log_prior[o] + self.context_log_norm[o] - T::HALF * q
     }
 
     /// Gating p(o|c) into `gating`, with a log-sum-exp per context: a context far from every

@@ -5,7 +5,7 @@ use nalgebra::SMatrix;
 
 use crate::decode::decode_checked;
 use crate::error::{DecodeError, Field, InputError};
-use crate::format::{Dims, ModelKind, Slot};
+use crate::format::{Dims, Gating, ModelKind, Slot};
 use crate::mixture::Mixture;
 use crate::promp::ProMp;
 use crate::real::Real;
@@ -33,6 +33,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     pub const fn dims() -> Dims {
         Dims {
             kind: ModelKind::Vector,
+            gating: Gating::Context,
             components: K,
             context: C,
             output: W,
@@ -54,14 +55,14 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         let () = Self::SHAPE;
         // The closure only runs once every check has passed.
         let mut started = false;
-        decode_checked::<T>(bytes, Some(&Self::dims()), |slot, v| {
+        let header = decode_checked::<T>(bytes, Some(&Self::dims()), |slot, v| {
             if !started {
                 started = true;
                 self.clear_factors();
             }
             self.store(slot, v);
         })?;
-        self.derive();
+        self.derive(header.dims.gating);
         Ok(())
     }
 
@@ -111,14 +112,26 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                     set(m, row, col, v);
                 }
             }
+            Field::GatingWeights => {
+                if let Some(x) = self.gating_weights.get_mut(o).and_then(|g| g.get_mut(row)) {
+                    *x = v;
+                }
+            }
             Field::BasisWidth | Field::BasisCentres | Field::Duration => {}
         }
     }
 
     /// Computes what evaluation needs from the stored values: ln p(o) and the log-normalisers.
-    fn derive(&mut self) {
+    fn derive(&mut self, gating: Gating) {
+        self.softmax = gating == Gating::Softmax;
         let half_c = T::HALF * T::from_usize(C);
         for o in 0..K {
+            if self.softmax {
+                // Not used by softmax gating; keep them inert.
+                self.log_prior[o] = T::ZERO;
+                self.context_log_norm[o] = T::ZERO;
+                continue;
+            }
             self.log_prior[o] = self.prior[o].ln();
             let mut log_det = T::ZERO;
             for i in 0..C {
@@ -133,10 +146,13 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     ModelSource for Mixture<T, K, C, C1, W, S>
 {
     fn dims(&self) -> Dims {
-        Self::dims()
+        Dims { gating: self.gating_kind(), ..Self::dims() }
     }
     fn prior(&self, o: usize) -> f64 {
         self.prior.get(o).map_or(0.0, |x| x.to_f64())
+    }
+    fn gating_weight(&self, o: usize, input: usize) -> f64 {
+        self.gating_weights.get(o).and_then(|g| g.get(input)).map_or(0.0, |x| x.to_f64())
     }
     fn context_bounds(&self, dim: usize) -> (f64, f64) {
         let lo = self.context_lower.get(dim).map_or(0.0, |x| x.to_f64());
@@ -198,6 +214,7 @@ impl<
     pub const fn dims() -> Dims {
         Dims {
             kind: ModelKind::ProMp,
+            gating: Gating::Context,
             components: K,
             context: C,
             output: W,
@@ -215,7 +232,7 @@ impl<
         let mut started = false;
         let mixture = &mut self.mixture;
         let promp = &mut self.promp;
-        decode_checked::<T>(bytes, Some(&Self::dims()), |slot, v| {
+        let header = decode_checked::<T>(bytes, Some(&Self::dims()), |slot, v| {
             if !started {
                 started = true;
                 mixture.clear_factors();
@@ -232,7 +249,7 @@ impl<
                 _ => mixture.store(slot, v),
             }
         })?;
-        mixture.derive();
+        mixture.derive(header.dims.gating);
         promp.basis.derive();
         Ok(())
     }
@@ -280,10 +297,13 @@ impl<
 > ModelSource for ProMpModel<T, K, C, C1, D, B, W, S>
 {
     fn dims(&self) -> Dims {
-        Self::dims()
+        Dims { gating: self.mixture.gating_kind(), ..Self::dims() }
     }
     fn prior(&self, o: usize) -> f64 {
-        self.mixture.prior(o).map_or(0.0, |x| x.to_f64())
+        ModelSource::prior(&self.mixture, o)
+    }
+    fn gating_weight(&self, o: usize, input: usize) -> f64 {
+        ModelSource::gating_weight(&self.mixture, o, input)
     }
     fn context_bounds(&self, dim: usize) -> (f64, f64) {
         ModelSource::context_bounds(&self.mixture, dim)

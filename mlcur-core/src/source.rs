@@ -10,7 +10,7 @@ use crate::format::{Dims, Slot};
 pub trait ModelSource {
     /// The model's dimensions.
     fn dims(&self) -> Dims;
-    /// p(o).
+    /// p(o) (only asked for context-gated models).
     fn prior(&self, o: usize) -> f64;
     /// Training range of context dimension `dim`: (lower, upper).
     fn context_bounds(&self, dim: usize) -> (f64, f64);
@@ -18,6 +18,12 @@ pub trait ModelSource {
     fn context_mean(&self, o: usize, i: usize) -> f64;
     /// Entry (row, col) of the lower Cholesky factor of the precision of p(c|o).
     fn context_precision_cholesky(&self, o: usize, row: usize, col: usize) -> f64;
+    /// Softmax gating weight of component `o` for input `input` (C = the bias); only asked for
+    /// softmax-gated models.
+    fn gating_weight(&self, o: usize, input: usize) -> f64 {
+        let _ = (o, input);
+        0.0
+    }
     /// Entry of A_o: coefficient of input `input` (C = the bias) for output `output`.
     fn expert(&self, o: usize, input: usize, output: usize) -> f64;
     /// Entry (row, col) of the lower Cholesky factor of the expert covariance (only when S > 0).
@@ -51,6 +57,7 @@ pub(crate) fn value_of(src: &impl ModelSource, slot: &Slot) -> f64 {
         }
         Field::ContextMean => src.context_mean(o, row),
         Field::ContextPrecision => src.context_precision_cholesky(o, row, col),
+        Field::GatingWeights => src.gating_weight(o, row),
         Field::ExpertMean => src.expert(o, row, col),
         Field::ExpertCovariance => src.expert_covariance_cholesky(o, row, col),
         Field::BasisWidth => src.basis_width(),

@@ -172,6 +172,9 @@ fn invalid_dimensions_reserved_and_payload_length() {
     b[13] = 1;
     assert_eq!(decode(&b), Err(DecodeError::ReservedNotZero));
     let mut b = good();
+    b[12] = 9;
+    assert_eq!(decode(&b), Err(DecodeError::UnknownGating { found: 9 }));
+    let mut b = good();
     let len = u32::from_le_bytes(b[40..44].try_into().unwrap());
     b[40..44].copy_from_slice(&(len + 4).to_le_bytes());
     assert_eq!(

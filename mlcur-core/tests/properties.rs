@@ -50,6 +50,23 @@ proptest! {
     }
 
     #[test]
+    fn softmax_gating_matches_reference(seed in any::<u64>(), c0 in -40.0..40.0f64, c1 in -40.0..40.0f64) {
+        let r = RefModel { gating: mlcur_core::Gating::Softmax, ..random_model(seed, ModelKind::ProMp, 3, 2, 2, 4, true) };
+        let mut m = Box::new(Host::zeroed());
+        m.decode_into(&to_bytes::<f64>(&r)).unwrap();
+        prop_assert_eq!(m.mixture().gating_kind(), mlcur_core::Gating::Softmax);
+        prop_assert_eq!(m.mixture().prior(0), None);
+        let mut g = [0.0; 3];
+        m.mixture().gating(&[c0, c1], &mut g).unwrap();
+        let expected = r.gating(&[c0, c1]);
+        for o in 0..3 {
+            prop_assert!(rel_close(g[o], expected[o], 1e-9), "{g:?} vs {expected:?}");
+        }
+        // Round trip keeps the gating kind and weights.
+        prop_assert_eq!(to_bytes::<f64>(&*m), to_bytes::<f64>(&r));
+    }
+
+    #[test]
     fn far_contexts_still_give_a_distribution(seed in any::<u64>(), scale in 1e3..1e12f64, dir in 0.0..std::f64::consts::TAU) {
         let (_, m) = host(seed);
         let ctx = [scale * dir.cos(), scale * dir.sin()];
@@ -124,7 +141,7 @@ proptest! {
         m.decode_into(&bytes).unwrap();
         // Every value survives, and re-encoding the decoded model gives the same bytes.
         prop_assert_eq!(to_bytes::<f64>(&*m), bytes.clone());
-        prop_assert_eq!(m.prior(1), r.prior[1]);
+        prop_assert_eq!(ModelSource::prior(&*m, 1), r.prior[1]);
         prop_assert_eq!(m.expert(2, 2, 7), r.expert[2][2][7]);
         prop_assert_eq!(m.promp().duration(), r.duration);
         // f32: decoded values are the f64 values rounded once.

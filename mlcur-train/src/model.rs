@@ -64,6 +64,7 @@ impl ModelSource for MixtureModel {
         };
         Dims {
             kind,
+            gating: mlcur_core::Gating::Context,
             components: self.components.len(),
             context: self.context_dim,
             output: self.output_dim,

@@ -3,12 +3,15 @@
 //! so agreement with the crate checks the crate's factor-based shortcuts.
 #![allow(dead_code)]
 
-use mlcur_core::{Dims, ModelKind, ModelSource};
+use mlcur_core::{Dims, Gating, ModelKind, ModelSource};
 
 /// A model with run-time sizes; every value explicit.
 #[derive(Debug, Clone)]
 pub struct RefModel {
     pub kind: ModelKind,
+    pub gating: Gating,
+    /// Softmax gating weights [o][input], input c = bias (softmax gating only).
+    pub gate_w: Vec<Vec<f64>>,
     pub k: usize,
     pub c: usize,
     pub w: usize,
@@ -34,6 +37,7 @@ impl ModelSource for RefModel {
     fn dims(&self) -> Dims {
         Dims {
             kind: self.kind,
+            gating: self.gating,
             components: self.k,
             context: self.c,
             output: self.w,
@@ -56,6 +60,9 @@ impl ModelSource for RefModel {
     }
     fn expert(&self, o: usize, input: usize, output: usize) -> f64 {
         self.expert[o][input][output]
+    }
+    fn gating_weight(&self, o: usize, input: usize) -> f64 {
+        self.gate_w[o][input]
     }
     fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
         self.cov_chol[o][row][col]
@@ -127,8 +134,15 @@ impl RefModel {
 
     /// p(o|c) by the textbook formula (with a max shift so it does not underflow).
     pub fn gating(&self, ctx: &[f64]) -> Vec<f64> {
-        let logs: Vec<f64> =
-            (0..self.k).map(|o| self.prior[o].ln() + self.context_log_density(o, ctx)).collect();
+        let logs: Vec<f64> = (0..self.k)
+            .map(|o| match self.gating {
+                Gating::Softmax => {
+                    self.gate_w[o][self.c]
+                        + (0..self.c).map(|i| self.gate_w[o][i] * ctx[i]).sum::<f64>()
+                }
+                _ => self.prior[o].ln() + self.context_log_density(o, ctx),
+            })
+            .collect();
         let max = logs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let e: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
         let s: f64 = e.iter().sum();
@@ -220,6 +234,7 @@ pub fn random_model(
     let (d, b) = if kind == ModelKind::Vector { (0, 0) } else { (d, b) };
     RefModel {
         kind,
+        gating: Gating::Context,
         k,
         c,
         w,
@@ -238,5 +253,6 @@ pub fn random_model(
         width: 0.02,
         centres: (0..b).map(|i| -0.1 + 1.2 * i as f64 / (b.max(2) - 1) as f64).collect(),
         duration: if kind == ModelKind::ProMp { Some(1.5) } else { None },
+        gate_w: (0..k).map(|_| (0..=c).map(|_| r.range(-2.0, 2.0)).collect()).collect(),
     }
 }
