@@ -1,8 +1,8 @@
-//! Errors of the trainer library.
+//! Errors of the trainer library. Each names what is wrong and, where it helps, how to fix it.
 
 use std::path::PathBuf;
 
-/// Everything that can go wrong in `mlcur-train`, each naming what to fix.
+/// Everything that can go wrong in `mlcur-train`.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrainError {
@@ -14,6 +14,14 @@ pub enum TrainError {
         /// The OS error.
         #[source]
         source: std::io::Error,
+    },
+    /// A data file is malformed or holds values the trainer cannot use.
+    #[error("{path}: {message}")]
+    Data {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the array and row where there is one.
+        message: String,
     },
     /// A model file was rejected by the decoder.
     #[error("{path}: {source}")]
@@ -35,4 +43,20 @@ pub enum TrainError {
         /// What is wrong.
         reason: String,
     },
+    /// The data cannot support the requested fit (too few samples, a degenerate dimension, ...).
+    #[error("{0}")]
+    Infeasible(String),
+    /// Inputs of the wrong shape for a model.
+    #[error("shape mismatch: {0}")]
+    Shape(String),
+}
+
+impl TrainError {
+    pub(crate) fn data(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        TrainError::Data { path: path.into(), message: message.into() }
+    }
+
+    pub(crate) fn param(name: &'static str, reason: impl Into<String>) -> Self {
+        TrainError::InvalidParameter { name, reason: reason.into() }
+    }
 }

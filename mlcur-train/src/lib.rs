@@ -1,12 +1,44 @@
 //! `mlcur-train`: the workstation side of mlcur. Reads demonstrations, fits ProMPs, trains ML-Cur
 //! and its baselines, and writes model files through `mlcur-core`'s encoder.
 //!
-//! This first version holds the trainer's model type, its file I/O and seeded synthetic models;
-//! the learners follow.
+//! ```
+//! use faer::Mat;
+//! use mlcur_train::{MlCurParams, SampleSet, mlcur};
+//!
+//! // Two modes for the same contexts: w = 2 c + 1 (70%) and w = -2 c - 1 (30%).
+//! let n = 200;
+//! let c = Mat::from_fn(n, 1, |i, _| (i % 50) as f64 / 50.0);
+//! let w = Mat::from_fn(n, 1, |i, _| if i % 10 < 7 { 2.0 * c[(i, 0)] + 1.0 } else { -2.0 * c[(i, 0)] - 1.0 });
+//! let data = SampleSet::new(c, w, "example".as_ref())?;
+//! let fit = mlcur::fit(&data, &MlCurParams::new(2).seed(1).check()?)?;
+//! assert_eq!(fit.model.components(), 2);
+//! assert!(fit.report.n_iter > 0);
+//! # Ok::<(), mlcur_train::TrainError>(())
+//! ```
 
+mod component;
+pub mod data;
+mod dual;
+pub mod em;
 mod error;
+mod export;
+mod init;
+pub mod knn;
+mod linalg;
+pub mod mlcur;
 mod model;
+mod params;
+pub mod promp_fit;
+mod report;
 pub mod synthetic;
 
+pub use data::{Demonstration, SampleSet};
+pub use dual::{ALPHA_MAX, ALPHA_MIN, AlphaSolution};
 pub use error::TrainError;
-pub use model::{Component, MixtureModel, ProMpSettings, write_atomically};
+pub use linalg::log_sum_exp;
+pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings, write_atomically};
+pub use params::{
+    Ablation, Alpha, CommonParams, EffectiveSamples, EmParams, EmValidParams, Init, MlCurParams,
+    MlCurValidParams, Overcommit,
+};
+pub use report::{FitReport, Iteration};

@@ -1,27 +1,45 @@
 //! The trainer's model: run-time sizes, f64, heap. It is written and read through `mlcur-core`'s
-//! encoder and reader, so the file format has one definition.
+//! encoder and reader, so the file format has one definition; its predictions are computed here
+//! in batch form and cross-checked against `mlcur-core` by the end-to-end tests.
 
 use std::io::Write;
 use std::path::Path;
 
 use faer::Mat;
-use mlcur_core::{Dims, Field, ModelKind, ModelSource, ScalarType, Slot};
+use mlcur_core::{Dims, Field, Gating, ModelKind, ModelSource, ScalarType, Slot};
+use rand::RngExt;
 
 use crate::error::TrainError;
+use crate::linalg::{
+    LN_2PI, design, gaussian_log_density_rows, half_log_det, log_sum_exp, residuals,
+};
 
-/// One mixture component: its context Gaussian and its linear-Gaussian expert.
+/// How a model computes p(o|c).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Component {
-    /// p(o).
-    pub prior: f64,
-    /// Mean of p(c|o), length C.
-    pub context_mean: Vec<f64>,
-    /// Lower Cholesky factor L of the precision of p(c|o) (C x C, precision = L L^T).
-    pub context_precision_cholesky: Mat<f64>,
-    /// A_o, (C + 1) x W: row i < C holds the slopes of context entry i, row C the bias.
-    pub expert: Mat<f64>,
-    /// Lower Cholesky factor of the expert covariance (W x W), if stored.
-    pub expert_covariance_cholesky: Option<Mat<f64>>,
+pub enum GatingModel {
+    /// ML-Cur: a Gaussian p(c|o) per component and a prior p(o).
+    Context {
+        /// p(o).
+        prior: Vec<f64>,
+        /// Means of p(c|o) (K of them, C each).
+        means: Vec<Vec<f64>>,
+        /// Lower Cholesky factors L of the precisions (precision = L L^T).
+        precision_cholesky: Vec<Mat<f64>>,
+    },
+    /// Standard mixture of experts: p(o|c) = softmax(G [c; 1]); G is K x (C + 1).
+    Softmax {
+        /// Gating weights, one row per component (slopes, then bias).
+        weights: Mat<f64>,
+    },
+}
+
+/// A linear-Gaussian expert p(w|c) = N(A^T [c; 1], S).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expert {
+    /// A, (C + 1) x W: row i < C holds the slopes of context entry i, row C the bias.
+    pub matrix: Mat<f64>,
+    /// Lower Cholesky factor of S (W x W), if stored.
+    pub covariance_cholesky: Option<Mat<f64>>,
 }
 
 /// ProMP settings of a model over ProMP weights.
@@ -37,7 +55,7 @@ pub struct ProMpSettings {
     pub duration: Option<f64>,
 }
 
-/// A trained mixture of linear experts.
+/// A mixture of linear experts, as trained and as stored in a model file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MixtureModel {
     /// Context dimension C.
@@ -46,26 +64,32 @@ pub struct MixtureModel {
     pub output_dim: usize,
     /// Per-dimension range of the training contexts.
     pub context_bounds: Vec<(f64, f64)>,
-    /// The components.
-    pub components: Vec<Component>,
+    /// The gating.
+    pub gating: GatingModel,
+    /// The experts, one per component.
+    pub experts: Vec<Expert>,
     /// ProMP settings, for models over ProMP weights.
     pub promp: Option<ProMpSettings>,
 }
 
 impl ModelSource for MixtureModel {
     fn dims(&self) -> Dims {
-        let covariance = match self.components.first() {
-            Some(c) if c.expert_covariance_cholesky.is_some() => self.output_dim,
+        let covariance = match self.experts.first() {
+            Some(e) if e.covariance_cholesky.is_some() => self.output_dim,
             _ => 0,
         };
         let (kind, joints, basis) = match &self.promp {
             Some(p) => (ModelKind::ProMp, p.joints, p.centres.len()),
             None => (ModelKind::Vector, 0, 0),
         };
+        let gating = match self.gating {
+            GatingModel::Context { .. } => Gating::Context,
+            GatingModel::Softmax { .. } => Gating::Softmax,
+        };
         Dims {
             kind,
-            gating: mlcur_core::Gating::Context,
-            components: self.components.len(),
+            gating,
+            components: self.experts.len(),
             context: self.context_dim,
             output: self.output_dim,
             covariance,
@@ -74,22 +98,37 @@ impl ModelSource for MixtureModel {
         }
     }
     fn prior(&self, o: usize) -> f64 {
-        self.components[o].prior
+        match &self.gating {
+            GatingModel::Context { prior, .. } => prior[o],
+            GatingModel::Softmax { .. } => 0.0,
+        }
     }
     fn context_bounds(&self, dim: usize) -> (f64, f64) {
         self.context_bounds[dim]
     }
     fn context_mean(&self, o: usize, i: usize) -> f64 {
-        self.components[o].context_mean[i]
+        match &self.gating {
+            GatingModel::Context { means, .. } => means[o][i],
+            GatingModel::Softmax { .. } => 0.0,
+        }
     }
     fn context_precision_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
-        self.components[o].context_precision_cholesky[(row, col)]
+        match &self.gating {
+            GatingModel::Context { precision_cholesky, .. } => precision_cholesky[o][(row, col)],
+            GatingModel::Softmax { .. } => 0.0,
+        }
+    }
+    fn gating_weight(&self, o: usize, input: usize) -> f64 {
+        match &self.gating {
+            GatingModel::Softmax { weights } => weights[(o, input)],
+            GatingModel::Context { .. } => 0.0,
+        }
     }
     fn expert(&self, o: usize, input: usize, output: usize) -> f64 {
-        self.components[o].expert[(input, output)]
+        self.experts[o].matrix[(input, output)]
     }
     fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
-        self.components[o].expert_covariance_cholesky.as_ref().map_or(0.0, |l| l[(row, col)])
+        self.experts[o].covariance_cholesky.as_ref().map_or(0.0, |l| l[(row, col)])
     }
     fn basis_width(&self) -> f64 {
         self.promp.as_ref().map_or(0.0, |p| p.width)
@@ -103,6 +142,107 @@ impl ModelSource for MixtureModel {
 }
 
 impl MixtureModel {
+    /// Number of components K.
+    pub fn components(&self) -> usize {
+        self.experts.len()
+    }
+
+    /// ln p(o|c) for every component (one log-sum-exp per context).
+    pub fn log_gating(&self, context: &[f64]) -> Vec<f64> {
+        let c = self.context_dim;
+        let logits: Vec<f64> = match &self.gating {
+            GatingModel::Context { prior, means, precision_cholesky } => (0..self.components())
+                .map(|o| {
+                    let l = &precision_cholesky[o];
+                    let d: Vec<f64> = (0..c).map(|i| context[i] - means[o][i]).collect();
+                    let q: f64 =
+                        (0..c).map(|j| (j..c).map(|i| l[(i, j)] * d[i]).sum::<f64>().powi(2)).sum();
+                    prior[o].ln() + half_log_det(l.as_ref()) - 0.5 * c as f64 * LN_2PI - 0.5 * q
+                })
+                .collect(),
+            GatingModel::Softmax { weights } => (0..self.components())
+                .map(|o| {
+                    weights[(o, c)] + (0..c).map(|i| weights[(o, i)] * context[i]).sum::<f64>()
+                })
+                .collect(),
+        };
+        let logits: Vec<f64> =
+            logits.iter().map(|v| if v.is_finite() { *v } else { -f64::MAX }).collect();
+        let z = log_sum_exp(&logits);
+        logits.iter().map(|v| v - z).collect()
+    }
+
+    /// Expert mean A_o^T [c; 1].
+    pub fn expert_mean(&self, o: usize, context: &[f64]) -> Vec<f64> {
+        let a = &self.experts[o].matrix;
+        let c = self.context_dim;
+        (0..self.output_dim)
+            .map(|j| a[(c, j)] + (0..c).map(|i| a[(i, j)] * context[i]).sum::<f64>())
+            .collect()
+    }
+
+    /// Mode prediction: the mean of the most likely component, and that component.
+    pub fn predict(&self, context: &[f64]) -> (usize, Vec<f64>) {
+        let g = self.log_gating(context);
+        let o = (0..g.len()).fold(0, |best, i| if g[i] > g[best] { i } else { best });
+        (o, self.expert_mean(o, context))
+    }
+
+    /// A sample: o ~ p(o|c), then w ~ N(A_o^T [c; 1], S_o) (the mean when no covariance is stored).
+    pub fn sample(&self, context: &[f64], rng: &mut impl rand::Rng) -> (usize, Vec<f64>) {
+        let g = self.log_gating(context);
+        let u: f64 = rng.random();
+        let mut cum = 0.0;
+        let mut o = g.len() - 1;
+        for (i, lg) in g.iter().enumerate() {
+            cum += lg.exp();
+            if u < cum {
+                o = i;
+                break;
+            }
+        }
+        let mut w = self.expert_mean(o, context);
+        if let Some(l) = &self.experts[o].covariance_cholesky {
+            let z: Vec<f64> =
+                (0..self.output_dim).map(|_| rng.sample(rand_distr::StandardNormal)).collect();
+            for i in 0..self.output_dim {
+                for j in 0..=i {
+                    w[i] += l[(i, j)] * z[j];
+                }
+            }
+        }
+        (o, w)
+    }
+
+    /// ln p(w|c) for every row of `contexts`/`samples`, or `None` without stored covariances.
+    pub fn log_likelihood(&self, contexts: &Mat<f64>, samples: &Mat<f64>) -> Option<Vec<f64>> {
+        let n = contexts.nrows();
+        let k = self.components();
+        let mut joint = vec![vec![0.0; k]; n];
+        for (i, row) in joint.iter_mut().enumerate() {
+            let c: Vec<f64> = (0..self.context_dim).map(|j| contexts[(i, j)]).collect();
+            row.copy_from_slice(&self.log_gating(&c));
+        }
+        let x = design(contexts.as_ref());
+        for o in 0..k {
+            let l = self.experts[o].covariance_cholesky.as_ref()?;
+            let r = residuals(x.as_ref(), samples.as_ref(), self.experts[o].matrix.as_ref());
+            for (i, v) in gaussian_log_density_rows(r.as_ref(), l.as_ref()).into_iter().enumerate()
+            {
+                joint[i][o] += v;
+            }
+        }
+        Some(joint.iter().map(|row| log_sum_exp(row)).collect())
+    }
+
+    /// Drops the expert covariances (firmware models: W^2 values per component otherwise).
+    pub fn without_covariance(mut self) -> Self {
+        for e in &mut self.experts {
+            e.covariance_cholesky = None;
+        }
+        self
+    }
+
     /// Encodes the model as a model file with scalar type `scalar`.
     pub fn to_bytes(&self, scalar: ScalarType) -> Result<Vec<u8>, TrainError> {
         Ok(match scalar {
@@ -129,18 +269,26 @@ impl MixtureModel {
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, mlcur_core::DecodeError> {
         let header = mlcur_core::read_header(bytes)?;
         let d = header.dims;
-        let component = || Component {
-            prior: 0.0,
-            context_mean: vec![0.0; d.context],
-            context_precision_cholesky: Mat::zeros(d.context, d.context),
-            expert: Mat::zeros(d.context + 1, d.output),
-            expert_covariance_cholesky: (d.covariance > 0).then(|| Mat::zeros(d.output, d.output)),
+        let k = d.components;
+        let gating = match d.gating {
+            Gating::Softmax => GatingModel::Softmax { weights: Mat::zeros(k, d.context + 1) },
+            _ => GatingModel::Context {
+                prior: vec![0.0; k],
+                means: vec![vec![0.0; d.context]; k],
+                precision_cholesky: vec![Mat::zeros(d.context, d.context); k],
+            },
         };
         let mut model = MixtureModel {
             context_dim: d.context,
             output_dim: d.output,
             context_bounds: vec![(0.0, 0.0); d.context],
-            components: (0..d.components).map(|_| component()).collect(),
+            gating,
+            experts: (0..k)
+                .map(|_| Expert {
+                    matrix: Mat::zeros(d.context + 1, d.output),
+                    covariance_cholesky: (d.covariance > 0).then(|| Mat::zeros(d.output, d.output)),
+                })
+                .collect(),
             promp: (d.kind == ModelKind::ProMp).then(|| ProMpSettings {
                 joints: d.joints,
                 centres: vec![0.0; d.basis],
@@ -154,31 +302,32 @@ impl MixtureModel {
 
     fn store(&mut self, slot: &Slot, v: f64) {
         let Slot { field, component: o, row, col, .. } = *slot;
-        match field {
-            Field::Prior => self.components[o].prior = v,
-            Field::ContextBounds if col == 0 => self.context_bounds[row].0 = v,
-            Field::ContextBounds => self.context_bounds[row].1 = v,
-            Field::ContextMean => self.components[o].context_mean[row] = v,
-            Field::ContextPrecision => {
-                self.components[o].context_precision_cholesky[(row, col)] = v
+        match (field, &mut self.gating) {
+            (Field::Prior, GatingModel::Context { prior, .. }) => prior[o] = v,
+            (Field::ContextMean, GatingModel::Context { means, .. }) => means[o][row] = v,
+            (Field::ContextPrecision, GatingModel::Context { precision_cholesky, .. }) => {
+                precision_cholesky[o][(row, col)] = v
             }
-            Field::ExpertMean => self.components[o].expert[(row, col)] = v,
-            Field::ExpertCovariance => {
-                if let Some(l) = self.components[o].expert_covariance_cholesky.as_mut() {
+            (Field::GatingWeights, GatingModel::Softmax { weights }) => weights[(o, row)] = v,
+            (Field::ContextBounds, _) if col == 0 => self.context_bounds[row].0 = v,
+            (Field::ContextBounds, _) => self.context_bounds[row].1 = v,
+            (Field::ExpertMean, _) => self.experts[o].matrix[(row, col)] = v,
+            (Field::ExpertCovariance, _) => {
+                if let Some(l) = self.experts[o].covariance_cholesky.as_mut() {
                     l[(row, col)] = v;
                 }
             }
-            Field::BasisWidth => {
+            (Field::BasisWidth, _) => {
                 if let Some(p) = self.promp.as_mut() {
                     p.width = v;
                 }
             }
-            Field::BasisCentres => {
+            (Field::BasisCentres, _) => {
                 if let Some(p) = self.promp.as_mut() {
                     p.centres[row] = v;
                 }
             }
-            Field::Duration => {
+            (Field::Duration, _) => {
                 if let Some(p) = self.promp.as_mut() {
                     p.duration = Some(v);
                 }

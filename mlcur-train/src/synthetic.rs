@@ -6,7 +6,7 @@ use mlcur_core::basis::{uniform_centres, width_from_spacing};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 
-use crate::model::{Component, MixtureModel, ProMpSettings};
+use crate::model::{Expert, GatingModel, MixtureModel, ProMpSettings};
 
 /// Shape of a synthetic model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,53 +37,49 @@ pub fn random_model(shape: Shape, seed: u64) -> MixtureModel {
     let w = if b == 0 { d } else { d * b };
     let raw: Vec<f64> = (0..k).map(|_| rng.random_range(0.5..1.0)).collect();
     let total: f64 = raw.iter().sum();
-    let components = raw
-        .iter()
-        .map(|p| {
-            let context_mean = (0..c).map(|_| rng.random_range(0.0..1.0)).collect();
-            let context_precision_cholesky = Mat::from_fn(c, c, |i, j| match i.cmp(&j) {
-                std::cmp::Ordering::Equal => 1.0 / rng.random_range(0.1..0.4),
-                std::cmp::Ordering::Greater => rng.random_range(-1.0..1.0),
-                std::cmp::Ordering::Less => 0.0,
-            });
-            // Each joint: a home offset plus a slow drift over the basis, shifted by the context.
-            let home: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let drift: Vec<f64> = (0..d).map(|_| rng.random_range(-0.5..0.5)).collect();
-            let bump: Vec<f64> = (0..d).map(|_| rng.random_range(-0.4..0.4)).collect();
-            let expert = Mat::from_fn(c + 1, w, |i, j| {
-                let (joint, basis) = match (j.checked_div(b), j.checked_rem(b)) {
-                    (Some(joint), Some(basis)) => (joint, basis),
-                    _ => (j, 0),
-                };
-                let phase = if b > 1 { basis as f64 / (b - 1) as f64 } else { 0.0 };
-                if i == c {
-                    home[joint]
-                        + drift[joint] * phase
-                        + bump[joint] * (std::f64::consts::PI * phase).sin()
-                } else {
-                    0.3 * phase * ((i + joint) as f64).cos()
-                }
-            });
-            let expert_covariance_cholesky = covariance.then(|| {
-                Mat::from_fn(w, w, |i, j| {
-                    if i == j {
-                        0.05
-                    } else if i > j {
-                        0.01
-                    } else {
-                        0.0
-                    }
-                })
-            });
-            Component {
-                prior: p / total,
-                context_mean,
-                context_precision_cholesky,
-                expert,
-                expert_covariance_cholesky,
+    let mut means = Vec::new();
+    let mut precision_cholesky = Vec::new();
+    let mut experts = Vec::new();
+    for _ in 0..k {
+        means.push((0..c).map(|_| rng.random_range(0.0..1.0)).collect());
+        precision_cholesky.push(Mat::from_fn(c, c, |i, j| match i.cmp(&j) {
+            std::cmp::Ordering::Equal => 1.0 / rng.random_range(0.1..0.4),
+            std::cmp::Ordering::Greater => rng.random_range(-1.0..1.0),
+            std::cmp::Ordering::Less => 0.0,
+        }));
+        // Each joint: a home offset, a slow drift and a bump over the movement, shifted by the
+        // context.
+        let home: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let drift: Vec<f64> = (0..d).map(|_| rng.random_range(-0.5..0.5)).collect();
+        let bump: Vec<f64> = (0..d).map(|_| rng.random_range(-0.4..0.4)).collect();
+        let matrix = Mat::from_fn(c + 1, w, |i, j| {
+            let (joint, basis) = match (j.checked_div(b), j.checked_rem(b)) {
+                (Some(joint), Some(basis)) => (joint, basis),
+                _ => (j, 0),
+            };
+            let phase = if b > 1 { basis as f64 / (b - 1) as f64 } else { 0.0 };
+            if i == c {
+                home[joint]
+                    + drift[joint] * phase
+                    + bump[joint] * (std::f64::consts::PI * phase).sin()
+            } else {
+                0.3 * phase * ((i + joint) as f64).cos()
             }
-        })
-        .collect();
+        });
+        let covariance_cholesky = covariance.then(|| {
+            Mat::from_fn(w, w, |i, j| {
+                if i == j {
+                    0.05
+                } else if i > j {
+                    0.01
+                } else {
+                    0.0
+                }
+            })
+        });
+        experts.push(Expert { matrix, covariance_cholesky });
+    }
+    let prior = raw.iter().map(|p| p / total).collect();
     let promp = (b > 0).then(|| {
         let margin = 0.1;
         let mut centres = vec![0.0; b];
@@ -99,7 +95,8 @@ pub fn random_model(shape: Shape, seed: u64) -> MixtureModel {
         context_dim: c,
         output_dim: w,
         context_bounds: vec![(0.0, 1.0); c],
-        components,
+        gating: GatingModel::Context { prior, means, precision_cholesky },
+        experts,
         promp,
     }
 }

@@ -1,0 +1,319 @@
+//! Training data: ready-made sample sets (context c_i, vector w_i) and demonstrations
+//! (trajectory T_i x D, optional timestamps, a context each), read from numpy or CSV files with
+//! their shapes, lengths and values checked.
+
+pub mod csv;
+pub mod npy;
+
+use std::path::Path;
+
+use faer::Mat;
+
+use crate::error::TrainError;
+
+/// Pairs (c_i, w_i): contexts N x C and samples N x W.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleSet {
+    /// Contexts, one row per sample (C may be 0: an unconditional mixture).
+    pub contexts: Mat<f64>,
+    /// Samples (vectors to predict), one row per sample.
+    pub samples: Mat<f64>,
+}
+
+fn matrix(rows: usize, cols: usize, data: &[f64]) -> Mat<f64> {
+    Mat::from_fn(rows, cols, |i, j| data[i * cols + j])
+}
+
+/// Checks every value is finite, naming the array and the row of the first that is not.
+pub(crate) fn check_finite(
+    path: &Path,
+    what: &str,
+    cols: usize,
+    data: &[f64],
+) -> Result<(), TrainError> {
+    if let Some(k) = data.iter().position(|v| !v.is_finite()) {
+        let (row, col) = (k / cols.max(1), k % cols.max(1));
+        return Err(TrainError::data(
+            path,
+            format!("{what}: row {row}, column {col} is {} (values must be finite)", data[k]),
+        ));
+    }
+    Ok(())
+}
+
+impl SampleSet {
+    /// Builds a sample set, checking shapes and finiteness (`path` names the source in errors).
+    pub fn new(contexts: Mat<f64>, samples: Mat<f64>, path: &Path) -> Result<Self, TrainError> {
+        if contexts.nrows() != samples.nrows() {
+            return Err(TrainError::data(
+                path,
+                format!(
+                    "{} contexts but {} samples: every sample needs its context",
+                    contexts.nrows(),
+                    samples.nrows()
+                ),
+            ));
+        }
+        if samples.nrows() == 0 {
+            return Err(TrainError::data(path, "no samples"));
+        }
+        if samples.ncols() == 0 {
+            return Err(TrainError::data(path, "samples have 0 columns: nothing to predict"));
+        }
+        for (what, m) in [("contexts", &contexts), ("samples", &samples)] {
+            for i in 0..m.nrows() {
+                for j in 0..m.ncols() {
+                    if !m[(i, j)].is_finite() {
+                        return Err(TrainError::data(
+                            path,
+                            format!(
+                                "{what}: row {i}, column {j} is {} (values must be finite)",
+                                m[(i, j)]
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(SampleSet { contexts, samples })
+    }
+
+    /// Number of samples N.
+    pub fn len(&self) -> usize {
+        self.samples.nrows()
+    }
+
+    /// Whether there are no samples (never, for a checked set).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Context dimension C.
+    pub fn context_dim(&self) -> usize {
+        self.contexts.ncols()
+    }
+
+    /// Sample dimension W.
+    pub fn sample_dim(&self) -> usize {
+        self.samples.ncols()
+    }
+
+    /// Reads arrays `contexts_name` (N x C) and `samples_name` (N x W) from an `.npz` file.
+    pub fn from_npz(
+        path: &Path,
+        contexts_name: &str,
+        samples_name: &str,
+    ) -> Result<Self, TrainError> {
+        let mut npz = npy::Npz::open(path)?;
+        let (n, c, cd) = npz.array(contexts_name)?.into_matrix(path, contexts_name)?;
+        let (m, w, sd) = npz.array(samples_name)?.into_matrix(path, samples_name)?;
+        check_finite(path, contexts_name, c, &cd)?;
+        check_finite(path, samples_name, w, &sd)?;
+        Self::new(matrix(n, c, &cd), matrix(m, w, &sd), path)
+    }
+
+    /// Reads contexts and samples from two CSV files (one row per sample).
+    pub fn from_csv(contexts: &Path, samples: &Path) -> Result<Self, TrainError> {
+        let c = csv::read_table(contexts)?;
+        let s = csv::read_table(samples)?;
+        check_finite(contexts, "contexts", c.cols, &c.data)?;
+        check_finite(samples, "samples", s.cols, &s.data)?;
+        Self::new(matrix(c.rows(), c.cols, &c.data), matrix(s.rows(), s.cols, &s.data), samples)
+    }
+
+    /// Reads a sample set by file extension: `.npz` (array names as given) or `.csv` pairs are
+    /// handled by [`SampleSet::from_csv`].
+    pub fn from_file(
+        path: &Path,
+        contexts_name: &str,
+        samples_name: &str,
+    ) -> Result<Self, TrainError> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("npz") => Self::from_npz(path, contexts_name, samples_name),
+            _ => Err(TrainError::data(
+                path,
+                "expected an .npz file with contexts and samples (CSV: pass --contexts and --samples files)",
+            )),
+        }
+    }
+
+    /// The rows `idx`, in that order.
+    pub fn select(&self, idx: &[usize]) -> SampleSet {
+        SampleSet {
+            contexts: Mat::from_fn(idx.len(), self.context_dim(), |i, j| {
+                self.contexts[(idx[i], j)]
+            }),
+            samples: Mat::from_fn(idx.len(), self.sample_dim(), |i, j| self.samples[(idx[i], j)]),
+        }
+    }
+
+    /// Writes the set as `.npz` bytes with arrays `contexts` and `samples`.
+    pub fn to_npz_bytes(&self) -> Vec<u8> {
+        let flat = |m: &Mat<f64>| -> Vec<f64> {
+            (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect()
+        };
+        let (c, s) = (flat(&self.contexts), flat(&self.samples));
+        npy::npz_bytes(&[
+            ("contexts", self.len(), self.context_dim(), &c),
+            ("samples", self.len(), self.sample_dim(), &s),
+        ])
+    }
+}
+
+/// One demonstration: a joint trajectory and its context.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Demonstration {
+    /// T x D joint positions.
+    pub trajectory: Mat<f64>,
+    /// Time stamps of the T rows (seconds, increasing), if recorded.
+    pub timestamps: Option<Vec<f64>>,
+    /// The context.
+    pub context: Vec<f64>,
+}
+
+/// Reads demonstrations from an `.npz` file: `trajectories` (sum T_i x D, the demonstrations
+/// stacked), `lengths` (N integers T_i), `contexts` (N x C) and optionally `timestamps`
+/// (sum T_i values).
+pub fn demos_from_npz(path: &Path, contexts_name: &str) -> Result<Vec<Demonstration>, TrainError> {
+    let mut npz = npy::Npz::open(path)?;
+    let (n, c, cd) = npz.array(contexts_name)?.into_matrix(path, contexts_name)?;
+    check_finite(path, contexts_name, c, &cd)?;
+    let (total, d, td) = npz.array("trajectories")?.into_matrix(path, "trajectories")?;
+    check_finite(path, "trajectories", d, &td)?;
+    let lengths = npz.array("lengths")?.data;
+    let stamps =
+        if npz.contains("timestamps") { Some(npz.array("timestamps")?.data) } else { None };
+    if lengths.len() != n {
+        return Err(TrainError::data(path, format!("{} lengths for {n} contexts", lengths.len())));
+    }
+    let mut start = 0usize;
+    let mut demos = Vec::with_capacity(n);
+    for (i, &len) in lengths.iter().enumerate() {
+        if !(len >= 1.0 && len.fract() == 0.0) {
+            return Err(TrainError::data(
+                path,
+                format!("lengths: row {i} is {len}, expected a count >= 1"),
+            ));
+        }
+        let len = len as usize;
+        if start + len > total {
+            return Err(TrainError::data(
+                path,
+                format!("lengths sum past the {total} rows of 'trajectories' at demonstration {i}"),
+            ));
+        }
+        let timestamps = match &stamps {
+            Some(s) if s.len() == total => Some(s[start..start + len].to_vec()),
+            Some(s) => {
+                return Err(TrainError::data(
+                    path,
+                    format!("{} timestamps for {total} trajectory rows", s.len()),
+                ));
+            }
+            None => None,
+        };
+        demos.push(Demonstration {
+            trajectory: Mat::from_fn(len, d, |t, j| td[(start + t) * d + j]),
+            timestamps,
+            context: cd[i * c..(i + 1) * c].to_vec(),
+        });
+        start += len;
+    }
+    if start != total {
+        return Err(TrainError::data(
+            path,
+            format!("lengths sum to {start}, 'trajectories' has {total} rows"),
+        ));
+    }
+    check_demos(path, &demos)?;
+    Ok(demos)
+}
+
+/// Reads demonstrations from a folder: `contexts.csv` (one row per demonstration) and one CSV per
+/// demonstration (`*.csv` in name order, T rows x D joints; a column named `t` or `time` holds
+/// timestamps).
+pub fn demos_from_csv_dir(dir: &Path) -> Result<Vec<Demonstration>, TrainError> {
+    let contexts_path = dir.join("contexts.csv");
+    let contexts = csv::read_table(&contexts_path)?;
+    check_finite(&contexts_path, "contexts", contexts.cols, &contexts.data)?;
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .map_err(|source| TrainError::Io { path: dir.into(), source })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "csv")
+                && p.file_name().is_some_and(|n| n != "contexts.csv")
+        })
+        .collect();
+    files.sort();
+    if files.len() != contexts.rows() {
+        return Err(TrainError::data(
+            &contexts_path,
+            format!(
+                "{} contexts but {} demonstration files in {}",
+                contexts.rows(),
+                files.len(),
+                dir.display()
+            ),
+        ));
+    }
+    let mut demos = Vec::new();
+    for (i, f) in files.iter().enumerate() {
+        let table = csv::read_table(f)?;
+        check_finite(f, "trajectory", table.cols, &table.data)?;
+        let time_col = table.header.as_ref().and_then(|h| {
+            h.iter().position(|n| n.eq_ignore_ascii_case("t") || n.eq_ignore_ascii_case("time"))
+        });
+        let joints: Vec<usize> = (0..table.cols).filter(|&j| Some(j) != time_col).collect();
+        let rows = table.rows();
+        demos.push(Demonstration {
+            trajectory: Mat::from_fn(rows, joints.len(), |t, j| {
+                table.data[t * table.cols + joints[j]]
+            }),
+            timestamps: time_col
+                .map(|tc| (0..rows).map(|t| table.data[t * table.cols + tc]).collect()),
+            context: contexts.data[i * contexts.cols..(i + 1) * contexts.cols].to_vec(),
+        });
+    }
+    check_demos(dir, &demos)?;
+    Ok(demos)
+}
+
+/// Checks demonstrations agree in joints and context dimension, and timestamps increase.
+pub fn check_demos(path: &Path, demos: &[Demonstration]) -> Result<(), TrainError> {
+    let first = demos.first().ok_or_else(|| TrainError::data(path, "no demonstrations"))?;
+    let (d, c) = (first.trajectory.ncols(), first.context.len());
+    if d == 0 {
+        return Err(TrainError::data(path, "demonstrations have 0 joints"));
+    }
+    for (i, demo) in demos.iter().enumerate() {
+        if demo.trajectory.ncols() != d || demo.context.len() != c {
+            return Err(TrainError::data(
+                path,
+                format!(
+                    "demonstration {i} has {} joints and a {}-D context; demonstration 0 has {d} and {c}",
+                    demo.trajectory.ncols(),
+                    demo.context.len()
+                ),
+            ));
+        }
+        if demo.trajectory.nrows() == 0 {
+            return Err(TrainError::data(path, format!("demonstration {i} has no time steps")));
+        }
+        if let Some(ts) = &demo.timestamps {
+            if ts.len() != demo.trajectory.nrows() {
+                return Err(TrainError::data(
+                    path,
+                    format!("demonstration {i}: timestamps and rows differ in length"),
+                ));
+            }
+            // Finite (checked above), so <= is the negation of >.
+            if let Some(t) = ts.windows(2).position(|w| w[1] <= w[0]) {
+                return Err(TrainError::data(
+                    path,
+                    format!("demonstration {i}: timestamps must increase (row {})", t + 1),
+                ));
+            }
+        }
+    }
+    Ok(())
+}

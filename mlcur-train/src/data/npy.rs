@@ -1,0 +1,184 @@
+//! numpy `.npy` and `.npz` files: read any float or integer array as f64, write f64 arrays. Sizes
+//! are checked against the bytes available before anything is allocated, so a corrupt header
+//! cannot ask for terabytes.
+
+use std::io::{Read, Seek};
+use std::path::Path;
+
+use npyz::{NpyFile, WriterBuilder};
+
+use crate::error::TrainError;
+
+/// A numeric array: its shape and its values in C (row-major) order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Array {
+    /// Shape as stored.
+    pub shape: Vec<usize>,
+    /// Values, row-major.
+    pub data: Vec<f64>,
+}
+
+impl Array {
+    /// As a matrix: a 2-D array, or a 1-D array as one column; `what` names it in errors.
+    pub fn into_matrix(
+        self,
+        path: &Path,
+        what: &str,
+    ) -> Result<(usize, usize, Vec<f64>), TrainError> {
+        match self.shape.as_slice() {
+            [n, m] => Ok((*n, *m, self.data)),
+            [n] => Ok((*n, 1, self.data)),
+            s => Err(TrainError::data(
+                path,
+                format!("array '{what}' has shape {s:?}, expected 2-D (rows x columns)"),
+            )),
+        }
+    }
+}
+
+fn read_npy<R: Read>(
+    reader: R,
+    available: u64,
+    path: &Path,
+    name: &str,
+) -> Result<Array, TrainError> {
+    let bad = |m: String| TrainError::data(path, format!("array '{name}': {m}"));
+    let file = NpyFile::new(reader).map_err(|e| bad(format!("not a valid .npy array ({e})")))?;
+    let shape: Vec<usize> = file.shape().iter().map(|&s| s as usize).collect();
+    let count = file.shape().iter().try_fold(1u64, |acc, &s| acc.checked_mul(s));
+    let order = file.order();
+    let count = count.ok_or_else(|| bad("shape overflows".into()))?;
+    // No dtype is smaller than one byte: more elements than bytes means a lying header.
+    if count > available {
+        return Err(bad(format!(
+            "header claims {count} values but the file holds {available} bytes"
+        )));
+    }
+    let data = match file.try_data::<f64>() {
+        Ok(r) => r.collect::<std::io::Result<Vec<f64>>>(),
+        Err(file) => match file.try_data::<f32>() {
+            Ok(r) => r.map(|v| v.map(f64::from)).collect(),
+            Err(file) => match file.try_data::<i64>() {
+                Ok(r) => r.map(|v| v.map(|x| x as f64)).collect(),
+                Err(file) => match file.try_data::<i32>() {
+                    Ok(r) => r.map(|v| v.map(f64::from)).collect(),
+                    Err(file) => {
+                        return Err(bad(format!(
+                            "dtype {} is not a float or integer type",
+                            file.dtype().descr()
+                        )));
+                    }
+                },
+            },
+        },
+    }
+    .map_err(|e| bad(format!("truncated or unreadable data ({e})")))?;
+    if data.len() as u64 != count {
+        return Err(bad(format!("holds {} values, shape {shape:?} needs {count}", data.len())));
+    }
+    let data = if order == npyz::Order::Fortran && shape.len() == 2 {
+        // Column-major on disk: transpose into row-major.
+        let (n, m) = (shape[0], shape[1]);
+        (0..n * m).map(|k| data[(k % m) * n + k / m]).collect()
+    } else {
+        data
+    };
+    Ok(Array { shape, data })
+}
+
+/// Reads a `.npy` file.
+pub fn read_npy_file(path: &Path) -> Result<Array, TrainError> {
+    let bytes =
+        std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
+    read_npy_bytes(&bytes, path, "")
+}
+
+/// Reads `.npy` bytes (`path` and `name` only name them in errors).
+pub fn read_npy_bytes(bytes: &[u8], path: &Path, name: &str) -> Result<Array, TrainError> {
+    read_npy(bytes, bytes.len() as u64, path, name)
+}
+
+/// The arrays of an `.npz` archive, read on demand.
+#[derive(Debug)]
+pub struct Npz<R: Read + Seek> {
+    zip: zip::ZipArchive<R>,
+    path: std::path::PathBuf,
+}
+
+impl Npz<std::io::Cursor<Vec<u8>>> {
+    /// Opens an `.npz` file.
+    pub fn open(path: &Path) -> Result<Self, TrainError> {
+        let bytes =
+            std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
+        Self::from_bytes(bytes, path)
+    }
+
+    /// Opens `.npz` bytes (`path` names them in errors).
+    pub fn from_bytes(bytes: Vec<u8>, path: &Path) -> Result<Self, TrainError> {
+        let zip = zip::ZipArchive::new(std::io::Cursor::new(bytes)).map_err(|e| {
+            TrainError::data(path, format!("not an .npz archive ({e}); save it with numpy.savez"))
+        })?;
+        Ok(Npz { zip, path: path.into() })
+    }
+}
+
+impl<R: Read + Seek> Npz<R> {
+    /// Names of the arrays in the archive.
+    pub fn names(&self) -> Vec<String> {
+        self.zip.file_names().filter_map(|f| f.strip_suffix(".npy")).map(str::to_owned).collect()
+    }
+
+    /// Reads array `name`; an error names the arrays that exist when it is missing.
+    pub fn array(&mut self, name: &str) -> Result<Array, TrainError> {
+        let mut names = self.names();
+        names.sort();
+        let path = self.path.clone();
+        let file = match self.zip.by_name(&format!("{name}.npy")) {
+            Ok(f) => f,
+            Err(zip::result::ZipError::FileNotFound) => {
+                return Err(TrainError::data(
+                    &path,
+                    format!("no array '{name}' (the archive has: {})", names.join(", ")),
+                ));
+            }
+            Err(e) => return Err(TrainError::data(&path, format!("array '{name}': {e}"))),
+        };
+        let size = file.size();
+        // Read at most the declared size: a lying zip entry cannot inflate without bound.
+        read_npy(file.take(size), size, &path, name)
+    }
+
+    /// Whether the archive has array `name`.
+    pub fn contains(&self, name: &str) -> bool {
+        self.zip.file_names().any(|f| f == format!("{name}.npy"))
+    }
+}
+
+/// Writes a 2-D f64 array (`rows` x `cols`, row-major `data`) as `.npy` bytes.
+pub fn npy_bytes(rows: usize, cols: usize, data: &[f64]) -> Vec<u8> {
+    let mut out = Vec::new();
+    {
+        let mut w = npyz::WriteOptions::new()
+            .default_dtype()
+            .shape(&[rows as u64, cols as u64])
+            .writer(&mut out)
+            .begin_nd()
+            .expect("writing to memory");
+        w.extend(data.iter().copied()).expect("writing to memory");
+        w.finish().expect("writing to memory");
+    }
+    out
+}
+
+/// Writes named 2-D arrays as `.npz` bytes (stored, uncompressed, as numpy.savez does).
+pub fn npz_bytes(arrays: &[(&str, usize, usize, &[f64])]) -> Vec<u8> {
+    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let options =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    for (name, rows, cols, data) in arrays {
+        zip.start_file(format!("{name}.npy"), options).expect("writing to memory");
+        std::io::Write::write_all(&mut zip, &npy_bytes(*rows, *cols, data))
+            .expect("writing to memory");
+    }
+    zip.finish().expect("writing to memory").into_inner()
+}

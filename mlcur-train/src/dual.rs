@@ -1,0 +1,223 @@
+//! The convex 1-D dual that sets each component's entropy scale alpha_o so its curriculum keeps
+//! at least n_eff effective samples:
+//!
+//! g(alpha) = alpha ln sum_i exp((r_i - r_max) / alpha + ln nu~_i) + r_max - alpha H_min
+//!
+//! g'(alpha) = H(nu) - H_min with nu_i ~ exp(r_i / alpha) nu~_i and H(nu) = -sum nu (ln nu - ln nu~),
+//! the entropy of the constraint; g''(alpha) = Var_nu(r) / alpha^3 >= 0. It is minimised over
+//! theta = ln alpha with argmin's L-BFGS (More-Thuente line search), alpha clamped to
+//! [1e-6, 1e8] as the reference bounds it, then polished by safeguarded Newton steps on
+//! g'(alpha) = 0 so the constraint holds to 1e-9 whenever the optimum is inside the bounds.
+
+use std::cell::RefCell;
+
+use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+
+/// Bounds of alpha.
+pub const ALPHA_MIN: f64 = 1e-6;
+/// Bounds of alpha.
+pub const ALPHA_MAX: f64 = 1e8;
+
+/// Terms below the largest by more than this (in log space) change no f64 sum: skipped.
+const NEGLIGIBLE: f64 = -50.0;
+
+/// g, g', g'' and the constraint entropy at one alpha.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DualValue {
+    pub value: f64,
+    pub slope: f64,
+    pub curvature: f64,
+    pub entropy: f64,
+}
+
+/// Evaluates the dual in one pass over the samples.
+pub(crate) fn evaluate(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> DualValue {
+    let r_max = r.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let u = |i: usize| (r[i] - r_max) / alpha + log_resp[i];
+    let u_max = (0..r.len()).map(u).fold(f64::NEG_INFINITY, f64::max);
+    // Weighted sums with weights exp(u - u_max): Z, E[r'], E[r'^2] (r' = r - r_max).
+    let (mut z, mut m1, mut m2) = (0.0, 0.0, 0.0);
+    for i in 0..r.len() {
+        let ui = u(i) - u_max;
+        if ui < NEGLIGIBLE {
+            continue;
+        }
+        let e = ui.exp();
+        let rp = r[i] - r_max;
+        z += e;
+        m1 += e * rp;
+        m2 += e * rp * rp;
+    }
+    let log_z = u_max + z.ln();
+    let (mean, second) = (m1 / z, m2 / z);
+    let var = (second - mean * mean).max(0.0);
+    let entropy = log_z - mean / alpha;
+    DualValue {
+        value: alpha * log_z + r_max - alpha * h_min,
+        slope: entropy - h_min,
+        curvature: var / (alpha * alpha * alpha),
+        entropy,
+    }
+}
+
+/// The dual over theta = ln alpha, for argmin. Cost and gradient share one evaluation.
+struct Dual<'a> {
+    r: &'a [f64],
+    log_resp: &'a [f64],
+    h_min: f64,
+    cache: RefCell<Option<(f64, DualValue)>>,
+}
+
+impl Dual<'_> {
+    fn at(&self, theta: f64) -> (f64, DualValue) {
+        if let Some((t, v)) = *self.cache.borrow() {
+            if t == theta {
+                return (clamp(theta), v);
+            }
+        }
+        let alpha = clamp(theta);
+        let v = evaluate(self.r, self.log_resp, self.h_min, alpha);
+        *self.cache.borrow_mut() = Some((theta, v));
+        (alpha, v)
+    }
+}
+
+fn clamp(theta: f64) -> f64 {
+    theta.exp().clamp(ALPHA_MIN, ALPHA_MAX)
+}
+
+impl CostFunction for Dual<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.at(p[0]).1.value)
+    }
+}
+
+impl Gradient for Dual<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, p: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        let (alpha, v) = self.at(p[0]);
+        // d/dtheta = alpha d/dalpha inside the bounds; flat (clamped) outside.
+        let inside = p[0] > ALPHA_MIN.ln() && p[0] < ALPHA_MAX.ln();
+        Ok(vec![if inside { alpha * v.slope } else { 0.0 }])
+    }
+}
+
+/// The solution for one component.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlphaSolution {
+    /// alpha_o.
+    pub alpha: f64,
+    /// Constraint entropy H(nu_o) at alpha_o.
+    pub entropy: f64,
+    /// alpha hit a bound: at the upper one the constraint cannot be met (too few samples for
+    /// this component); at the lower one it is inactive.
+    pub at_bound: bool,
+}
+
+/// Minimises the dual starting from `alpha0` (the previous iteration's alpha).
+pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> AlphaSolution {
+    let problem = Dual { r, log_resp, h_min, cache: RefCell::new(None) };
+    let theta0 = alpha0.clamp(ALPHA_MIN, ALPHA_MAX).ln();
+    let solver = LBFGS::new(MoreThuenteLineSearch::new(), 5)
+        .with_tolerance_grad(1e-10)
+        .and_then(|s| s.with_tolerance_cost(1e-14));
+    let lbfgs_theta = solver
+        .ok()
+        .and_then(|s| {
+            Executor::new(problem, s)
+                .configure(|state| state.param(vec![theta0]).max_iters(50))
+                .run()
+                .ok()
+        })
+        .and_then(|res| res.state().get_best_param().map(|p| p[0]))
+        .filter(|t| t.is_finite())
+        .unwrap_or(theta0);
+    polish(r, log_resp, h_min, clamp(lbfgs_theta))
+}
+
+/// Safeguarded Newton on g'(alpha) = 0 (g' is increasing): keeps a bracket, falls back to
+/// bisection in log alpha when a Newton step leaves it.
+fn polish(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> AlphaSolution {
+    let eval = |a: f64| evaluate(r, log_resp, h_min, a);
+    let lo_v = eval(ALPHA_MIN);
+    if lo_v.slope >= 0.0 {
+        return AlphaSolution { alpha: ALPHA_MIN, entropy: lo_v.entropy, at_bound: true };
+    }
+    let hi_v = eval(ALPHA_MAX);
+    if hi_v.slope <= 0.0 {
+        return AlphaSolution { alpha: ALPHA_MAX, entropy: hi_v.entropy, at_bound: true };
+    }
+    let (mut lo, mut hi) = (ALPHA_MIN, ALPHA_MAX);
+    let mut a = alpha.clamp(lo, hi);
+    let mut v = eval(a);
+    for _ in 0..200 {
+        if v.slope.abs() <= 1e-10 {
+            break;
+        }
+        if v.slope < 0.0 {
+            lo = a;
+        } else {
+            hi = a;
+        }
+        let newton = a - v.slope / v.curvature;
+        a = if newton.is_finite() && newton > lo && newton < hi {
+            newton
+        } else {
+            (lo * hi).sqrt()
+        };
+        v = eval(a);
+    }
+    AlphaSolution { alpha: a, entropy: v.entropy, at_bound: false }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(n: usize) -> (Vec<f64>, Vec<f64>) {
+        let r: Vec<f64> =
+            (0..n).map(|i| -((i * 37 % 101) as f64) * 0.3 - (i as f64).sqrt()).collect();
+        (r, vec![0.0; n])
+    }
+
+    #[test]
+    fn optimum_meets_the_entropy_constraint() {
+        let (r, lr) = data(500);
+        for n_eff in [2.0, 10.0, 50.0, 250.0] {
+            let h = f64::ln(n_eff);
+            let s = solve(&r, &lr, h, 1.0);
+            assert!(!s.at_bound);
+            assert!((s.entropy - h).abs() < 1e-6, "n_eff {n_eff}: {} vs {h}", s.entropy);
+            // It is the minimum: neighbours are higher.
+            let g = |a: f64| evaluate(&r, &lr, h, a).value;
+            assert!(g(s.alpha) <= g(s.alpha * 1.01) && g(s.alpha) <= g(s.alpha / 1.01));
+        }
+    }
+
+    #[test]
+    fn infeasible_constraint_hits_the_upper_bound() {
+        let (r, lr) = data(20);
+        // 30 effective samples out of 20 cannot be had.
+        let s = solve(&r, &lr, f64::ln(30.0), 1.0);
+        assert!(s.at_bound && s.alpha == ALPHA_MAX);
+        assert!(s.entropy < f64::ln(30.0));
+    }
+
+    #[test]
+    fn curvature_matches_finite_differences() {
+        let (r, lr) = data(50);
+        let a = 3.0;
+        let h = 1e-5;
+        let fd =
+            (evaluate(&r, &lr, 1.0, a + h).slope - evaluate(&r, &lr, 1.0, a - h).slope) / (2.0 * h);
+        assert!((evaluate(&r, &lr, 1.0, a).curvature - fd).abs() < 1e-5 * (1.0 + fd.abs()));
+        let gfd =
+            (evaluate(&r, &lr, 1.0, a + h).value - evaluate(&r, &lr, 1.0, a - h).value) / (2.0 * h);
+        assert!((evaluate(&r, &lr, 1.0, a).slope - gfd).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,239 @@
+//! EM for the standard mixture of experts (softmax gating p(o|c) on [c; 1], linear-Gaussian
+//! experts): the maximum-likelihood baseline of the paper. The gating M-step is a weighted
+//! softmax regression solved with argmin's L-BFGS, warm-started from the previous gating. With a
+//! 0-dimensional context it is EM for a plain Gaussian mixture over the samples.
+
+use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use faer::Mat;
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::component::{Component, Prepared};
+use crate::data::SampleSet;
+use crate::error::TrainError;
+use crate::export::to_model;
+use crate::init::{distinct_indices, kmeans_plus_plus, weights_from_labels};
+use crate::linalg::log_sum_exp;
+use crate::model::MixtureModel;
+use crate::params::{EmValidParams, Init};
+use crate::report::{FitReport, Iteration};
+
+/// A fitted EM model with its report.
+#[derive(Debug, Clone)]
+pub struct EmFit {
+    /// The model (softmax gating), ready to save.
+    pub model: MixtureModel,
+    /// Trace and outcome.
+    pub report: FitReport,
+}
+
+/// Weighted softmax regression: minimise -(1/N) sum_i sum_o gamma_io ln softmax_o(G x_i)
+/// + (l2 / 2) |G|^2 over G (K x (C + 1), row-major in the parameter vector).
+struct SoftmaxRegression<'a> {
+    x: &'a Mat<f64>,
+    gamma: &'a [Vec<f64>],
+    l2: f64,
+}
+
+impl SoftmaxRegression<'_> {
+    fn cost_and_gradient(&self, g: &[f64]) -> (f64, Vec<f64>) {
+        let (n, p) = self.x.shape();
+        let k = self.gamma.len();
+        let mut cost = 0.0;
+        let mut grad = vec![0.0; k * p];
+        let mut logits = vec![0.0; k];
+        for i in 0..n {
+            for (o, l) in logits.iter_mut().enumerate() {
+                *l = (0..p).map(|j| g[o * p + j] * self.x[(i, j)]).sum();
+            }
+            let z = log_sum_exp(&logits);
+            for o in 0..k {
+                let lp = logits[o] - z;
+                cost -= self.gamma[o][i] * lp;
+                let diff = lp.exp() - self.gamma[o][i];
+                for j in 0..p {
+                    grad[o * p + j] += diff * self.x[(i, j)];
+                }
+            }
+        }
+        let inv_n = 1.0 / n as f64;
+        cost *= inv_n;
+        for (gr, gv) in grad.iter_mut().zip(g) {
+            *gr = *gr * inv_n + self.l2 * gv;
+        }
+        cost += 0.5 * self.l2 * g.iter().map(|v| v * v).sum::<f64>();
+        (cost, grad)
+    }
+}
+
+impl CostFunction for SoftmaxRegression<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, g: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.cost_and_gradient(g).0)
+    }
+}
+
+impl Gradient for SoftmaxRegression<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, g: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        Ok(self.cost_and_gradient(g).1)
+    }
+}
+
+/// Fits the softmax gating to responsibilities `gamma` (K rows of N), from `start`.
+fn fit_gating(x: &Mat<f64>, gamma: &[Vec<f64>], l2: f64, start: Vec<f64>) -> Vec<f64> {
+    let problem = SoftmaxRegression { x, gamma, l2 };
+    let solver = LBFGS::new(MoreThuenteLineSearch::new(), 7).with_tolerance_grad(1e-8);
+    let fallback = start.clone();
+    solver
+        .ok()
+        .and_then(|s| {
+            Executor::new(problem, s).configure(|st| st.param(start).max_iters(100)).run().ok()
+        })
+        .and_then(|res| res.state().get_best_param().cloned())
+        .filter(|g| g.iter().all(|v| v.is_finite()))
+        .unwrap_or(fallback)
+}
+
+/// Fits EM to `data`.
+pub fn fit(data: &SampleSet, params: &EmValidParams) -> Result<EmFit, TrainError> {
+    let p = params.get();
+    let k = p.common.n_components;
+    let n = data.len();
+    if n < k.max(2) {
+        return Err(TrainError::Infeasible(format!(
+            "{n} samples for {k} components: need at least max(K, 2) samples"
+        )));
+    }
+    let prepared = Prepared::new(data);
+    let mut best: Option<RunResult> = None;
+    let mut objectives = Vec::new();
+    let mut best_init = 0;
+    for restart in 0..p.common.n_init {
+        let seed = p.common.seed.wrapping_add(restart as u64);
+        let (obj, comps, g, trace, converged) = run(&prepared, params, seed)?;
+        objectives.push(obj);
+        if best.as_ref().is_none_or(|b| obj > b.0) {
+            best_init = restart;
+            best = Some((obj, comps, g, trace, converged));
+        }
+    }
+    let (_, components, g, trace, converged) =
+        best.ok_or_else(|| TrainError::Infeasible("no restart ran".into()))?;
+    let cols = data.context_dim() + 1;
+    let weights = Mat::from_fn(k, cols, |o, j| g[o * cols + j]);
+    let model = to_model(data, &components, Some(weights), p.common.store_covariance)?;
+    Ok(EmFit {
+        model,
+        report: FitReport {
+            n_iter: trace.len(),
+            trace,
+            converged,
+            best_init,
+            init_objectives: objectives,
+            seed: p.common.seed,
+            n_eff: None,
+            warnings: Vec::new(),
+        },
+    })
+}
+
+type RunResult = (f64, Vec<Component>, Vec<f64>, Vec<Iteration>, bool);
+
+fn run(p: &Prepared<'_>, params: &EmValidParams, seed: u64) -> Result<RunResult, TrainError> {
+    let prm = params.get();
+    let (k, n) = (prm.common.n_components, p.data.len());
+    let cols = p.data.context_dim() + 1;
+    let reg = prm.common.reg_covar;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut components, mut g) = match prm.common.init {
+        Init::Random => {
+            let idx = distinct_indices(n, k, &mut rng);
+            let comps = idx
+                .iter()
+                .map(|&i| Component::random(p, i, reg, &mut rng))
+                .collect::<Result<Vec<_>, _>>()?;
+            (comps, vec![0.0; k * cols])
+        }
+        Init::KMeansPlusPlus => {
+            let labels = kmeans_plus_plus(p.data, k, &mut rng);
+            let w = weights_from_labels(&labels, k);
+            let comps =
+                w.par_iter().map(|wo| Component::fit(p, wo, reg)).collect::<Result<Vec<_>, _>>()?;
+            // Responsibilities of the clusters, to start the gating.
+            let gamma: Vec<Vec<f64>> = (0..k)
+                .map(|o| {
+                    (0..n)
+                        .map(|i| if labels[i] == o { 0.95 } else { 0.05 / (k.max(2) - 1) as f64 })
+                        .collect()
+                })
+                .collect();
+            let g = fit_gating(&p.design, &gamma, prm.gating_l2, vec![0.0; k * cols]);
+            (comps, g)
+        }
+    };
+    let mut trace = Vec::new();
+    let mut converged = false;
+    let mut previous = f64::NAN;
+    let mut objective = f64::NEG_INFINITY;
+    for iteration in 1..=prm.common.max_iter {
+        // E-step.
+        let expert: Vec<Vec<f64>> =
+            components.par_iter().map(|c| c.expert_log_density(p)).collect();
+        let mut gamma = vec![vec![0.0; n]; k];
+        let mut total = 0.0;
+        let mut logits = vec![0.0; k];
+        for i in 0..n {
+            for (o, l) in logits.iter_mut().enumerate() {
+                *l = (0..cols).map(|j| g[o * cols + j] * p.design[(i, j)]).sum();
+            }
+            let zg = log_sum_exp(&logits);
+            let joint: Vec<f64> = (0..k).map(|o| logits[o] - zg + expert[o][i]).collect();
+            let ll = log_sum_exp(&joint);
+            total += ll;
+            for o in 0..k {
+                gamma[o][i] = (joint[o] - ll).exp();
+            }
+        }
+        objective = total / n as f64;
+        if !objective.is_finite() {
+            return Err(TrainError::Infeasible(format!(
+                "the log-likelihood became non-finite at iteration {iteration} (try standardising the data or a \
+                 larger --reg-covar)"
+            )));
+        }
+        // M-step: experts with normalised responsibilities, then the gating.
+        let sums: Vec<f64> = gamma.iter().map(|row| row.iter().sum::<f64>()).collect();
+        components = gamma
+            .par_iter()
+            .zip(&sums)
+            .map(|(row, &s)| {
+                let w: Vec<f64> = if s > 1e-300 {
+                    row.iter().map(|v| v / s).collect()
+                } else {
+                    vec![1.0 / n as f64; n] // an empty component restarts from all data
+                };
+                Component::fit(p, &w, reg)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        g = fit_gating(&p.design, &gamma, prm.gating_l2, g);
+        trace.push(Iteration {
+            iteration,
+            objective,
+            avg_log_likelihood: objective,
+            effective_samples: sums,
+            alpha: Vec::new(),
+        });
+        if (objective - previous).abs() <= prm.common.tol * objective.abs().max(1.0) {
+            converged = true;
+            break;
+        }
+        previous = objective;
+    }
+    Ok((objective, components, g, trace, converged))
+}

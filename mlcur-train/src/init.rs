@@ -1,0 +1,118 @@
+//! Initial curricula: random (as the reference implementation) or k-means++ clusters of the
+//! standardised [c, w], turned into per-component data weights.
+
+use faer::Mat;
+use rand::RngExt;
+use rand::rngs::ChaCha8Rng;
+
+use crate::data::SampleSet;
+
+/// Per-component weights over the samples (each row sums to 1) from hard cluster labels: 0.95
+/// of a component's mass on its own cluster's samples, 0.05 spread over the rest (so no
+/// sample starts with zero weight anywhere), as the reference's k-means initialisation does.
+pub(crate) fn weights_from_labels(labels: &[usize], k: usize) -> Vec<Vec<f64>> {
+    let n = labels.len();
+    (0..k)
+        .map(|o| {
+            let inside = labels.iter().filter(|&&l| l == o).count();
+            let outside = n - inside;
+            labels
+                .iter()
+                .map(|&l| match (l == o, inside, outside) {
+                    (_, 0, _) | (_, _, 0) => 1.0 / n as f64,
+                    (true, i, _) => 0.95 / i as f64,
+                    (false, _, out) => 0.05 / out as f64,
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Standardised features [c, w] (zero mean, unit variance per column; constant columns stay 0).
+fn features(data: &SampleSet) -> Mat<f64> {
+    let (n, c, w) = (data.len(), data.context_dim(), data.sample_dim());
+    let col =
+        |i: usize, j: usize| if j < c { data.contexts[(i, j)] } else { data.samples[(i, j - c)] };
+    let mut f = Mat::from_fn(n, c + w, col);
+    for j in 0..c + w {
+        let mean = (0..n).map(|i| f[(i, j)]).sum::<f64>() / n as f64;
+        let var = (0..n).map(|i| (f[(i, j)] - mean).powi(2)).sum::<f64>() / n as f64;
+        let scale = if var > 0.0 { 1.0 / var.sqrt() } else { 0.0 };
+        for i in 0..n {
+            f[(i, j)] = (f[(i, j)] - mean) * scale;
+        }
+    }
+    f
+}
+
+fn dist2(f: &Mat<f64>, i: usize, centre: &[f64]) -> f64 {
+    centre.iter().enumerate().map(|(j, c)| (f[(i, j)] - c).powi(2)).sum()
+}
+
+/// k-means++ seeding followed by Lloyd iterations; returns a cluster label per sample.
+pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let f = features(data);
+    let (n, m) = f.shape();
+    let row = |i: usize| -> Vec<f64> { (0..m).map(|j| f[(i, j)]).collect() };
+    let mut centres = vec![row(rng.random_range(0..n))];
+    let mut d2: Vec<f64> = (0..n).map(|i| dist2(&f, i, &centres[0])).collect();
+    while centres.len() < k {
+        let total: f64 = d2.iter().sum();
+        let next = if total > 0.0 {
+            let mut u = rng.random::<f64>() * total;
+            let mut pick = n - 1;
+            for (i, d) in d2.iter().enumerate() {
+                if u < *d {
+                    pick = i;
+                    break;
+                }
+                u -= d;
+            }
+            pick
+        } else {
+            // Every sample coincides with a centre (duplicated data): any sample will do.
+            rng.random_range(0..n)
+        };
+        centres.push(row(next));
+        let c = centres.last().cloned().unwrap_or_default();
+        for (i, d) in d2.iter_mut().enumerate() {
+            *d = d.min(dist2(&f, i, &c));
+        }
+    }
+    let mut labels = vec![0usize; n];
+    for _ in 0..25 {
+        let mut changed = false;
+        for (i, label) in labels.iter_mut().enumerate() {
+            let best = (0..k)
+                .map(|o| (o, dist2(&f, i, &centres[o])))
+                .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+                .0;
+            changed |= *label != best;
+            *label = best;
+        }
+        for (o, centre) in centres.iter_mut().enumerate() {
+            let members: Vec<usize> = (0..n).filter(|&i| labels[i] == o).collect();
+            if members.is_empty() {
+                continue; // keep the old centre; the 0.05 weights still give it data
+            }
+            for (j, c) in centre.iter_mut().enumerate() {
+                *c = members.iter().map(|&i| f[(i, j)]).sum::<f64>() / members.len() as f64;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    labels
+}
+
+/// `k` distinct sample indices, uniformly at random.
+pub(crate) fn distinct_indices(n: usize, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    for i in 0..k.min(n) {
+        let j = rng.random_range(i..n);
+        idx.swap(i, j);
+    }
+    idx.truncate(k.min(n));
+    idx
+}

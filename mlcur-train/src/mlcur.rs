@@ -1,0 +1,272 @@
+//! ML-Cur for the mixture of linear experts with Gaussian context components (Li et al. 2023),
+//! in the reference's iteration order: alpha step, weight step, M-step. With a 0-dimensional
+//! context it is ML-Cur for a plain Gaussian mixture over the samples.
+
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::component::{Component, Prepared};
+use crate::data::SampleSet;
+use crate::dual;
+use crate::error::TrainError;
+use crate::export::to_model;
+use crate::init::{distinct_indices, kmeans_plus_plus, weights_from_labels};
+use crate::linalg::log_sum_exp;
+use crate::model::MixtureModel;
+use crate::params::{Alpha, Init, MlCurValidParams, Overcommit};
+use crate::report::{FitReport, Iteration};
+
+/// Log-weights are kept above this (about 1e-300), so no weight is ever exactly 0 and every
+/// responsibility stays defined.
+const LOG_FLOOR: f64 = -690.0;
+
+/// A fitted ML-Cur model with its report.
+#[derive(Debug, Clone)]
+pub struct MlCurFit {
+    /// The model, ready to save.
+    pub model: MixtureModel,
+    /// Trace and outcome.
+    pub report: FitReport,
+    /// Final per-component data weights nu_o (K rows of N, each summing to 1).
+    pub weights: Vec<Vec<f64>>,
+}
+
+/// State of one restart.
+struct Run {
+    components: Vec<Component>,
+    log_nu: Vec<Vec<f64>>,
+    trace: Vec<Iteration>,
+    converged: bool,
+}
+
+/// Fits ML-Cur to `data`.
+pub fn fit(data: &SampleSet, params: &MlCurValidParams) -> Result<MlCurFit, TrainError> {
+    let p = params.get();
+    let k = p.common.n_components;
+    let n = data.len();
+    if n < k.max(2) {
+        return Err(TrainError::Infeasible(format!(
+            "{n} samples for {k} components: need at least max(K, 2) samples"
+        )));
+    }
+    let mut warnings = Vec::new();
+    let n_eff = match p.alpha {
+        Alpha::Auto(e) => {
+            let mut n_eff = e.resolve(n);
+            if k as f64 * n_eff > n as f64 {
+                let adjusted = (0.9 * n as f64 / k as f64).max(1.0);
+                match p.overcommit {
+                    Overcommit::Error => {
+                        return Err(TrainError::Infeasible(format!(
+                            "K x n_eff = {k} x {n_eff} exceeds N = {n}: the entropy constraint cannot hold for every \
+                             component (the curricula collapse into one plain linear fit). Use n_eff <= N/K = {:.1} \
+                             (e.g. --n-eff {}), fewer components, or --adjust-n-eff",
+                            n as f64 / k as f64,
+                            adjusted.floor()
+                        )));
+                    }
+                    Overcommit::Adjust => {
+                        warnings.push(format!(
+                            "n_eff lowered from {n_eff} to {adjusted:.1} = 0.9 N / K, since K x n_eff exceeded N = {n}"
+                        ));
+                        n_eff = adjusted;
+                    }
+                }
+            }
+            Some(n_eff)
+        }
+        Alpha::Static(_) => None,
+    };
+    let prepared = Prepared::new(data);
+    let mut runs = Vec::with_capacity(p.common.n_init);
+    for restart in 0..p.common.n_init {
+        let seed = p.common.seed.wrapping_add(restart as u64);
+        runs.push(run(&prepared, params, n_eff, seed)?);
+    }
+    let objectives: Vec<f64> =
+        runs.iter().map(|r| r.trace.last().map_or(f64::NEG_INFINITY, |t| t.objective)).collect();
+    let best = (0..runs.len()).fold(0, |b, i| if objectives[i] > objectives[b] { i } else { b });
+    let run = runs.swap_remove(best);
+    if let Some(last) = run.trace.last() {
+        if let Some(n_eff) = n_eff {
+            let starved = last.effective_samples.iter().filter(|&&e| e < 0.99 * n_eff).count();
+            if starved > 0 {
+                warnings.push(format!(
+                    "{starved} of {k} components hold fewer than n_eff = {n_eff:.1} effective samples (alpha at its \
+                     upper bound): their share of the data is too small for the constraint"
+                ));
+            }
+        }
+    }
+    let weights: Vec<Vec<f64>> =
+        run.log_nu.iter().map(|row| row.iter().map(|l| l.exp()).collect()).collect();
+    let model = to_model(data, &run.components, None, p.common.store_covariance)?;
+    let report = FitReport {
+        n_iter: run.trace.len(),
+        trace: run.trace,
+        converged: run.converged,
+        best_init: best,
+        init_objectives: objectives,
+        seed: p.common.seed,
+        n_eff,
+        warnings,
+    };
+    Ok(MlCurFit { model, report, weights })
+}
+
+fn normalise(row: &mut [f64]) {
+    for v in row.iter_mut() {
+        *v = v.max(LOG_FLOOR);
+    }
+    let z = log_sum_exp(row);
+    for v in row.iter_mut() {
+        *v -= z;
+    }
+}
+
+fn run(
+    p: &Prepared<'_>,
+    params: &MlCurValidParams,
+    n_eff: Option<f64>,
+    seed: u64,
+) -> Result<Run, TrainError> {
+    let prm = params.get();
+    let (k, n) = (prm.common.n_components, p.data.len());
+    let reg = prm.common.reg_covar;
+    let ablation = prm.ablation;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut components, mut log_nu) = match prm.common.init {
+        Init::Random => {
+            let idx = distinct_indices(n, k, &mut rng);
+            let comps = idx
+                .iter()
+                .map(|&i| Component::random(p, i, reg, &mut rng))
+                .collect::<Result<Vec<_>, _>>()?;
+            (comps, vec![vec![-(n as f64).ln(); n]; k])
+        }
+        Init::KMeansPlusPlus => {
+            let labels = kmeans_plus_plus(p.data, k, &mut rng);
+            let w = weights_from_labels(&labels, k);
+            let comps =
+                w.par_iter().map(|wo| Component::fit(p, wo, reg)).collect::<Result<Vec<_>, _>>()?;
+            (comps, w.iter().map(|row| row.iter().map(|x| x.ln()).collect()).collect())
+        }
+    };
+    if ablation.no_data_weights {
+        log_nu = vec![vec![-(n as f64).ln(); n]; k];
+    }
+    let h_min = n_eff.map(f64::ln);
+    let log_prior = -(k as f64).ln();
+    let mut alpha = vec![1.0; k];
+    let mut trace = Vec::new();
+    let mut converged = false;
+    let mut previous = f64::NAN;
+    for iteration in 1..=prm.common.max_iter {
+        // Log-densities of the current parameters.
+        let terms: Vec<(Vec<f64>, Vec<f64>)> = components
+            .par_iter()
+            .map(|c| (c.expert_log_density(p), c.context_log_density(p)))
+            .collect();
+        let r: Vec<Vec<f64>> = terms
+            .iter()
+            .map(|(e, c)| {
+                (0..n)
+                    .map(|i| {
+                        e[i] + if ablation.no_context_components { 0.0 } else { c[i] } + log_prior
+                    })
+                    .collect()
+            })
+            .collect();
+        let avg_log_likelihood = conditional_log_likelihood(&terms, log_prior);
+        // ln nu~_{o|i}: the previous weights normalised over components.
+        let log_resp: Vec<Vec<f64>> = if ablation.no_responsibilities {
+            vec![vec![0.0; n]; k]
+        } else {
+            let lse: Vec<f64> = (0..n)
+                .map(|i| log_sum_exp(&(0..k).map(|o| log_nu[o][i]).collect::<Vec<_>>()))
+                .collect();
+            (0..k).map(|o| (0..n).map(|i| log_nu[o][i] - lse[i]).collect()).collect()
+        };
+        // Alpha step.
+        let scale: Vec<f64> = match prm.alpha {
+            Alpha::Auto(_) => {
+                let h = h_min.unwrap_or(0.0);
+                let solutions: Vec<dual::AlphaSolution> = (0..k)
+                    .into_par_iter()
+                    .map(|o| dual::solve(&r[o], &log_resp[o], h, alpha[o]))
+                    .collect();
+                for (a, s) in alpha.iter_mut().zip(&solutions) {
+                    *a = s.alpha;
+                }
+                alpha.iter().map(|a| 1.0 / a).collect()
+            }
+            // nu ~ p^(K / alpha): per component that is alpha_o = alpha / K.
+            Alpha::Static(a) => {
+                alpha = vec![a / k as f64; k];
+                vec![k as f64 / a; k]
+            }
+        };
+        // Weight step.
+        if !ablation.no_data_weights {
+            for o in 0..k {
+                for i in 0..n {
+                    log_nu[o][i] = r[o][i] * scale[o] + log_resp[o][i];
+                }
+                normalise(&mut log_nu[o]);
+            }
+        }
+        // Objective: the Lagrangian at the new weights, and the constraint entropies.
+        let mut objective = 0.0;
+        let mut effective = Vec::with_capacity(k);
+        for o in 0..k {
+            let (mut lik, mut ent) = (0.0, 0.0);
+            for i in 0..n {
+                let nu = log_nu[o][i].exp();
+                lik += nu * r[o][i];
+                ent -= nu * (log_nu[o][i] - log_resp[o][i]);
+            }
+            objective += (lik + alpha[o] * ent) / k as f64;
+            effective.push(ent.exp());
+        }
+        // M-step.
+        components = log_nu
+            .par_iter()
+            .map(|row| {
+                let w: Vec<f64> = row.iter().map(|l| l.exp()).collect();
+                Component::fit(p, &w, reg)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        trace.push(Iteration {
+            iteration,
+            objective,
+            avg_log_likelihood,
+            effective_samples: effective,
+            alpha: alpha.clone(),
+        });
+        if !objective.is_finite() {
+            return Err(TrainError::Infeasible(format!(
+                "the objective became non-finite at iteration {iteration} (data with extreme magnitudes? try \
+                 standardising it, or a larger --reg-covar)"
+            )));
+        }
+        if (objective - previous).abs() <= prm.common.tol * objective.abs().max(1.0) {
+            converged = true;
+            break;
+        }
+        previous = objective;
+    }
+    Ok(Run { components, log_nu, trace, converged })
+}
+
+/// Mean over samples of ln p(w_i | c_i) = ln sum_o p(o) p(c_i|o) p(w_i|c_i,o) - ln p(c_i).
+fn conditional_log_likelihood(terms: &[(Vec<f64>, Vec<f64>)], log_prior: f64) -> f64 {
+    let n = terms.first().map_or(0, |t| t.0.len());
+    let mut total = 0.0;
+    for i in 0..n {
+        let joint: Vec<f64> = terms.iter().map(|(e, c)| log_prior + c[i] + e[i]).collect();
+        let marginal: Vec<f64> = terms.iter().map(|(_, c)| log_prior + c[i]).collect();
+        total += log_sum_exp(&joint) - log_sum_exp(&marginal);
+    }
+    total / n.max(1) as f64
+}

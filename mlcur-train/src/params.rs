@@ -1,0 +1,318 @@
+//! Hyper-parameters, validated once into checked structs (the linfa pattern): `MlCurParams` ->
+//! `check()` -> `MlCurValidParams`, then `fit`. Every rejected value has its own test.
+
+use crate::error::TrainError;
+
+/// Desired effective samples per component, n_eff (H_min = ln n_eff).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EffectiveSamples {
+    /// A number of samples.
+    Count(usize),
+    /// A fraction of N, in (0, 1].
+    Fraction(f64),
+}
+
+impl EffectiveSamples {
+    /// n_eff for N samples.
+    pub fn resolve(&self, n: usize) -> f64 {
+        match *self {
+            EffectiveSamples::Count(c) => c as f64,
+            EffectiveSamples::Fraction(f) => (f * n as f64).max(1.0),
+        }
+    }
+}
+
+/// The entropy scale alpha.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Alpha {
+    /// Autotuned per component from the minimum number of effective samples (the dual).
+    Auto(EffectiveSamples),
+    /// One static alpha shared by all components (weights ~ p^(K / alpha)).
+    Static(f64),
+}
+
+/// What to do when K * n_eff > N: the entropy constraint cannot hold for every component (each
+/// component's responsibilities cover about N / K samples).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Overcommit {
+    /// Refuse to fit, saying so.
+    Error,
+    /// Lower n_eff to 0.9 N / K and report it in the fit report.
+    Adjust,
+}
+
+/// How components start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Init {
+    /// As the reference: random expert matrices, K distinct data contexts as context means.
+    Random,
+    /// k-means++ on the standardised [c, w], then weighted fits (0.95 / 0.05 weights).
+    KMeansPlusPlus,
+}
+
+/// The paper's ablations (Table I); all off is ML-Cur.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Ablation {
+    /// Every sample equally weighted for every component.
+    pub no_data_weights: bool,
+    /// No context distributions during training (fitted afterwards): the locality violation.
+    pub no_context_components: bool,
+    /// Per-component entropy H(nu_o) instead of responsibilities.
+    pub no_responsibilities: bool,
+}
+
+/// Parameters shared by the mixture learners.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommonParams {
+    /// Number of components K.
+    pub n_components: usize,
+    /// Iteration limit.
+    pub max_iter: usize,
+    /// Relative change of the objective that counts as converged.
+    pub tol: f64,
+    /// Restarts; the one with the best objective is kept.
+    pub n_init: usize,
+    /// Initialisation.
+    pub init: Init,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Added to every covariance diagonal (keeps them positive definite).
+    pub reg_covar: f64,
+    /// Keep the expert covariances in the model (needed for sampling and likelihoods).
+    pub store_covariance: bool,
+}
+
+impl CommonParams {
+    fn new(n_components: usize) -> Self {
+        CommonParams {
+            n_components,
+            max_iter: 50,
+            tol: 1e-6,
+            n_init: 1,
+            init: Init::KMeansPlusPlus,
+            seed: 0,
+            reg_covar: 1e-6,
+            store_covariance: true,
+        }
+    }
+
+    fn check(&self) -> Result<(), TrainError> {
+        if self.n_components == 0 {
+            return Err(TrainError::param("components", "must be at least 1"));
+        }
+        if self.max_iter == 0 {
+            return Err(TrainError::param("max-iter", "must be at least 1"));
+        }
+        if !(self.tol.is_finite() && self.tol >= 0.0) {
+            return Err(TrainError::param("tol", format!("{} must be finite and >= 0", self.tol)));
+        }
+        if self.n_init == 0 {
+            return Err(TrainError::param("n-init", "must be at least 1"));
+        }
+        if !(self.reg_covar.is_finite() && self.reg_covar >= 0.0) {
+            return Err(TrainError::param(
+                "reg-covar",
+                format!("{} must be finite and >= 0", self.reg_covar),
+            ));
+        }
+        Ok(())
+    }
+}
+
+macro_rules! common_setters {
+    () => {
+        /// Iteration limit.
+        pub fn max_iter(mut self, v: usize) -> Self {
+            self.common.max_iter = v;
+            self
+        }
+        /// Convergence tolerance (relative change of the objective).
+        pub fn tol(mut self, v: f64) -> Self {
+            self.common.tol = v;
+            self
+        }
+        /// Number of restarts.
+        pub fn n_init(mut self, v: usize) -> Self {
+            self.common.n_init = v;
+            self
+        }
+        /// Initialisation.
+        pub fn init(mut self, v: Init) -> Self {
+            self.common.init = v;
+            self
+        }
+        /// Seed of every random choice.
+        pub fn seed(mut self, v: u64) -> Self {
+            self.common.seed = v;
+            self
+        }
+        /// Covariance floor.
+        pub fn reg_covar(mut self, v: f64) -> Self {
+            self.common.reg_covar = v;
+            self
+        }
+        /// Keep expert covariances in the model.
+        pub fn store_covariance(mut self, v: bool) -> Self {
+            self.common.store_covariance = v;
+            self
+        }
+    };
+}
+
+/// ML-Cur parameters, unchecked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlCurParams {
+    /// Shared settings.
+    pub common: CommonParams,
+    /// The entropy scale.
+    pub alpha: Alpha,
+    /// Policy when K * n_eff > N.
+    pub overcommit: Overcommit,
+    /// Ablations.
+    pub ablation: Ablation,
+}
+
+/// ML-Cur parameters that passed [`MlCurParams::check`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlCurValidParams(pub(crate) MlCurParams);
+
+impl MlCurValidParams {
+    /// The checked parameters.
+    pub fn get(&self) -> &MlCurParams {
+        &self.0
+    }
+}
+
+impl MlCurParams {
+    /// Defaults: autotuned alpha with n_eff = 10% of N (the paper's planar reacher setting),
+    /// k-means++ initialisation, 50 iterations, tol 1e-6, one restart, seed 0.
+    pub fn new(n_components: usize) -> Self {
+        MlCurParams {
+            common: CommonParams::new(n_components),
+            alpha: Alpha::Auto(EffectiveSamples::Fraction(0.1)),
+            overcommit: Overcommit::Error,
+            ablation: Ablation::default(),
+        }
+    }
+
+    common_setters!();
+
+    /// The entropy scale.
+    pub fn alpha(mut self, v: Alpha) -> Self {
+        self.alpha = v;
+        self
+    }
+
+    /// Policy when K * n_eff > N.
+    pub fn overcommit(mut self, v: Overcommit) -> Self {
+        self.overcommit = v;
+        self
+    }
+
+    /// Ablations.
+    pub fn ablation(mut self, v: Ablation) -> Self {
+        self.ablation = v;
+        self
+    }
+
+    /// Checks every parameter.
+    pub fn check(self) -> Result<MlCurValidParams, TrainError> {
+        self.common.check()?;
+        match self.alpha {
+            Alpha::Static(a) if !(a.is_finite() && a > 0.0) => {
+                return Err(TrainError::param("alpha", format!("{a} must be finite and > 0")));
+            }
+            Alpha::Auto(EffectiveSamples::Count(0)) => {
+                return Err(TrainError::param("n-eff", "must be at least 1 sample"));
+            }
+            Alpha::Auto(EffectiveSamples::Fraction(f)) if !(f > 0.0 && f <= 1.0) => {
+                return Err(TrainError::param("n-eff", format!("fraction {f} must be in (0, 1]")));
+            }
+            _ => {}
+        }
+        Ok(MlCurValidParams(self))
+    }
+}
+
+/// EM parameters (standard mixture of experts with softmax gating), unchecked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmParams {
+    /// Shared settings.
+    pub common: CommonParams,
+    /// L2 penalty on the softmax gating weights (keeps them finite on separable data).
+    pub gating_l2: f64,
+}
+
+/// EM parameters that passed [`EmParams::check`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmValidParams(pub(crate) EmParams);
+
+impl EmValidParams {
+    /// The checked parameters.
+    pub fn get(&self) -> &EmParams {
+        &self.0
+    }
+}
+
+impl EmParams {
+    /// Defaults as for ML-Cur, gating L2 penalty 1e-3.
+    pub fn new(n_components: usize) -> Self {
+        EmParams { common: CommonParams::new(n_components), gating_l2: 1e-3 }
+    }
+
+    common_setters!();
+
+    /// L2 penalty on the gating weights.
+    pub fn gating_l2(mut self, v: f64) -> Self {
+        self.gating_l2 = v;
+        self
+    }
+
+    /// Checks every parameter.
+    pub fn check(self) -> Result<EmValidParams, TrainError> {
+        self.common.check()?;
+        if !(self.gating_l2.is_finite() && self.gating_l2 >= 0.0) {
+            return Err(TrainError::param("gating-l2", "must be finite and >= 0"));
+        }
+        Ok(EmValidParams(self))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_rejected_parameter_is_named() {
+        let name = |r: Result<MlCurValidParams, TrainError>| match r {
+            Err(TrainError::InvalidParameter { name, .. }) => name,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(name(MlCurParams::new(0).check()), "components");
+        assert_eq!(name(MlCurParams::new(2).max_iter(0).check()), "max-iter");
+        assert_eq!(name(MlCurParams::new(2).tol(f64::NAN).check()), "tol");
+        assert_eq!(name(MlCurParams::new(2).tol(-1.0).check()), "tol");
+        assert_eq!(name(MlCurParams::new(2).n_init(0).check()), "n-init");
+        assert_eq!(name(MlCurParams::new(2).reg_covar(-1e-3).check()), "reg-covar");
+        assert_eq!(name(MlCurParams::new(2).alpha(Alpha::Static(0.0)).check()), "alpha");
+        assert_eq!(name(MlCurParams::new(2).alpha(Alpha::Static(f64::INFINITY)).check()), "alpha");
+        assert_eq!(
+            name(MlCurParams::new(2).alpha(Alpha::Auto(EffectiveSamples::Count(0))).check()),
+            "n-eff"
+        );
+        assert_eq!(
+            name(MlCurParams::new(2).alpha(Alpha::Auto(EffectiveSamples::Fraction(1.5))).check()),
+            "n-eff"
+        );
+        assert_eq!(
+            name(MlCurParams::new(2).alpha(Alpha::Auto(EffectiveSamples::Fraction(0.0))).check()),
+            "n-eff"
+        );
+        assert!(MlCurParams::new(2).check().is_ok());
+        assert!(matches!(
+            EmParams::new(2).gating_l2(-1.0).check(),
+            Err(TrainError::InvalidParameter { name: "gating-l2", .. })
+        ));
+        assert!(EmParams::new(3).check().is_ok());
+    }
+}

@@ -1,0 +1,67 @@
+//! What a fit reports: the per-iteration trace and the outcome, like scikit-learn's
+//! `converged_` / `n_iter_`.
+
+/// One iteration of a fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Iteration {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// The objective: ML-Cur's Lagrangian (1/K) sum_o [sum_i nu_oi r_oi + alpha_o H(nu_o)], or
+    /// EM's mean log-likelihood.
+    pub objective: f64,
+    /// Mean ln p(w_i | c_i) of the training data under the model entering this iteration.
+    pub avg_log_likelihood: f64,
+    /// Per-component effective sample count exp(H(nu_o)) (ML-Cur; EM: sum of responsibilities).
+    pub effective_samples: Vec<f64>,
+    /// Per-component entropy scale alpha_o (ML-Cur; empty for EM).
+    pub alpha: Vec<f64>,
+}
+
+/// The outcome of a fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitReport {
+    /// Trace of the kept restart.
+    pub trace: Vec<Iteration>,
+    /// Whether the objective's relative change fell below `tol` before `max_iter`.
+    pub converged: bool,
+    /// Iterations run by the kept restart.
+    pub n_iter: usize,
+    /// Index of the kept restart.
+    pub best_init: usize,
+    /// Final objective of every restart.
+    pub init_objectives: Vec<f64>,
+    /// The seed used.
+    pub seed: u64,
+    /// n_eff actually used (after any reported adjustment), for autotuned ML-Cur.
+    pub n_eff: Option<f64>,
+    /// Adjustments and conditions the user should know about.
+    pub warnings: Vec<String>,
+}
+
+impl FitReport {
+    /// Final objective of the kept restart.
+    pub fn objective(&self) -> f64 {
+        self.trace.last().map_or(f64::NAN, |t| t.objective)
+    }
+
+    /// The trace as CSV text (one row per iteration; per-component columns numbered).
+    pub fn trace_csv(&self) -> String {
+        let k = self.trace.first().map_or(0, |t| t.effective_samples.len());
+        let mut out = String::from("iteration,objective,avg_log_likelihood");
+        for o in 0..k {
+            out.push_str(&format!(",n_eff_{o}"));
+        }
+        for o in 0..self.trace.first().map_or(0, |t| t.alpha.len()) {
+            out.push_str(&format!(",alpha_{o}"));
+        }
+        out.push('\n');
+        for t in &self.trace {
+            out.push_str(&format!("{},{},{}", t.iteration, t.objective, t.avg_log_likelihood));
+            for v in t.effective_samples.iter().chain(&t.alpha) {
+                out.push_str(&format!(",{v}"));
+            }
+            out.push('\n');
+        }
+        out
+    }
+}

@@ -1,0 +1,290 @@
+//! The learners on data generated here, with known answers.
+
+use faer::Mat;
+use mlcur_train::{
+    Ablation, Alpha, EffectiveSamples, EmParams, Init, MlCurParams, Overcommit, SampleSet,
+    TrainError, em, knn::Knn, mlcur,
+};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+
+fn set(c: Vec<Vec<f64>>, w: Vec<Vec<f64>>) -> SampleSet {
+    let (n, cd, wd) = (c.len(), c[0].len(), w[0].len());
+    SampleSet::new(
+        Mat::from_fn(n, cd, |i, j| c[i][j]),
+        Mat::from_fn(n, wd, |i, j| w[i][j]),
+        "test".as_ref(),
+    )
+    .unwrap()
+}
+
+/// w = A^T [c; 1] + noise, c in [-1, 1]^2, W = 3.
+fn linear_data(n: usize, noise: f64, seed: u64) -> (SampleSet, [[f64; 3]; 3]) {
+    let a = [[1.5, -0.5, 2.0], [0.25, 1.0, -1.0], [0.5, -2.0, 3.0]]; // rows: c0, c1, bias
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut cs = Vec::new();
+    let mut ws = Vec::new();
+    for _ in 0..n {
+        let c = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+        let w: Vec<f64> = (0..3)
+            .map(|j| {
+                a[0][j] * c[0]
+                    + a[1][j] * c[1]
+                    + a[2][j]
+                    + noise * rng.sample::<f64, _>(StandardNormal)
+            })
+            .collect();
+        cs.push(c.to_vec());
+        ws.push(w);
+    }
+    (set(cs, ws), a)
+}
+
+#[test]
+fn a_single_expert_recovers_a_linear_gaussian_map() {
+    let (data, a) = linear_data(2000, 0.1, 1);
+    let em = em::fit(&data, &EmParams::new(1).check().unwrap()).unwrap();
+    let cur = mlcur::fit(
+        &data,
+        &MlCurParams::new(1).alpha(Alpha::Auto(EffectiveSamples::Fraction(0.9))).check().unwrap(),
+    )
+    .unwrap();
+    for model in [&em.model, &cur.model] {
+        for i in 0..3 {
+            for j in 0..3 {
+                let got = model.experts[0].matrix[(i, j)];
+                assert!((got - a[i][j]).abs() < 0.03, "A[{i}][{j}] = {got}, expected {}", a[i][j]);
+            }
+        }
+    }
+    // EM's noise estimate: the covariance factor's diagonal is about the noise sd.
+    let l = em.model.experts[0].covariance_cholesky.as_ref().unwrap();
+    assert!((l[(0, 0)] - 0.1).abs() < 0.01, "{}", l[(0, 0)]);
+}
+
+/// Two context regions, each with two modes of w for the same context (70% / 30%), the modes'
+/// maps differing between regions: 4 linear pieces for 2 components.
+fn two_mode_data(n_per_region: usize, seed: u64) -> SampleSet {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut cs = Vec::new();
+    let mut ws = Vec::new();
+    for region in 0..2 {
+        for i in 0..n_per_region {
+            let c: f64 =
+                if region == 0 { rng.random_range(0.0..1.0) } else { rng.random_range(4.0..5.0) };
+            let major = i % 10 < 7;
+            let w = major_mode(c, region) + if major { 0.0 } else { minor_offset(region) };
+            cs.push(vec![c]);
+            ws.push(vec![w + 0.02 * rng.sample::<f64, _>(StandardNormal)]);
+        }
+    }
+    set(cs, ws)
+}
+
+fn major_mode(c: f64, region: usize) -> f64 {
+    if region == 0 { 2.0 + c } else { 3.0 - (c - 4.0) }
+}
+
+fn minor_offset(region: usize) -> f64 {
+    if region == 0 { -4.0 } else { 6.0 }
+}
+
+#[test]
+fn em_averages_two_modes_where_ml_cur_picks_the_larger() {
+    let data = two_mode_data(300, 2);
+    let em = em::fit(&data, &EmParams::new(2).seed(3).check().unwrap()).unwrap();
+    // n_eff = 25% of N = 150 is more than a minor mode holds (90), so no component can settle
+    // on one; each covers a region's larger mode (210).
+    let cur = mlcur::fit(
+        &data,
+        &MlCurParams::new(2)
+            .seed(3)
+            .alpha(Alpha::Auto(EffectiveSamples::Fraction(0.25)))
+            .check()
+            .unwrap(),
+    )
+    .unwrap();
+    let mut em_err = 0.0f64;
+    let mut em_between = 0;
+    let mut cur_err = 0.0f64;
+    let mut count = 0;
+    for region in 0..2 {
+        for t in 0..20 {
+            let c = if region == 0 { 0.05 + 0.045 * t as f64 } else { 4.05 + 0.045 * t as f64 };
+            let (major, minor) =
+                (major_mode(c, region), major_mode(c, region) + minor_offset(region));
+            let e = em.model.predict(&[c]).1[0];
+            let m = cur.model.predict(&[c]).1[0];
+            em_err = em_err.max((e - major).abs());
+            cur_err = cur_err.max((m - major).abs());
+            if e < major - 0.3 && e > minor + 0.3 {
+                em_between += 1;
+            }
+            count += 1;
+        }
+    }
+    assert!(cur_err < 0.1, "ML-Cur is {cur_err} off the larger mode");
+    assert!(em_err > 0.8, "EM is only {em_err} off the larger mode");
+    assert!(
+        em_between >= count / 2,
+        "EM predicts between the modes for {em_between} of {count} contexts"
+    );
+}
+
+#[test]
+fn alpha_meets_the_entropy_constraint_and_weights_stay_normalised() {
+    let data = two_mode_data(200, 4);
+    let n_eff = 50.0;
+    let fit = mlcur::fit(
+        &data,
+        &MlCurParams::new(3)
+            .seed(5)
+            .alpha(Alpha::Auto(EffectiveSamples::Count(50)))
+            .check()
+            .unwrap(),
+    )
+    .unwrap();
+    for t in &fit.report.trace {
+        for (o, e) in t.effective_samples.iter().enumerate() {
+            if t.alpha[o] < mlcur_train::ALPHA_MAX {
+                assert!(
+                    (e.ln() - f64::ln(n_eff)).abs() < 1e-6,
+                    "iteration {}: exp(H) = {e}",
+                    t.iteration
+                );
+            }
+        }
+    }
+    for row in &fit.weights {
+        let sum: f64 = row.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-12);
+        assert!(row.iter().all(|w| *w > 0.0 && *w < 1.0));
+    }
+    assert_eq!(fit.report.n_eff, Some(50.0));
+}
+
+#[test]
+fn ablations_change_what_they_should() {
+    let data = two_mode_data(200, 6);
+    let base = MlCurParams::new(2).seed(7).alpha(Alpha::Auto(EffectiveSamples::Fraction(0.15)));
+    let fit =
+        |ablation| mlcur::fit(&data, &base.clone().ablation(ablation).check().unwrap()).unwrap();
+    let full = fit(Ablation::default());
+
+    // No data weights: every component sees all data equally, so they are all the same fit.
+    let flat = fit(Ablation { no_data_weights: true, ..Ablation::default() });
+    assert!(flat.weights.iter().all(|row| row.iter().all(|w| (w - 1.0 / 400.0).abs() < 1e-15)));
+    let (e0, e1) = (&flat.model.experts[0].matrix, &flat.model.experts[1].matrix);
+    assert!((e0[(0, 0)] - e1[(0, 0)]).abs() < 1e-9 && (e0[(1, 0)] - e1[(1, 0)]).abs() < 1e-9);
+
+    // Without responsibilities nothing makes the components divide the data: on one linear
+    // mode they pile onto the same samples.
+    let single = set(
+        (0..300).map(|i| vec![i as f64 / 75.0]).collect(),
+        (0..300).map(|i| vec![0.5 * i as f64 / 75.0 + 0.01 * ((i * 7) % 5) as f64]).collect(),
+    );
+    let base1 = MlCurParams::new(2).seed(7).alpha(Alpha::Auto(EffectiveSamples::Fraction(0.3)));
+    let fit1 =
+        |ablation| mlcur::fit(&single, &base1.clone().ablation(ablation).check().unwrap()).unwrap();
+    let overlap = |w: &Vec<Vec<f64>>| w[0].iter().zip(&w[1]).map(|(a, b)| a.min(*b)).sum::<f64>();
+    let shared = fit1(Ablation::default());
+    let nores = fit1(Ablation { no_responsibilities: true, ..Ablation::default() });
+    assert!(
+        overlap(&nores.weights) > 0.03
+            && overlap(&nores.weights) > 100.0 * overlap(&shared.weights),
+        "{} vs {}",
+        overlap(&nores.weights),
+        overlap(&shared.weights)
+    );
+
+    // Without context components during training the context Gaussians, fitted afterwards on
+    // curricula that ignored locality, are wider.
+    let spread = |m: &mlcur_train::MixtureModel| -> f64 {
+        match &m.gating {
+            mlcur_train::GatingModel::Context { precision_cholesky, .. } => {
+                precision_cholesky.iter().map(|l| 1.0 / l[(0, 0)]).sum::<f64>()
+            }
+            _ => unreachable!(),
+        }
+    };
+    let nonlocal = fit(Ablation { no_context_components: true, ..Ablation::default() });
+    assert!(
+        spread(&nonlocal.model) > 1.5 * spread(&full.model),
+        "{} vs {}",
+        spread(&nonlocal.model),
+        spread(&full.model)
+    );
+}
+
+#[test]
+fn too_many_effective_samples_is_an_error_or_a_reported_adjustment() {
+    let data = two_mode_data(50, 8);
+    let params = MlCurParams::new(4).alpha(Alpha::Auto(EffectiveSamples::Count(40)));
+    match mlcur::fit(&data, &params.clone().check().unwrap()) {
+        Err(TrainError::Infeasible(m)) => assert!(m.contains("exceeds N = 100"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    let fit = mlcur::fit(&data, &params.overcommit(Overcommit::Adjust).check().unwrap()).unwrap();
+    assert_eq!(fit.report.n_eff, Some(22.5));
+    assert!(fit.report.warnings.iter().any(|w| w.contains("n_eff lowered from 40")));
+}
+
+#[test]
+fn same_seed_same_model_bytes_and_restarts_keep_the_best() {
+    let data = two_mode_data(100, 9);
+    for init in [Init::Random, Init::KMeansPlusPlus] {
+        let p = MlCurParams::new(2).seed(11).init(init).n_init(3).check().unwrap();
+        let a = mlcur::fit(&data, &p).unwrap();
+        let b = mlcur::fit(&data, &p).unwrap();
+        let bytes = |f: &mlcur::MlCurFit| f.model.to_bytes(mlcur_core::ScalarType::F64).unwrap();
+        assert_eq!(bytes(&a), bytes(&b));
+        let best = a.report.init_objectives.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(a.report.init_objectives[a.report.best_init], best);
+        assert_eq!(a.report.objective(), best);
+    }
+}
+
+#[test]
+fn unconditional_mixtures_have_zero_dimensional_contexts() {
+    // Two clusters in 2-D, no context.
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let ws: Vec<Vec<f64>> = (0..300)
+        .map(|i| {
+            let m = if i % 3 == 0 { [-3.0, 1.0] } else { [2.0, -1.0] };
+            vec![
+                m[0] + 0.1 * rng.sample::<f64, _>(StandardNormal),
+                m[1] + 0.1 * rng.sample::<f64, _>(StandardNormal),
+            ]
+        })
+        .collect();
+    let data =
+        SampleSet::new(Mat::zeros(300, 0), Mat::from_fn(300, 2, |i, j| ws[i][j]), "gmm".as_ref())
+            .unwrap();
+    let em = em::fit(&data, &EmParams::new(2).check().unwrap()).unwrap();
+    let cur = mlcur::fit(&data, &MlCurParams::new(2).check().unwrap()).unwrap();
+    for model in [&em.model, &cur.model] {
+        let mut means: Vec<f64> = model.experts.iter().map(|e| e.matrix[(0, 0)]).collect();
+        means.sort_by(f64::total_cmp);
+        assert!((means[0] + 3.0).abs() < 0.05 && (means[1] - 2.0).abs() < 0.05, "{means:?}");
+    }
+    // EM's gating is the prior: 1/3 and 2/3.
+    let g = em.model.log_gating(&[]);
+    let mut p: Vec<f64> = g.iter().map(|l| l.exp()).collect();
+    p.sort_by(f64::total_cmp);
+    assert!((p[0] - 1.0 / 3.0).abs() < 0.01, "{p:?}");
+}
+
+#[test]
+fn nearest_neighbours() {
+    let data = set(
+        (0..20).map(|i| vec![i as f64, 0.0]).collect(),
+        (0..20).map(|i| vec![10.0 * i as f64]).collect(),
+    );
+    let one = Knn::fit(&data, 1).unwrap();
+    assert_eq!(one.predict(&[6.2, 0.0]), vec![60.0]);
+    let ten = Knn::fit(&data, 10).unwrap();
+    // Neighbours of 9.6: 10, 9, 11, 8, 12, 7, 13, 6, 14, 5 -> mean 9.5 -> 95.
+    assert_eq!(ten.predict(&[9.6, 0.0]), vec![95.0]);
+    assert!(Knn::fit(&data, 21).is_err() && Knn::fit(&data, 0).is_err());
+}
