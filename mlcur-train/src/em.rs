@@ -102,6 +102,15 @@ fn fit_gating(x: &Mat<f64>, gamma: &[Vec<f64>], l2: f64, start: Vec<f64>) -> Vec
 
 /// Fits EM to `data`.
 pub fn fit(data: &SampleSet, params: &EmValidParams) -> Result<EmFit, TrainError> {
+    fit_observed(data, params, &mut |_, _| {})
+}
+
+/// [`fit`], calling `observe(restart, iteration)` after every iteration (progress bars, logs).
+pub fn fit_observed(
+    data: &SampleSet,
+    params: &EmValidParams,
+    observe: &mut dyn FnMut(usize, &Iteration),
+) -> Result<EmFit, TrainError> {
     let p = params.get();
     let k = p.common.n_components;
     let n = data.len();
@@ -116,7 +125,8 @@ pub fn fit(data: &SampleSet, params: &EmValidParams) -> Result<EmFit, TrainError
     let mut best_init = 0;
     for restart in 0..p.common.n_init {
         let seed = p.common.seed.wrapping_add(restart as u64);
-        let (obj, comps, g, trace, converged) = run(&prepared, params, seed)?;
+        let (obj, comps, g, trace, converged) =
+            run(&prepared, params, seed, &mut |it| observe(restart, it))?;
         objectives.push(obj);
         if best.as_ref().is_none_or(|b| obj > b.0) {
             best_init = restart;
@@ -145,7 +155,12 @@ pub fn fit(data: &SampleSet, params: &EmValidParams) -> Result<EmFit, TrainError
 
 type RunResult = (f64, Vec<Component>, Vec<f64>, Vec<Iteration>, bool);
 
-fn run(p: &Prepared<'_>, params: &EmValidParams, seed: u64) -> Result<RunResult, TrainError> {
+fn run(
+    p: &Prepared<'_>,
+    params: &EmValidParams,
+    seed: u64,
+    observe: &mut dyn FnMut(&Iteration),
+) -> Result<RunResult, TrainError> {
     let prm = params.get();
     let (k, n) = (prm.common.n_components, p.data.len());
     let cols = p.data.context_dim() + 1;
@@ -229,6 +244,9 @@ fn run(p: &Prepared<'_>, params: &EmValidParams, seed: u64) -> Result<RunResult,
             effective_samples: sums,
             alpha: Vec::new(),
         });
+        if let Some(last) = trace.last() {
+            observe(last);
+        }
         if (objective - previous).abs() <= prm.common.tol * objective.abs().max(1.0) {
             converged = true;
             break;

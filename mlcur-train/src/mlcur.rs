@@ -42,6 +42,15 @@ struct Run {
 
 /// Fits ML-Cur to `data`.
 pub fn fit(data: &SampleSet, params: &MlCurValidParams) -> Result<MlCurFit, TrainError> {
+    fit_observed(data, params, &mut |_, _| {})
+}
+
+/// [`fit`], calling `observe(restart, iteration)` after every iteration (progress bars, logs).
+pub fn fit_observed(
+    data: &SampleSet,
+    params: &MlCurValidParams,
+    observe: &mut dyn FnMut(usize, &Iteration),
+) -> Result<MlCurFit, TrainError> {
     let p = params.get();
     let k = p.common.n_components;
     let n = data.len();
@@ -82,7 +91,7 @@ pub fn fit(data: &SampleSet, params: &MlCurValidParams) -> Result<MlCurFit, Trai
     let mut runs = Vec::with_capacity(p.common.n_init);
     for restart in 0..p.common.n_init {
         let seed = p.common.seed.wrapping_add(restart as u64);
-        runs.push(run(&prepared, params, n_eff, seed)?);
+        runs.push(run(&prepared, params, n_eff, seed, &mut |it| observe(restart, it))?);
     }
     let objectives: Vec<f64> =
         runs.iter().map(|r| r.trace.last().map_or(f64::NEG_INFINITY, |t| t.objective)).collect();
@@ -130,6 +139,7 @@ fn run(
     params: &MlCurValidParams,
     n_eff: Option<f64>,
     seed: u64,
+    observe: &mut dyn FnMut(&Iteration),
 ) -> Result<Run, TrainError> {
     let prm = params.get();
     let (k, n) = (prm.common.n_components, p.data.len());
@@ -244,6 +254,9 @@ fn run(
             effective_samples: effective,
             alpha: alpha.clone(),
         });
+        if let Some(last) = trace.last() {
+            observe(last);
+        }
         if !objective.is_finite() {
             return Err(TrainError::Infeasible(format!(
                 "the objective became non-finite at iteration {iteration} (data with extreme magnitudes? try \

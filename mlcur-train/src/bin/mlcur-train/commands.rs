@@ -1,0 +1,418 @@
+//! What each subcommand does.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use faer::Mat;
+use indicatif::{ProgressBar, ProgressStyle};
+use mlcur_core::{ModelSource, ScalarType};
+use mlcur_train::synthetic::{Shape, random_model};
+use mlcur_train::{
+    Ablation, Alpha, EffectiveSamples, EmParams, FitReport, GatingModel, Init, MixtureModel,
+    MlCurParams, Overcommit, SampleSet, em, knn::Knn, mlcur,
+};
+use rand::SeedableRng;
+
+use crate::{AblationArg, Command, FitArgs, InitArg, Method, inputs};
+
+pub fn run(command: Command) -> Result<()> {
+    match command {
+        Command::Fit(args) => fit(&args),
+        Command::Predict { model, contexts, contexts_name, sample, seed, out } => {
+            predict(&model, &contexts, &contexts_name, sample, seed, &out)
+        }
+        Command::Eval { model, knn, train, data, contexts_name, samples_name, json } => {
+            let test = SampleSet::from_file(&data, &contexts_name, &samples_name)?;
+            eval(
+                model.as_deref(),
+                knn,
+                train.as_deref(),
+                &test,
+                &contexts_name,
+                &samples_name,
+                json,
+            )
+        }
+        Command::Inspect { model } => inspect(&model),
+        Command::Convert { model, out, scalar, no_covariance } => {
+            let mut m = MixtureModel::load(&model)?;
+            if no_covariance {
+                m = m.without_covariance();
+            }
+            m.save(&out, scalar.into())?;
+            println!("wrote {} ({} bytes)", out.display(), std::fs::metadata(&out)?.len());
+            Ok(())
+        }
+        Command::Synth { out, components, context, joints, basis, covariance, scalar, seed } => {
+            let model =
+                random_model(Shape { components, context, joints, basis, covariance }, seed);
+            model.save(&out, scalar.into())?;
+            println!("wrote {} ({} bytes)", out.display(), std::fs::metadata(&out)?.len());
+            Ok(())
+        }
+        Command::Demo { out, context, steps } => demo(&out, &context, steps),
+    }
+}
+
+/// "100" is a count, "0.1" a fraction, "10%" a percentage.
+fn parse_n_eff(s: &str) -> Result<EffectiveSamples> {
+    let bad = || {
+        anyhow::anyhow!("--n-eff '{s}': give a count (100), a fraction (0.1) or a percentage (10%)")
+    };
+    if let Some(p) = s.strip_suffix('%') {
+        let v: f64 = p.trim().parse().map_err(|_| bad())?;
+        return Ok(EffectiveSamples::Fraction(v / 100.0));
+    }
+    if let Ok(n) = s.parse::<usize>() {
+        return Ok(EffectiveSamples::Count(n));
+    }
+    let v: f64 = s.parse().map_err(|_| bad())?;
+    if v >= 1.0 {
+        bail!("--n-eff {v}: a fraction must be in (0, 1]; write a count without a decimal point");
+    }
+    Ok(EffectiveSamples::Fraction(v))
+}
+
+fn fit(a: &FitArgs) -> Result<()> {
+    let started = Instant::now();
+    let loaded = a.data.load(&a.promp)?;
+    let set = &loaded.set;
+    let init = match a.init {
+        InitArg::Kmeans => Init::KMeansPlusPlus,
+        InitArg::Random => Init::Random,
+    };
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new((a.max_iter * a.n_init) as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg} [{bar:30}] {pos}/{len} iterations ({elapsed})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut observe = |restart: usize, it: &mlcur_train::Iteration| {
+        bar.set_position((restart * a.max_iter + it.iteration) as u64);
+        bar.set_message(format!("restart {} objective {:.4}", restart + 1, it.objective));
+    };
+    let (mut model, report) = match a.method {
+        Method::Mlcur => {
+            let alpha = match a.alpha {
+                Some(v) => Alpha::Static(v),
+                None => Alpha::Auto(parse_n_eff(&a.n_eff)?),
+            };
+            let ablation = Ablation {
+                no_data_weights: a.ablation.contains(&AblationArg::NoDataWeights),
+                no_context_components: a.ablation.contains(&AblationArg::NoContextComponents),
+                no_responsibilities: a.ablation.contains(&AblationArg::NoResponsibilities),
+            };
+            let params = MlCurParams::new(a.components)
+                .alpha(alpha)
+                .overcommit(if a.adjust_n_eff { Overcommit::Adjust } else { Overcommit::Error })
+                .ablation(ablation)
+                .max_iter(a.max_iter)
+                .tol(a.tol)
+                .n_init(a.n_init)
+                .init(init)
+                .seed(a.seed)
+                .reg_covar(a.reg_covar)
+                .store_covariance(!a.no_covariance)
+                .check()?;
+            let fit = mlcur::fit_observed(set, &params, &mut observe)?;
+            (fit.model, fit.report)
+        }
+        Method::Em => {
+            if !a.ablation.is_empty() || a.alpha.is_some() {
+                bail!("--ablation and --alpha are ML-Cur options; drop them for --method em");
+            }
+            let params = EmParams::new(a.components)
+                .gating_l2(a.gating_l2)
+                .max_iter(a.max_iter)
+                .tol(a.tol)
+                .n_init(a.n_init)
+                .init(init)
+                .seed(a.seed)
+                .reg_covar(a.reg_covar)
+                .store_covariance(!a.no_covariance)
+                .check()?;
+            let fit = em::fit_observed(set, &params, &mut observe)?;
+            (fit.model, fit.report)
+        }
+    };
+    bar.finish_and_clear();
+    if let Some(p) = &loaded.projection {
+        model.promp = Some(p.settings.clone());
+    }
+    model.save(&a.out, a.scalar.into())?;
+    if let Some(path) = &a.trace {
+        mlcur_train::write_atomically(path, report.trace_csv().as_bytes())?;
+    }
+    summary(a, &loaded, &model, &report, started.elapsed().as_secs_f64())
+}
+
+fn summary(
+    a: &FitArgs,
+    loaded: &inputs::Loaded,
+    model: &MixtureModel,
+    r: &FitReport,
+    secs: f64,
+) -> Result<()> {
+    let set = &loaded.set;
+    println!(
+        "data       {} ({} samples, context {}, output {})",
+        loaded.source,
+        set.len(),
+        set.context_dim(),
+        set.sample_dim()
+    );
+    if let Some(p) = &loaded.projection {
+        println!(
+            "promp      {} joints x {} basis functions, reconstruction RMSE {:.3e} (max |error| {:.3e}){}",
+            p.settings.joints,
+            p.settings.centres.len(),
+            p.rmse_overall(),
+            p.max_error,
+            p.settings.duration.map(|d| format!(", mean duration {d:.3} s")).unwrap_or_default()
+        );
+    }
+    println!(
+        "method     {:?}, K = {}, seed {}, {} restart(s), kept #{}",
+        a.method,
+        a.components,
+        r.seed,
+        r.init_objectives.len(),
+        r.best_init + 1
+    );
+    println!(
+        "fit        {} iterations, {}, objective {:.6}, train mean log-likelihood {:.4}, {:.2} s",
+        r.n_iter,
+        if r.converged { "converged" } else { "NOT converged (raise --max-iter or --tol)" },
+        r.objective(),
+        r.trace.last().map_or(f64::NAN, |t| t.avg_log_likelihood),
+        secs
+    );
+    if let Some(n) = r.n_eff {
+        println!("n_eff      {n:.1} per component");
+    }
+    if let Some(t) = r.trace.last() {
+        for (o, e) in t.effective_samples.iter().enumerate() {
+            let alpha = t.alpha.get(o).map(|a| format!(", alpha {a:.4e}")).unwrap_or_default();
+            println!("  component {o:>2}: effective samples {e:8.1}{alpha}");
+        }
+    }
+    for w in &r.warnings {
+        println!("warning    {w}");
+    }
+    println!(
+        "wrote      {} ({} bytes, {:?})",
+        a.out.display(),
+        std::fs::metadata(&a.out)?.len(),
+        a.scalar
+    );
+    let _ = model;
+    Ok(())
+}
+
+fn predict(
+    model: &Path,
+    contexts: &Path,
+    name: &str,
+    sample: bool,
+    seed: u64,
+    out: &Path,
+) -> Result<()> {
+    let m = MixtureModel::load(model)?;
+    let ctx = inputs::read_contexts(contexts, name)?;
+    if ctx.ncols() != m.context_dim {
+        bail!(
+            "{}: contexts have {} columns, the model expects {}",
+            contexts.display(),
+            ctx.ncols(),
+            m.context_dim
+        );
+    }
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+    let rows: Vec<Vec<f64>> = (0..ctx.nrows())
+        .map(|i| {
+            let c: Vec<f64> = (0..ctx.ncols()).map(|j| ctx[(i, j)]).collect();
+            if sample { m.sample(&c, &mut rng).1 } else { m.predict(&c).1 }
+        })
+        .collect();
+    let pred = Mat::from_fn(rows.len(), m.output_dim, |i, j| rows[i][j]);
+    inputs::write_matrix(out, &pred)?;
+    println!(
+        "wrote {} ({} x {}, {})",
+        out.display(),
+        pred.nrows(),
+        pred.ncols(),
+        if sample { "samples" } else { "modes" }
+    );
+    Ok(())
+}
+
+fn eval(
+    model: Option<&Path>,
+    knn: Option<usize>,
+    train: Option<&Path>,
+    test: &SampleSet,
+    contexts_name: &str,
+    samples_name: &str,
+    json: bool,
+) -> Result<()> {
+    let context =
+        |i: usize| -> Vec<f64> { (0..test.context_dim()).map(|j| test.contexts[(i, j)]).collect() };
+    let (label, predictions, log_lik) = match (model, knn, train) {
+        (Some(path), _, _) => {
+            let m = MixtureModel::load(path)?;
+            if m.context_dim != test.context_dim() || m.output_dim != test.sample_dim() {
+                bail!(
+                    "the model maps {} -> {} dimensions, the test set has {} -> {}",
+                    m.context_dim,
+                    m.output_dim,
+                    test.context_dim(),
+                    test.sample_dim()
+                );
+            }
+            let preds: Vec<Vec<f64>> = (0..test.len()).map(|i| m.predict(&context(i)).1).collect();
+            let ll = m.log_likelihood(&test.contexts, &test.samples);
+            (path.display().to_string(), preds, ll)
+        }
+        (None, Some(k), Some(train_path)) => {
+            let train = SampleSet::from_file(train_path, contexts_name, samples_name)?;
+            let knn = Knn::fit(&train, k)?;
+            let preds: Vec<Vec<f64>> = (0..test.len()).map(|i| knn.predict(&context(i))).collect();
+            (format!("{k}-NN on {}", train_path.display()), preds, None)
+        }
+        _ => bail!("pass --model FILE, or --knn K with --train FILE"),
+    };
+    let errors: Vec<f64> = predictions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            p.iter()
+                .enumerate()
+                .map(|(j, v)| (v - test.samples[(i, j)]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    let mean_err = errors.iter().sum::<f64>() / errors.len() as f64;
+    let mut sorted = errors.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median_err = sorted[sorted.len() / 2];
+    let mean_ll = log_lik.as_ref().map(|v| v.iter().sum::<f64>() / v.len() as f64);
+    if json {
+        println!(
+            "{{\"model\": {:?}, \"n\": {}, \"mean_error\": {mean_err}, \"median_error\": {median_err}, \"mean_log_likelihood\": {}}}",
+            label,
+            test.len(),
+            mean_ll.map_or("null".to_string(), |v| v.to_string())
+        );
+    } else {
+        println!("model                 {label}");
+        println!("test samples          {}", test.len());
+        println!(
+            "mode prediction error mean {mean_err:.6}, median {median_err:.6} (Euclidean, sample units)"
+        );
+        match mean_ll {
+            Some(v) => println!("test log-likelihood   {v:.6} per sample"),
+            None => println!(
+                "test log-likelihood   n/a (no expert covariances in the model, or a k-NN baseline)"
+            ),
+        }
+    }
+    Ok(())
+}
+
+fn inspect(path: &Path) -> Result<()> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let header = mlcur_core::read_header(&bytes).with_context(|| format!("{}", path.display()))?;
+    let m = MixtureModel::from_bytes(&bytes).with_context(|| format!("{}", path.display()))?;
+    let d = m.dims();
+    println!(
+        "file        {} ({} bytes, CRC-32 {:#010x} ok)",
+        path.display(),
+        bytes.len(),
+        header.checksum
+    );
+    println!(
+        "format      version {}, {} values, {} model, {} gating",
+        header.version, header.scalar, d.kind, d.gating
+    );
+    println!(
+        "dimensions  K={} C={} W={} S={} D={} B={}",
+        d.components, d.context, d.output, d.covariance, d.joints, d.basis
+    );
+    if let Some(p) = &m.promp {
+        println!(
+            "promp       {} joints x {} basis functions, width {:.4e}, centres {:.3}..{:.3}, duration {}",
+            p.joints,
+            p.centres.len(),
+            p.width,
+            p.centres.first().copied().unwrap_or(0.0),
+            p.centres.last().copied().unwrap_or(0.0),
+            p.duration.map(|d| format!("{d:.3} s")).unwrap_or_else(|| "unknown".into())
+        );
+    }
+    let bounds: Vec<String> =
+        m.context_bounds.iter().map(|(lo, hi)| format!("[{lo:.3}, {hi:.3}]")).collect();
+    println!("contexts    training range {}", bounds.join(" "));
+    match &m.gating {
+        GatingModel::Context { prior, means, .. } => {
+            for o in 0..m.components() {
+                let mean: Vec<String> = means[o].iter().map(|v| format!("{v:.3}")).collect();
+                println!(
+                    "  component {o:>2}: p(o) = {:.4}, context mean [{}]",
+                    prior[o],
+                    mean.join(", ")
+                );
+            }
+        }
+        GatingModel::Softmax { weights } => {
+            for o in 0..m.components() {
+                let g: Vec<String> =
+                    (0..weights.ncols()).map(|j| format!("{:.3}", weights[(o, j)])).collect();
+                println!("  component {o:>2}: gating weights [{}]", g.join(", "));
+            }
+        }
+    }
+    let scalar = header.scalar.size();
+    println!(
+        "sizes       {} values: expert means {} B, expert covariances {} B, a firmware static of about {} B",
+        d.scalar_count().unwrap_or(0),
+        d.components * (d.context + 1) * d.output * scalar,
+        d.components * d.covariance * (d.covariance + 1) / 2 * scalar,
+        bytes.len()
+    );
+    Ok(())
+}
+
+/// The model shape of the Franka Panda obstacle task, as firmware instantiates it.
+type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
+
+fn demo(out: &Path, context: &[f32], steps: usize) -> Result<()> {
+    let model: MixtureModel = random_model(Shape::PANDA, 0);
+    model.save(out, ScalarType::F32)?;
+    let bytes = std::fs::read(out).with_context(|| format!("reading {}", out.display()))?;
+    println!("wrote {} ({} bytes, K=12 C=4 D=7 B=20, f32)", out.display(), bytes.len());
+
+    let mut m = Box::new(PandaModel::zeroed());
+    m.decode_into(&bytes).context("decoding with mlcur-core")?;
+    let ctx: [f32; 4] = context.try_into().context("the context has 4 entries")?;
+    let mut gating = [0.0f32; 12];
+    let best = m.mixture().gating(&ctx, &mut gating).map_err(anyhow::Error::msg)?;
+    println!("context {ctx:?}: component {best} (p = {:.3})", gating[best]);
+    let steps = steps.max(1);
+    let (mut q, mut qd) = (vec![[0.0f32; 7]; steps], vec![[0.0f32; 7]; steps]);
+    m.trajectory(&ctx, None, &mut q, &mut qd).map_err(anyhow::Error::msg)?;
+    let duration = m.promp().duration().unwrap_or(1.0);
+    println!("{:>6}  {:>55}  {:>55}", "t [s]", "joint positions [rad]", "joint velocities [rad/s]");
+    for (t, (p, v)) in q.iter().zip(&qd).enumerate() {
+        let time = duration * mlcur_core::promp::phase_of_step::<f32>(t, steps);
+        let fmt = |x: &[f32; 7]| x.iter().map(|a| format!("{a:7.3}")).collect::<Vec<_>>().join(" ");
+        println!("{time:6.2}  {}  {}", fmt(p), fmt(v));
+    }
+    Ok(())
+}

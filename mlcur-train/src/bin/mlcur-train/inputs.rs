@@ -1,0 +1,132 @@
+//! Reading the CLI's data arguments into sample sets and contexts.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use faer::Mat;
+use mlcur_train::data::{self, SampleSet, npy};
+use mlcur_train::promp_fit::{self, Projection, ProjectionParams};
+
+/// Where training or test data comes from.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DataArgs {
+    /// Sample set: an .npz with a contexts array (N x C) and a samples array (N x W).
+    #[arg(long, value_name = "FILE", conflicts_with = "demos")]
+    pub samples: Option<PathBuf>,
+    /// Contexts as CSV (one row per sample), with --samples-csv.
+    #[arg(long, value_name = "FILE", requires = "samples_csv")]
+    pub contexts_csv: Option<PathBuf>,
+    /// Samples as CSV (one row per sample), with --contexts-csv.
+    #[arg(long, value_name = "FILE", requires = "contexts_csv")]
+    pub samples_csv: Option<PathBuf>,
+    /// Demonstrations: an .npz (trajectories, lengths, contexts[, timestamps]) or a folder of CSV
+    /// files (contexts.csv plus one file per demonstration); projected onto ProMP weights.
+    #[arg(long, value_name = "PATH")]
+    pub demos: Option<PathBuf>,
+    /// Name of the contexts array in .npz files.
+    #[arg(long, default_value = "contexts")]
+    pub contexts_name: String,
+    /// Name of the samples array in .npz files.
+    #[arg(long, default_value = "samples")]
+    pub samples_name: String,
+}
+
+/// ProMP projection settings.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ProMpArgs {
+    /// Basis functions per joint.
+    #[arg(long, default_value_t = 20)]
+    pub basis: usize,
+    /// How far the outer basis centres lie outside [0, 1].
+    #[arg(long, default_value_t = 0.05)]
+    pub basis_margin: f64,
+    /// Basis overlap: width = spacing^2 / factor.
+    #[arg(long, default_value_t = 2.0)]
+    pub bandwidth_factor: f64,
+    /// Ridge lambda of the projection.
+    #[arg(long, default_value_t = 1e-6)]
+    pub ridge: f64,
+    /// Sample period (s) of demonstrations without timestamps, to store a duration.
+    #[arg(long)]
+    pub sample_period: Option<f64>,
+}
+
+/// What was loaded: a sample set, and the projection when it came from demonstrations.
+pub struct Loaded {
+    pub set: SampleSet,
+    pub projection: Option<Projection>,
+    pub source: String,
+}
+
+impl DataArgs {
+    pub fn load(&self, promp: &ProMpArgs) -> Result<Loaded> {
+        if let Some(path) = &self.samples {
+            let set = SampleSet::from_file(path, &self.contexts_name, &self.samples_name)?;
+            return Ok(Loaded { set, projection: None, source: path.display().to_string() });
+        }
+        if let (Some(c), Some(s)) = (&self.contexts_csv, &self.samples_csv) {
+            let set = SampleSet::from_csv(c, s)?;
+            return Ok(Loaded { set, projection: None, source: s.display().to_string() });
+        }
+        if let Some(path) = &self.demos {
+            let demos = if path.is_dir() {
+                data::demos_from_csv_dir(path)?
+            } else {
+                data::demos_from_npz(path, &self.contexts_name)?
+            };
+            let params = ProjectionParams {
+                basis: promp_fit::BasisSpec {
+                    count: promp.basis,
+                    margin: promp.basis_margin,
+                    bandwidth_factor: promp.bandwidth_factor,
+                },
+                ridge: promp.ridge,
+                sample_period: promp.sample_period,
+            };
+            let projection = promp_fit::project(&demos, &params)?;
+            let set = projection.samples.clone();
+            return Ok(Loaded {
+                set,
+                projection: Some(projection),
+                source: path.display().to_string(),
+            });
+        }
+        bail!("no data: pass --samples FILE.npz, --contexts-csv and --samples-csv, or --demos PATH")
+    }
+}
+
+/// Reads contexts for prediction: .npy (N x C), .npz (array `name`) or .csv.
+pub fn read_contexts(path: &Path, name: &str) -> Result<Mat<f64>> {
+    let (n, c, values) = match path.extension().and_then(|e| e.to_str()) {
+        Some("npy") => npy::read_npy_file(path)?.into_matrix(path, "contexts")?,
+        Some("npz") => npy::Npz::open(path)?.array(name)?.into_matrix(path, name)?,
+        Some("csv") => {
+            let t = data::csv::read_table(path)?;
+            (t.rows(), t.cols, t.data)
+        }
+        _ => bail!("{}: expected a .npy, .npz or .csv file of contexts", path.display()),
+    };
+    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+        bail!(
+            "{}: contexts row {}, column {} is {} (must be finite)",
+            path.display(),
+            k / c.max(1),
+            k % c.max(1),
+            values[k]
+        );
+    }
+    Ok(Mat::from_fn(n, c, |i, j| values[i * c + j]))
+}
+
+/// Writes predictions (N x W) as .npy or .csv, atomically.
+pub fn write_matrix(path: &Path, m: &Mat<f64>) -> Result<()> {
+    let flat: Vec<f64> =
+        (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect();
+    let bytes = match path.extension().and_then(|e| e.to_str()) {
+        Some("npy") => npy::npy_bytes(m.nrows(), m.ncols(), &flat),
+        Some("csv") => data::csv::table_text(None, m.ncols(), &flat).into_bytes(),
+        _ => bail!("{}: write predictions as .npy or .csv", path.display()),
+    };
+    mlcur_train::write_atomically(path, &bytes)
+        .with_context(|| format!("writing {}", path.display()))
+}

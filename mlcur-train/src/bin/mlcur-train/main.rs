@@ -1,0 +1,249 @@
+//! The `mlcur-train` command line: fit, predict, eval, inspect, convert.
+
+mod commands;
+mod inputs;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use mlcur_core::ScalarType;
+
+#[derive(Parser)]
+#[command(
+    name = "mlcur-train",
+    version,
+    about = "Train ML-Cur models and write model files for robots"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum, Debug)]
+enum Scalar {
+    F32,
+    F64,
+}
+
+impl From<Scalar> for ScalarType {
+    fn from(s: Scalar) -> Self {
+        match s {
+            Scalar::F32 => ScalarType::F32,
+            Scalar::F64 => ScalarType::F64,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum, Debug, PartialEq)]
+enum Method {
+    /// ML-Cur (curriculum mixture of linear experts, context-Gaussian gating).
+    Mlcur,
+    /// EM for the standard mixture of experts (softmax gating).
+    Em,
+}
+
+#[derive(Clone, Copy, ValueEnum, Debug, PartialEq)]
+enum InitArg {
+    /// k-means++ clusters of the standardised [c, w].
+    Kmeans,
+    /// The reference implementation's random start.
+    Random,
+}
+
+// The variants spell the CLI values (no-data-weights, ...), so they share the prefix.
+#[allow(clippy::enum_variant_names)]
+#[derive(Clone, Copy, ValueEnum, Debug, PartialEq)]
+enum AblationArg {
+    /// Every sample equally weighted for every component.
+    NoDataWeights,
+    /// No context components during training (the locality violation).
+    NoContextComponents,
+    /// Per-component entropy instead of responsibilities.
+    NoResponsibilities,
+}
+
+#[derive(clap::Args, Debug)]
+struct FitArgs {
+    #[command(flatten)]
+    data: inputs::DataArgs,
+    #[command(flatten)]
+    promp: inputs::ProMpArgs,
+    /// Learner.
+    #[arg(long, value_enum, default_value = "mlcur")]
+    method: Method,
+    /// Number of components K.
+    #[arg(short = 'k', long, default_value_t = 2)]
+    components: usize,
+    /// Minimum effective samples per component: a count (e.g. 100), a fraction of N (0.1) or a
+    /// percentage (10%). ML-Cur with autotuned alpha.
+    #[arg(long, default_value = "10%")]
+    n_eff: String,
+    /// Static entropy scale alpha instead of autotuning from --n-eff.
+    #[arg(long)]
+    alpha: Option<f64>,
+    /// When K x n_eff exceeds N, lower n_eff to 0.9 N / K (reported) instead of failing.
+    #[arg(long)]
+    adjust_n_eff: bool,
+    /// Iteration limit.
+    #[arg(long, default_value_t = 50)]
+    max_iter: usize,
+    /// Convergence tolerance on the objective's relative change.
+    #[arg(long, default_value_t = 1e-6)]
+    tol: f64,
+    /// Restarts; the best objective is kept.
+    #[arg(long, default_value_t = 1)]
+    n_init: usize,
+    /// Initialisation.
+    #[arg(long, value_enum, default_value = "kmeans")]
+    init: InitArg,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Covariance floor added to every diagonal.
+    #[arg(long, default_value_t = 1e-6)]
+    reg_covar: f64,
+    /// Ablations of ML-Cur (paper Table I), comma separated.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    ablation: Vec<AblationArg>,
+    /// L2 penalty of EM's softmax gating.
+    #[arg(long, default_value_t = 1e-3)]
+    gating_l2: f64,
+    /// Do not store expert covariances (smaller firmware models; no sampling noise, no likelihood).
+    #[arg(long)]
+    no_covariance: bool,
+    /// Scalar type of the model file.
+    #[arg(long, value_enum, default_value = "f64")]
+    scalar: Scalar,
+    /// Output model file.
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Also write the per-iteration trace as CSV.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train a model from demonstrations or samples and write a model file.
+    Fit(Box<FitArgs>),
+    /// Predict for contexts: the mode (most likely component's mean) or samples.
+    Predict {
+        /// Model file.
+        #[arg(long)]
+        model: PathBuf,
+        /// Contexts: .npy (N x C), .npz (see --contexts-name) or .csv.
+        #[arg(long)]
+        contexts: PathBuf,
+        /// Array name in an .npz.
+        #[arg(long, default_value = "contexts")]
+        contexts_name: String,
+        /// Draw from the mixture instead of predicting the mode.
+        #[arg(long)]
+        sample: bool,
+        /// Seed for --sample.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output: .npy or .csv (N x W).
+        #[arg(long, short)]
+        out: PathBuf,
+    },
+    /// Evaluate a model (or a k-NN baseline) on test samples.
+    Eval {
+        /// Model file (or --knn with --train).
+        #[arg(long, required_unless_present = "knn")]
+        model: Option<PathBuf>,
+        /// Evaluate k-nearest neighbours on --train instead of a model.
+        #[arg(long, requires = "train")]
+        knn: Option<usize>,
+        /// Training set for --knn (.npz).
+        #[arg(long)]
+        train: Option<PathBuf>,
+        /// Test set: .npz with contexts and samples.
+        #[arg(long)]
+        data: PathBuf,
+        /// Name of the contexts array.
+        #[arg(long, default_value = "contexts")]
+        contexts_name: String,
+        /// Name of the samples array.
+        #[arg(long, default_value = "samples")]
+        samples_name: String,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Show a model file's header, dimensions and components.
+    Inspect {
+        /// Model file.
+        model: PathBuf,
+    },
+    /// Rewrite a model file with another scalar type, or without expert covariances.
+    Convert {
+        /// Input model file.
+        #[arg(long)]
+        model: PathBuf,
+        /// Output model file.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Scalar type to write.
+        #[arg(long, value_enum)]
+        scalar: Scalar,
+        /// Drop the expert covariances.
+        #[arg(long)]
+        no_covariance: bool,
+    },
+    /// Write a random valid model of a given shape (firmware sizing, format tests).
+    Synth {
+        /// Output model file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Components K.
+        #[arg(long, default_value_t = 12)]
+        components: usize,
+        /// Context dimension C.
+        #[arg(long, default_value_t = 4)]
+        context: usize,
+        /// Joints D.
+        #[arg(long, default_value_t = 7)]
+        joints: usize,
+        /// Basis functions per joint B (0 for a vector model).
+        #[arg(long, default_value_t = 20)]
+        basis: usize,
+        /// Store expert covariance factors.
+        #[arg(long)]
+        covariance: bool,
+        /// Scalar type of the file.
+        #[arg(long, value_enum, default_value = "f32")]
+        scalar: Scalar,
+        /// Seed of the random model.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Build the Panda-shaped synthetic model, decode it with the firmware's code path (f32,
+    /// fixed sizes) and print the trajectory for one context.
+    Demo {
+        /// Where to write the model file.
+        #[arg(long, default_value = "models/panda-synthetic-f32.mlcur")]
+        out: PathBuf,
+        /// Context (4 numbers in [0, 1]).
+        #[arg(long, num_args = 4, default_values_t = [0.3, 0.6, 0.5, 0.4])]
+        context: Vec<f32>,
+        /// Number of trajectory steps to print.
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match commands::run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

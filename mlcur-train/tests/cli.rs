@@ -1,0 +1,308 @@
+//! The `mlcur-train` binary end to end: fit, inspect, predict, eval, convert, and its errors.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use faer::Mat;
+use mlcur_train::SampleSet;
+use mlcur_train::data::npy;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mlcur-train"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mlcur-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(!out.status.success(), "{args:?} should fail");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+/// Two linear modes over a 1-D context, written as an .npz.
+fn write_samples(path: &Path, n: usize, poison: Option<(usize, f64)>) {
+    let c = Mat::from_fn(n, 1, |i, _| (i % 97) as f64 / 97.0);
+    let w = Mat::from_fn(n, 2, |i, j| {
+        let base = if i % 10 < 7 { 1.0 + c[(i, 0)] } else { -1.0 - c[(i, 0)] };
+        let v = base * (j + 1) as f64 + 0.01 * ((i * 13 + j * 7) % 11) as f64;
+        match poison {
+            Some((row, value)) if row == i && j == 1 => value,
+            _ => v,
+        }
+    });
+    let set = SampleSet { contexts: c, samples: w };
+    std::fs::write(path, set.to_npz_bytes()).unwrap();
+}
+
+#[test]
+fn fit_inspect_predict_eval_convert() {
+    let data = tmp("train.npz");
+    write_samples(&data, 400, None);
+    let model = tmp("model.mlcur");
+    let m = model.to_str().unwrap();
+    let trace = tmp("trace.csv");
+    let out = ok(&[
+        "fit",
+        "--samples",
+        data.to_str().unwrap(),
+        "-k",
+        "1",
+        "--n-eff",
+        "50%",
+        "--seed",
+        "3",
+        "--out",
+        m,
+        "--trace",
+        trace.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.contains("converged") && out.contains("effective samples"), "{out}");
+    let trace_text = std::fs::read_to_string(&trace).unwrap();
+    assert!(trace_text.starts_with("iteration,objective,avg_log_likelihood,n_eff_0,alpha_0"));
+
+    let info = ok(&["inspect", m]);
+    assert!(info.contains("K=1 C=1 W=2 S=2") && info.contains("context-Gaussian gating"), "{info}");
+
+    // Same inputs and seed: the same bytes.
+    let again = tmp("again.mlcur");
+    ok(&[
+        "fit",
+        "--samples",
+        data.to_str().unwrap(),
+        "-k",
+        "1",
+        "--n-eff",
+        "50%",
+        "--seed",
+        "3",
+        "--out",
+        again.to_str().unwrap(),
+        "-q",
+    ]);
+    assert_eq!(std::fs::read(&model).unwrap(), std::fs::read(&again).unwrap());
+
+    let contexts = tmp("ctx.npy");
+    std::fs::write(&contexts, npy::npy_bytes(3, 1, &[0.1, 0.5, 0.9])).unwrap();
+    let pred = tmp("pred.npy");
+    ok(&[
+        "predict",
+        "--model",
+        m,
+        "--contexts",
+        contexts.to_str().unwrap(),
+        "--out",
+        pred.to_str().unwrap(),
+    ]);
+    let p = npy::read_npy_file(&pred).unwrap();
+    assert_eq!(p.shape, vec![3, 2]);
+    // n_eff = 50% is more than the minor mode (30%) holds: the one component takes the larger
+    // mode, w = (1 + c) * (1, 2).
+    for (i, c) in [0.1, 0.5, 0.9].iter().enumerate() {
+        assert!((p.data[2 * i] - (1.0 + c)).abs() < 0.1, "{:?}", p.data);
+        assert!((p.data[2 * i + 1] - 2.0 * (1.0 + c)).abs() < 0.15, "{:?}", p.data);
+    }
+    let csv = tmp("pred.csv");
+    ok(&[
+        "predict",
+        "--model",
+        m,
+        "--contexts",
+        contexts.to_str().unwrap(),
+        "--sample",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 3);
+
+    let report = ok(&["eval", "--model", m, "--data", data.to_str().unwrap(), "--json"]);
+    assert!(
+        report.contains("\"mean_error\"") && report.contains("\"mean_log_likelihood\": "),
+        "{report}"
+    );
+    let knn = ok(&[
+        "eval",
+        "--knn",
+        "1",
+        "--train",
+        data.to_str().unwrap(),
+        "--data",
+        data.to_str().unwrap(),
+    ]);
+    assert!(knn.contains("1-NN"), "{knn}");
+
+    let small = tmp("small.mlcur");
+    ok(&[
+        "convert",
+        "--model",
+        m,
+        "--out",
+        small.to_str().unwrap(),
+        "--scalar",
+        "f32",
+        "--no-covariance",
+    ]);
+    let info = ok(&["inspect", small.to_str().unwrap()]);
+    assert!(info.contains("f32 values") && info.contains("S=0"), "{info}");
+
+    let em = tmp("em.mlcur");
+    ok(&[
+        "fit",
+        "--samples",
+        data.to_str().unwrap(),
+        "-k",
+        "2",
+        "--method",
+        "em",
+        "--out",
+        em.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(ok(&["inspect", em.to_str().unwrap()]).contains("softmax gating"));
+}
+
+#[test]
+fn bad_input_names_the_problem_and_writes_no_model() {
+    let data = tmp("nan.npz");
+    write_samples(&data, 100, Some((42, f64::NAN)));
+    let model = tmp("never.mlcur");
+    let err = fails(&[
+        "fit",
+        "--samples",
+        data.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(err.contains("samples: row 42, column 1 is NaN"), "{err}");
+    assert!(!model.exists());
+
+    let good = tmp("good.npz");
+    write_samples(&good, 100, None);
+    let err = fails(&[
+        "fit",
+        "--samples",
+        good.to_str().unwrap(),
+        "--samples-name",
+        "weights",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(err.contains("no array 'weights' (the archive has: contexts, samples)"), "{err}");
+
+    let err = fails(&[
+        "fit",
+        "--samples",
+        good.to_str().unwrap(),
+        "-k",
+        "8",
+        "--n-eff",
+        "20",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(err.contains("exceeds N = 100") && err.contains("--adjust-n-eff"), "{err}");
+    assert!(!model.exists());
+
+    let text = tmp("text.npz");
+    std::fs::write(&text, "contexts,samples\n1,2\n").unwrap();
+    let err =
+        fails(&["fit", "--samples", text.to_str().unwrap(), "--out", model.to_str().unwrap()]);
+    assert!(err.contains("not an .npz archive"), "{err}");
+
+    let corrupt = tmp("corrupt.mlcur");
+    std::fs::write(&corrupt, b"\x89MLCUR\r\n\x01\x00").unwrap();
+    let err = fails(&["inspect", corrupt.to_str().unwrap()]);
+    assert!(err.contains("truncated"), "{err}");
+
+    let err = fails(&[
+        "fit",
+        "--samples",
+        good.to_str().unwrap(),
+        "--n-eff",
+        "lots",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(err.contains("--n-eff 'lots'"), "{err}");
+    assert!(!model.exists());
+}
+
+#[test]
+fn demonstrations_become_a_promp_model() {
+    // 30 demonstrations of 2 joints with different lengths: q_j(t) = context * sin(pi z) + j z.
+    let mut traj = Vec::new();
+    let mut lengths = Vec::new();
+    let mut contexts = Vec::new();
+    for i in 0..30 {
+        let t = 40 + (i * 7) % 25;
+        let c = i as f64 / 30.0;
+        for k in 0..t {
+            let z = k as f64 / (t - 1) as f64;
+            traj.push(c * (std::f64::consts::PI * z).sin());
+            traj.push(z);
+        }
+        lengths.push(t as f64);
+        contexts.push(c);
+    }
+    let rows = traj.len() / 2;
+    let path = tmp("demos.npz");
+    std::fs::write(
+        &path,
+        npy::npz_bytes(&[
+            ("trajectories", rows, 2, &traj),
+            ("lengths", 30, 1, &lengths),
+            ("contexts", 30, 1, &contexts),
+        ]),
+    )
+    .unwrap();
+    let model = tmp("promp.mlcur");
+    let out = ok(&[
+        "fit",
+        "--demos",
+        path.to_str().unwrap(),
+        "-k",
+        "1",
+        "--n-eff",
+        "0.9",
+        "--basis",
+        "10",
+        "--sample-period",
+        "0.01",
+        "--scalar",
+        "f32",
+        "--no-covariance",
+        "--out",
+        model.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(out.contains("promp      2 joints x 10 basis functions"), "{out}");
+    let info = ok(&["inspect", model.to_str().unwrap()]);
+    assert!(info.contains("ProMP model") && info.contains("K=1 C=1 W=20 S=0 D=2 B=10"), "{info}");
+
+    // The firmware's code path plays the model back close to the demonstrations.
+    let bytes = std::fs::read(&model).unwrap();
+    let mut m = Box::new(mlcur_core::ProMpModel::<f32, 1, 1, 2, 2, 10, 20, 0>::zeroed());
+    m.decode_into(&bytes).unwrap();
+    let (mut q, mut qd) = (vec![[0.0f32; 2]; 11], vec![[0.0f32; 2]; 11]);
+    m.trajectory(&[0.5], None, &mut q, &mut qd).unwrap();
+    for (k, p) in q.iter().enumerate() {
+        let z = k as f64 / 10.0;
+        assert!((p[0] as f64 - 0.5 * (std::f64::consts::PI * z).sin()).abs() < 0.03, "{k}: {p:?}");
+        assert!((p[1] as f64 - z).abs() < 0.03, "{k}: {p:?}");
+    }
+}
