@@ -1,14 +1,17 @@
 //! One mixture component during training: a context Gaussian and a linear-Gaussian expert, their
 //! weighted maximum-likelihood fit (the M-step shared by ML-Cur and EM) and their log-densities
 //! on all samples at once.
+//!
+//! The hot loops work on transposed data (one column per sample, so every sample is a
+//! contiguous slice) and hand the heavy lifting to faer's matrix products and triangular solves.
 
-use faer::Mat;
+use faer::{Mat, Par};
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::data::SampleSet;
 use crate::error::TrainError;
-use crate::linalg::{self, cholesky};
+use crate::linalg::{self, LN_2PI, cholesky, half_log_det, solve_lower_in_place};
 
 /// Ridge on the expert slopes (not the bias): keeps the normal equations solvable for
 /// collinear or constant contexts without visibly biasing the fit.
@@ -31,31 +34,176 @@ pub(crate) struct Component {
 #[derive(Debug)]
 pub(crate) struct Prepared<'a> {
     pub data: &'a SampleSet,
-    /// [c; 1] rows.
+    /// [c; 1] rows, N x (C + 1).
     pub design: Mat<f64>,
+    /// [c; 1] columns, (C + 1) x N.
+    design_t: Mat<f64>,
+    /// Samples as columns, W x N.
+    samples_t: Mat<f64>,
 }
 
 impl<'a> Prepared<'a> {
     pub fn new(data: &'a SampleSet) -> Self {
-        Prepared { data, design: linalg::design(data.contexts.as_ref()) }
+        let design = linalg::design(data.contexts.as_ref());
+        Prepared {
+            data,
+            design_t: design.transpose().to_owned(),
+            design,
+            samples_t: data.samples.transpose().to_owned(),
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.data.len()
+    }
+
+    fn c(&self) -> usize {
+        self.data.context_dim()
     }
 }
 
+/// ln N(x | 0, L L^T) of many vectors: L in row-major form for the forward substitution.
+struct Whitener {
+    rows: Vec<f64>,
+    inv_diag: Vec<f64>,
+    norm: f64,
+    dim: usize,
+}
+
+impl Whitener {
+    fn new(l: &Mat<f64>) -> Self {
+        let d = l.nrows();
+        let rows = (0..d * d).map(|k| l[(k / d, k % d)]).collect();
+        let inv_diag = (0..d).map(|j| 1.0 / l[(j, j)]).collect();
+        Whitener {
+            rows,
+            inv_diag,
+            norm: -half_log_det(l.as_ref()) - 0.5 * d as f64 * LN_2PI,
+            dim: d,
+        }
+    }
+
+    /// ln N(x | 0, L L^T); `x` is overwritten by L^-1 x.
+    #[inline]
+    fn log_density(&self, x: &mut [f64]) -> f64 {
+        let mut q = 0.0;
+        for j in 0..self.dim {
+            let row = &self.rows[j * self.dim..j * self.dim + j];
+            let mut s = x[j];
+            for (l, z) in row.iter().zip(&x[..j]) {
+                s -= l * z;
+            }
+            let v = s * self.inv_diag[j];
+            x[j] = v;
+            q += v * v;
+        }
+        self.norm - 0.5 * q
+    }
+}
+
+/// Adds w x y^T to the row-major `acc` (x.len() x y.len()); with `lower`, only j <= i of a
+/// square accumulation.
+#[inline]
+fn accumulate(acc: &mut [f64], w: f64, x: &[f64], y: &[f64], lower: bool) {
+    let m = y.len();
+    for (i, &xi) in x.iter().enumerate() {
+        let wx = w * xi;
+        let end = if lower { i + 1 } else { m };
+        for (a, &yj) in acc[i * m..i * m + end].iter_mut().zip(&y[..end]) {
+            *a += wx * yj;
+        }
+    }
+}
+
+/// A symmetric matrix from the lower triangle of a row-major accumulation.
+fn symmetric(acc: &[f64], d: usize) -> Mat<f64> {
+    Mat::from_fn(d, d, |i, j| if j <= i { acc[i * d + j] } else { acc[j * d + i] })
+}
+
 impl Component {
-    /// Weighted fit: `w` holds one weight per sample, summing to 1.
+    /// Residual w_i - A^T [c_i; 1] of sample `i` into `r`.
+    #[inline]
+    fn residual(&self, p: &Prepared<'_>, i: usize, r: &mut [f64]) {
+        let x = p.design_t.col_as_slice(i);
+        let y = p.samples_t.col_as_slice(i);
+        for (j, rj) in r.iter_mut().enumerate() {
+            let a = self.expert.col_as_slice(j);
+            let mut v = y[j];
+            for (ak, xk) in a.iter().zip(x) {
+                v -= ak * xk;
+            }
+            *rj = v;
+        }
+    }
+
+    /// Weighted fit: `w` holds one weight per sample, summing to 1. The regression is solved on
+    /// centred contexts and samples (then the bias is recovered), which keeps it well conditioned
+    /// for large offsets; the ridge touches the slopes only.
     pub fn fit(p: &Prepared<'_>, w: &[f64], reg_covar: f64) -> Result<Component, TrainError> {
-        let (mean, cov) = linalg::weighted_moments(p.data.contexts.as_ref(), w);
-        let context_cholesky = cholesky(cov.as_ref(), reg_covar)?;
-        let expert = linalg::weighted_least_squares(
-            p.design.as_ref(),
-            p.data.samples.as_ref(),
-            w,
-            SLOPE_RIDGE,
-        )?;
-        let r = linalg::residuals(p.design.as_ref(), p.data.samples.as_ref(), expert.as_ref());
-        let (_, rcov) = weighted_moments_zero_mean(r.as_ref(), w);
-        let expert_cholesky = cholesky(rcov.as_ref(), reg_covar)?;
-        Ok(Component { context_mean: mean, context_cholesky, expert, expert_cholesky })
+        let (n, c, d) = (p.n(), p.c(), p.samples_t.nrows());
+        let mut mean_c = vec![0.0; c];
+        let mut mean_y = vec![0.0; d];
+        for i in 0..n {
+            let (x, y) = (p.design_t.col_as_slice(i), p.samples_t.col_as_slice(i));
+            for (m, xv) in mean_c.iter_mut().zip(x) {
+                *m += w[i] * xv;
+            }
+            for (m, yv) in mean_y.iter_mut().zip(y) {
+                *m += w[i] * yv;
+            }
+        }
+        let mut scc = vec![0.0; c * c];
+        let mut scy = vec![0.0; c * d];
+        let (mut dc, mut dy) = (vec![0.0; c], vec![0.0; d]);
+        for i in 0..n {
+            let (x, y) = (p.design_t.col_as_slice(i), p.samples_t.col_as_slice(i));
+            for j in 0..c {
+                dc[j] = x[j] - mean_c[j];
+            }
+            for j in 0..d {
+                dy[j] = y[j] - mean_y[j];
+            }
+            accumulate(&mut scc, w[i], &dc, &dc, true);
+            accumulate(&mut scy, w[i], &dc, &dy, false);
+        }
+        let context_cov = symmetric(&scc, c);
+        let context_cholesky = cholesky(context_cov.as_ref(), reg_covar)?;
+        // Slopes B = (S_cc + ridge)^-1 S_cy, bias = mean_y - B^T mean_c.
+        let mut slopes = Mat::from_fn(c, d, |i, j| scy[i * d + j]);
+        if c > 0 {
+            let mut normal = context_cov;
+            for j in 0..c {
+                normal[(j, j)] += SLOPE_RIDGE;
+            }
+            let l = cholesky(normal.as_ref(), 0.0)?;
+            solve_lower_in_place(l.as_ref(), slopes.as_mut());
+            faer::linalg::triangular_solve::solve_upper_triangular_in_place(
+                l.transpose(),
+                slopes.as_mut(),
+                Par::Seq,
+            );
+        }
+        let expert = Mat::from_fn(c + 1, d, |i, j| {
+            if i < c {
+                slopes[(i, j)]
+            } else {
+                mean_y[j] - (0..c).map(|k| slopes[(k, j)] * mean_c[k]).sum::<f64>()
+            }
+        });
+        let mut fitted = Component {
+            context_mean: mean_c,
+            context_cholesky,
+            expert,
+            expert_cholesky: Mat::identity(d, d),
+        };
+        let mut srr = vec![0.0; d * d];
+        let mut r = vec![0.0; d];
+        for i in 0..n {
+            fitted.residual(p, i, &mut r);
+            accumulate(&mut srr, w[i], &r, &r, true);
+        }
+        fitted.expert_cholesky = cholesky(symmetric(&srr, d).as_ref(), reg_covar)?;
+        Ok(fitted)
     }
 
     /// The reference's random start: expert matrix entries ~ N(0, 1), expert covariance = sample
@@ -67,11 +215,11 @@ impl Component {
         reg_covar: f64,
         rng: &mut ChaCha8Rng,
     ) -> Result<Self, TrainError> {
-        let n = p.data.len();
+        let n = p.n();
         let uniform = vec![1.0 / n as f64; n];
         let (_, ccov) = linalg::weighted_moments(p.data.contexts.as_ref(), &uniform);
         let (_, wcov) = linalg::weighted_moments(p.data.samples.as_ref(), &uniform);
-        let (c, w) = (p.data.context_dim(), p.data.sample_dim());
+        let (c, w) = (p.c(), p.data.sample_dim());
         Ok(Component {
             context_mean: (0..c).map(|j| p.data.contexts[(context_index, j)]).collect(),
             context_cholesky: cholesky(ccov.as_ref(), reg_covar)?,
@@ -82,29 +230,28 @@ impl Component {
 
     /// ln N(w_i | A^T [c_i; 1], S) for every sample.
     pub fn expert_log_density(&self, p: &Prepared<'_>) -> Vec<f64> {
-        let r = linalg::residuals(p.design.as_ref(), p.data.samples.as_ref(), self.expert.as_ref());
-        linalg::gaussian_log_density_rows(r.as_ref(), self.expert_cholesky.as_ref())
+        let white = Whitener::new(&self.expert_cholesky);
+        let mut r = vec![0.0; p.samples_t.nrows()];
+        (0..p.n())
+            .map(|i| {
+                self.residual(p, i, &mut r);
+                white.log_density(&mut r)
+            })
+            .collect()
     }
 
     /// ln N(c_i | mu, Sigma) for every sample.
     pub fn context_log_density(&self, p: &Prepared<'_>) -> Vec<f64> {
-        let c = &p.data.contexts;
-        let centred = Mat::from_fn(c.nrows(), c.ncols(), |i, j| c[(i, j)] - self.context_mean[j]);
-        linalg::gaussian_log_density_rows(centred.as_ref(), self.context_cholesky.as_ref())
+        let white = Whitener::new(&self.context_cholesky);
+        let mut d = vec![0.0; p.c()];
+        (0..p.n())
+            .map(|i| {
+                let x = p.design_t.col_as_slice(i);
+                for (j, dj) in d.iter_mut().enumerate() {
+                    *dj = x[j] - self.context_mean[j];
+                }
+                white.log_density(&mut d)
+            })
+            .collect()
     }
-}
-
-/// Weighted second moment of rows that already have zero weighted mean (residuals).
-fn weighted_moments_zero_mean(r: faer::MatRef<'_, f64>, w: &[f64]) -> (Vec<f64>, Mat<f64>) {
-    let scaled = Mat::from_fn(r.nrows(), r.ncols(), |i, j| r[(i, j)] * w[i].sqrt());
-    let mut cov = Mat::<f64>::zeros(r.ncols(), r.ncols());
-    faer::linalg::matmul::matmul(
-        cov.as_mut(),
-        faer::Accum::Replace,
-        scaled.transpose(),
-        scaled.as_ref(),
-        1.0,
-        faer::Par::Seq,
-    );
-    (vec![0.0; r.ncols()], cov)
 }

@@ -5,9 +5,10 @@
 //!
 //! g'(alpha) = H(nu) - H_min with nu_i ~ exp(r_i / alpha) nu~_i and H(nu) = -sum nu (ln nu - ln nu~),
 //! the entropy of the constraint; g''(alpha) = Var_nu(r) / alpha^3 >= 0. It is minimised over
-//! theta = ln alpha with argmin's L-BFGS (More-Thuente line search), alpha clamped to
-//! [1e-6, 1e8] as the reference bounds it, then polished by safeguarded Newton steps on
-//! g'(alpha) = 0 so the constraint holds to 1e-9 whenever the optimum is inside the bounds.
+//! theta = ln alpha with argmin's L-BFGS (More-Thuente line search) inside [1e-6, 1e8], the
+//! reference's bounds (argmin has no L-BFGS-B: a step that leaves them ends the run), then
+//! polished by safeguarded Newton steps on g'(alpha) = 0 with a bracket at the bounds, so the
+//! constraint holds to 1e-10 whenever the optimum is inside them.
 
 use std::cell::RefCell;
 
@@ -71,28 +72,30 @@ struct Dual<'a> {
 }
 
 impl Dual<'_> {
-    fn at(&self, theta: f64) -> (f64, DualValue) {
+    /// The dual at alpha = exp(theta). Outside the bounds (or at a non-finite theta, which a
+    /// degenerate quasi-Newton step can produce) it is an error: argmin stops, and the polish
+    /// below settles the bounds by bracketing.
+    fn at(&self, theta: f64) -> Result<DualValue, argmin::core::Error> {
         if let Some((t, v)) = *self.cache.borrow() {
             if t == theta {
-                return (clamp(theta), v);
+                return Ok(v);
             }
         }
-        let alpha = clamp(theta);
+        let alpha = theta.exp();
+        if !(alpha.is_finite() && (ALPHA_MIN..=ALPHA_MAX).contains(&alpha)) {
+            return Err(argmin::core::Error::msg("alpha left its bounds"));
+        }
         let v = evaluate(self.r, self.log_resp, self.h_min, alpha);
         *self.cache.borrow_mut() = Some((theta, v));
-        (alpha, v)
+        Ok(v)
     }
-}
-
-fn clamp(theta: f64) -> f64 {
-    theta.exp().clamp(ALPHA_MIN, ALPHA_MAX)
 }
 
 impl CostFunction for Dual<'_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        Ok(self.at(p[0]).1.value)
+        Ok(self.at(p[0])?.value)
     }
 }
 
@@ -100,10 +103,8 @@ impl Gradient for Dual<'_> {
     type Param = Vec<f64>;
     type Gradient = Vec<f64>;
     fn gradient(&self, p: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
-        let (alpha, v) = self.at(p[0]);
-        // d/dtheta = alpha d/dalpha inside the bounds; flat (clamped) outside.
-        let inside = p[0] > ALPHA_MIN.ln() && p[0] < ALPHA_MAX.ln();
-        Ok(vec![if inside { alpha * v.slope } else { 0.0 }])
+        // d/dtheta = alpha d/dalpha.
+        Ok(vec![p[0].exp() * self.at(p[0])?.slope])
     }
 }
 
@@ -137,33 +138,35 @@ pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> Alp
         .and_then(|res| res.state().get_best_param().map(|p| p[0]))
         .filter(|t| t.is_finite())
         .unwrap_or(theta0);
-    polish(r, log_resp, h_min, clamp(lbfgs_theta))
+    polish(r, log_resp, h_min, lbfgs_theta.exp().clamp(ALPHA_MIN, ALPHA_MAX))
 }
 
 /// Safeguarded Newton on g'(alpha) = 0 (g' is increasing): keeps a bracket, falls back to
 /// bisection in log alpha when a Newton step leaves it.
 fn polish(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> AlphaSolution {
+    const TOL: f64 = 1e-10;
     let eval = |a: f64| evaluate(r, log_resp, h_min, a);
-    let lo_v = eval(ALPHA_MIN);
-    if lo_v.slope >= 0.0 {
-        return AlphaSolution { alpha: ALPHA_MIN, entropy: lo_v.entropy, at_bound: true };
-    }
-    let hi_v = eval(ALPHA_MAX);
-    if hi_v.slope <= 0.0 {
-        return AlphaSolution { alpha: ALPHA_MAX, entropy: hi_v.entropy, at_bound: true };
-    }
-    let (mut lo, mut hi) = (ALPHA_MIN, ALPHA_MAX);
-    let mut a = alpha.clamp(lo, hi);
+    let mut a = alpha.clamp(ALPHA_MIN, ALPHA_MAX);
     let mut v = eval(a);
+    if v.slope.abs() <= TOL {
+        return AlphaSolution { alpha: a, entropy: v.entropy, at_bound: false };
+    }
+    // Bracket the root of the increasing g'; a bound that does not bracket is the answer.
+    let (mut lo, mut hi) = (ALPHA_MIN, ALPHA_MAX);
+    if v.slope < 0.0 {
+        lo = a;
+        let hv = if a == ALPHA_MAX { v } else { eval(ALPHA_MAX) };
+        if hv.slope <= 0.0 {
+            return AlphaSolution { alpha: ALPHA_MAX, entropy: hv.entropy, at_bound: true };
+        }
+    } else {
+        hi = a;
+        let lv = if a == ALPHA_MIN { v } else { eval(ALPHA_MIN) };
+        if lv.slope >= 0.0 {
+            return AlphaSolution { alpha: ALPHA_MIN, entropy: lv.entropy, at_bound: true };
+        }
+    }
     for _ in 0..200 {
-        if v.slope.abs() <= 1e-10 {
-            break;
-        }
-        if v.slope < 0.0 {
-            lo = a;
-        } else {
-            hi = a;
-        }
         let newton = a - v.slope / v.curvature;
         a = if newton.is_finite() && newton > lo && newton < hi {
             newton
@@ -171,6 +174,14 @@ fn polish(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> AlphaSolution 
             (lo * hi).sqrt()
         };
         v = eval(a);
+        if v.slope.abs() <= TOL {
+            break;
+        }
+        if v.slope < 0.0 {
+            lo = a;
+        } else {
+            hi = a;
+        }
     }
     AlphaSolution { alpha: a, entropy: v.entropy, at_bound: false }
 }

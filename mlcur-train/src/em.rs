@@ -149,6 +149,7 @@ pub fn fit_observed(
             seed: p.common.seed,
             n_eff: None,
             warnings: Vec::new(),
+            times: Default::default(),
         },
     })
 }

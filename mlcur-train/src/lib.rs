@@ -41,4 +41,4 @@ pub use params::{
     Ablation, Alpha, CommonParams, EffectiveSamples, EmParams, EmValidParams, Init, MlCurParams,
     MlCurValidParams, Overcommit,
 };
-pub use report::{FitReport, Iteration};
+pub use report::{FitReport, Iteration, StepTimes};

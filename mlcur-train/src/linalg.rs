@@ -100,34 +100,6 @@ pub fn design(contexts: MatRef<'_, f64>) -> Mat<f64> {
     Mat::from_fn(n, c + 1, |i, j| if j < c { contexts[(i, j)] } else { 1.0 })
 }
 
-/// Weighted least squares A = argmin sum_i w_i |y_i - A^T x_i|^2 + ridge |slopes|^2, with the
-/// ridge on every input but the last (the bias). Solved through the normal equations with a
-/// Cholesky factor (kept positive definite by [`cholesky`]).
-pub fn weighted_least_squares(
-    x: MatRef<'_, f64>,
-    y: MatRef<'_, f64>,
-    w: &[f64],
-    ridge: f64,
-) -> Result<Mat<f64>, TrainError> {
-    let (n, p) = x.shape();
-    let xw = Mat::from_fn(n, p, |i, j| x[(i, j)] * w[i]);
-    let mut gram = Mat::<f64>::zeros(p, p);
-    matmul(gram.as_mut(), Accum::Replace, xw.transpose(), x, 1.0, Par::Seq);
-    for j in 0..p.saturating_sub(1) {
-        gram[(j, j)] += ridge;
-    }
-    let mut rhs = Mat::<f64>::zeros(p, y.ncols());
-    matmul(rhs.as_mut(), Accum::Replace, xw.transpose(), y, 1.0, Par::Seq);
-    let l = cholesky(gram.as_ref(), 0.0)?;
-    solve_lower_in_place(l.as_ref(), rhs.as_mut());
-    faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-        l.transpose(),
-        rhs.as_mut(),
-        Par::Seq,
-    );
-    Ok(rhs)
-}
-
 /// Y - X A: residuals of a linear expert.
 pub fn residuals(x: MatRef<'_, f64>, y: MatRef<'_, f64>, a: MatRef<'_, f64>) -> Mat<f64> {
     let mut r = y.to_owned();
@@ -138,21 +110,6 @@ pub fn residuals(x: MatRef<'_, f64>, y: MatRef<'_, f64>, a: MatRef<'_, f64>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn least_squares_recovers_an_exact_linear_map() {
-        let x = Mat::from_fn(20, 3, |i, j| if j == 2 { 1.0 } else { ((i * (j + 3)) % 7) as f64 });
-        let a = Mat::from_fn(3, 2, |i, j| (i as f64 + 1.0) * if j == 0 { 1.0 } else { -0.5 });
-        let mut y = Mat::<f64>::zeros(20, 2);
-        matmul(y.as_mut(), Accum::Replace, x.as_ref(), a.as_ref(), 1.0, Par::Seq);
-        let w = vec![0.05; 20];
-        let fit = weighted_least_squares(x.as_ref(), y.as_ref(), &w, 0.0).unwrap();
-        for i in 0..3 {
-            for j in 0..2 {
-                assert!((fit[(i, j)] - a[(i, j)]).abs() < 1e-9);
-            }
-        }
-    }
 
     #[test]
     fn cholesky_repairs_a_singular_matrix() {

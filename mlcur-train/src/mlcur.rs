@@ -15,7 +15,7 @@ use crate::init::{distinct_indices, kmeans_plus_plus, weights_from_labels};
 use crate::linalg::log_sum_exp;
 use crate::model::MixtureModel;
 use crate::params::{Alpha, Init, MlCurValidParams, Overcommit};
-use crate::report::{FitReport, Iteration};
+use crate::report::{FitReport, Iteration, StepTimes};
 
 /// Log-weights are kept above this (about 1e-300), so no weight is ever exactly 0 and every
 /// responsibility stays defined.
@@ -34,8 +34,9 @@ pub struct MlCurFit {
 
 /// State of one restart.
 struct Run {
+    times: StepTimes,
     components: Vec<Component>,
-    log_nu: Vec<Vec<f64>>,
+    nu: Vec<Vec<f64>>,
     trace: Vec<Iteration>,
     converged: bool,
 }
@@ -93,6 +94,13 @@ pub fn fit_observed(
         let seed = p.common.seed.wrapping_add(restart as u64);
         runs.push(run(&prepared, params, n_eff, seed, &mut |it| observe(restart, it))?);
     }
+    let mut runs_times = StepTimes::default();
+    for r in &runs {
+        runs_times.densities += r.times.densities;
+        runs_times.alpha += r.times.alpha;
+        runs_times.weights += r.times.weights;
+        runs_times.m_step += r.times.m_step;
+    }
     let objectives: Vec<f64> =
         runs.iter().map(|r| r.trace.last().map_or(f64::NEG_INFINITY, |t| t.objective)).collect();
     let best = (0..runs.len()).fold(0, |b, i| if objectives[i] > objectives[b] { i } else { b });
@@ -108,8 +116,7 @@ pub fn fit_observed(
             }
         }
     }
-    let weights: Vec<Vec<f64>> =
-        run.log_nu.iter().map(|row| row.iter().map(|l| l.exp()).collect()).collect();
+    let weights = run.nu;
     let model = to_model(data, &run.components, None, p.common.store_covariance)?;
     let report = FitReport {
         n_iter: run.trace.len(),
@@ -120,17 +127,16 @@ pub fn fit_observed(
         seed: p.common.seed,
         n_eff,
         warnings,
+        times: runs_times,
     };
     Ok(MlCurFit { model, report, weights })
 }
 
+/// Normalises log-weights (log-sum-exp), then floors them at [`LOG_FLOOR`] so no weight is 0.
 fn normalise(row: &mut [f64]) {
-    for v in row.iter_mut() {
-        *v = v.max(LOG_FLOOR);
-    }
     let z = log_sum_exp(row);
     for v in row.iter_mut() {
-        *v -= z;
+        *v = (*v - z).max(LOG_FLOOR);
     }
 }
 
@@ -166,14 +172,18 @@ fn run(
     if ablation.no_data_weights {
         log_nu = vec![vec![-(n as f64).ln(); n]; k];
     }
+    let mut nu: Vec<Vec<f64>> =
+        log_nu.iter().map(|row| row.iter().map(|l| l.exp()).collect()).collect();
     let h_min = n_eff.map(f64::ln);
     let log_prior = -(k as f64).ln();
     let mut alpha = vec![1.0; k];
     let mut trace = Vec::new();
     let mut converged = false;
     let mut previous = f64::NAN;
+    let mut times = StepTimes::default();
     for iteration in 1..=prm.common.max_iter {
         // Log-densities of the current parameters.
+        let t0 = std::time::Instant::now();
         let terms: Vec<(Vec<f64>, Vec<f64>)> = components
             .par_iter()
             .map(|c| (c.expert_log_density(p), c.context_log_density(p)))
@@ -189,15 +199,17 @@ fn run(
             })
             .collect();
         let avg_log_likelihood = conditional_log_likelihood(&terms, log_prior);
-        // ln nu~_{o|i}: the previous weights normalised over components.
+        // ln nu~_{o|i}: the previous weights normalised over components (nu >= e^-690 > 0,
+        // so the sum's logarithm is finite).
         let log_resp: Vec<Vec<f64>> = if ablation.no_responsibilities {
             vec![vec![0.0; n]; k]
         } else {
-            let lse: Vec<f64> = (0..n)
-                .map(|i| log_sum_exp(&(0..k).map(|o| log_nu[o][i]).collect::<Vec<_>>()))
-                .collect();
-            (0..k).map(|o| (0..n).map(|i| log_nu[o][i] - lse[i]).collect()).collect()
+            let log_total: Vec<f64> =
+                (0..n).map(|i| (0..k).map(|o| nu[o][i]).sum::<f64>().ln()).collect();
+            (0..k).map(|o| (0..n).map(|i| log_nu[o][i] - log_total[i]).collect()).collect()
         };
+        let t1 = std::time::Instant::now();
+        times.densities += t1 - t0;
         // Alpha step.
         let scale: Vec<f64> = match prm.alpha {
             Alpha::Auto(_) => {
@@ -217,6 +229,8 @@ fn run(
                 vec![k as f64 / a; k]
             }
         };
+        let t2 = std::time::Instant::now();
+        times.alpha += t2 - t1;
         // Weight step.
         if !ablation.no_data_weights {
             for o in 0..k {
@@ -224,6 +238,9 @@ fn run(
                     log_nu[o][i] = r[o][i] * scale[o] + log_resp[o][i];
                 }
                 normalise(&mut log_nu[o]);
+                for i in 0..n {
+                    nu[o][i] = log_nu[o][i].exp();
+                }
             }
         }
         // Objective: the Lagrangian at the new weights, and the constraint entropies.
@@ -232,21 +249,18 @@ fn run(
         for o in 0..k {
             let (mut lik, mut ent) = (0.0, 0.0);
             for i in 0..n {
-                let nu = log_nu[o][i].exp();
-                lik += nu * r[o][i];
-                ent -= nu * (log_nu[o][i] - log_resp[o][i]);
+                lik += nu[o][i] * r[o][i];
+                ent -= nu[o][i] * (log_nu[o][i] - log_resp[o][i]);
             }
             objective += (lik + alpha[o] * ent) / k as f64;
             effective.push(ent.exp());
         }
+        let t3 = std::time::Instant::now();
+        times.weights += t3 - t2;
         // M-step.
-        components = log_nu
-            .par_iter()
-            .map(|row| {
-                let w: Vec<f64> = row.iter().map(|l| l.exp()).collect();
-                Component::fit(p, &w, reg)
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        components =
+            nu.par_iter().map(|w| Component::fit(p, w, reg)).collect::<Result<Vec<_>, _>>()?;
+        times.m_step += t3.elapsed();
         trace.push(Iteration {
             iteration,
             objective,
@@ -269,7 +283,7 @@ fn run(
         }
         previous = objective;
     }
-    Ok(Run { components, log_nu, trace, converged })
+    Ok(Run { times, components, nu, trace, converged })
 }
 
 /// Mean over samples of ln p(w_i | c_i) = ln sum_o p(o) p(c_i|o) p(w_i|c_i,o) - ln p(c_i).

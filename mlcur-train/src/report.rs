@@ -17,6 +17,19 @@ pub struct Iteration {
     pub alpha: Vec<f64>,
 }
 
+/// Where a fit spent its time (summed over iterations and restarts).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepTimes {
+    /// Log-densities of every sample under every component (the r_oi).
+    pub densities: std::time::Duration,
+    /// The alpha step (the dual, per component).
+    pub alpha: std::time::Duration,
+    /// The weight step and objective.
+    pub weights: std::time::Duration,
+    /// The M-step (weighted fits of context Gaussians and experts).
+    pub m_step: std::time::Duration,
+}
+
 /// The outcome of a fit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitReport {
@@ -36,6 +49,8 @@ pub struct FitReport {
     pub n_eff: Option<f64>,
     /// Adjustments and conditions the user should know about.
     pub warnings: Vec<String>,
+    /// Time per step of the algorithm.
+    pub times: StepTimes,
 }
 
 impl FitReport {

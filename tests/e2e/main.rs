@@ -2,3 +2,4 @@
 
 mod firmware;
 mod golden;
+mod train_to_core;

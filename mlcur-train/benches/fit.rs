@@ -1,0 +1,101 @@
+//! ML-Cur fit times on this machine: the paper's planar reacher size and a scaling grid, with
+//! where the time goes. A bench binary (not criterion): the grid's cells take up to a second
+//! each, so each figure is the median of a few runs. `cargo bench -p mlcur-train --bench fit`;
+//! `-- --quick` for the planar case only.
+
+use std::time::{Duration, Instant};
+
+use faer::Mat;
+use mlcur_train::{Alpha, EffectiveSamples, MlCurParams, Overcommit, SampleSet, StepTimes, mlcur};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+
+/// N samples from 3 linear-Gaussian modes over C-dimensional contexts, W outputs.
+fn data(n: usize, c: usize, w: usize, seed: u64) -> SampleSet {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let maps: Vec<Mat<f64>> =
+        (0..3).map(|_| Mat::from_fn(c + 1, w, |_, _| rng.random_range(-2.0..2.0))).collect();
+    let ctx = Mat::from_fn(n, c, |_, _| rng.random_range(-1.0..1.0));
+    let samples = Mat::from_fn(n, w, |_, _| 0.0);
+    let mut samples = samples;
+    for i in 0..n {
+        let m = &maps[[0, 0, 0, 0, 0, 0, 0, 1, 1, 2][i % 10]];
+        for j in 0..w {
+            let mut v = m[(c, j)] + 0.05 * rng.sample::<f64, _>(StandardNormal);
+            for k in 0..c {
+                v += m[(k, j)] * ctx[(i, k)];
+            }
+            samples[(i, j)] = v;
+        }
+    }
+    SampleSet::new(ctx, samples, "bench".as_ref()).unwrap()
+}
+
+fn fit_time(set: &SampleSet, k: usize, runs: usize) -> (Duration, StepTimes, usize) {
+    let params = MlCurParams::new(k)
+        .alpha(Alpha::Auto(EffectiveSamples::Fraction(0.1)))
+        .overcommit(Overcommit::Adjust)
+        .max_iter(20)
+        .tol(0.0)
+        .seed(1)
+        .check()
+        .unwrap();
+    let mut times = Vec::new();
+    let mut steps = StepTimes::default();
+    let mut iters = 0;
+    for _ in 0..runs {
+        let t = Instant::now();
+        let fit = mlcur::fit(set, &params).unwrap();
+        times.push(t.elapsed());
+        steps = fit.report.times;
+        iters = fit.report.n_iter;
+    }
+    times.sort();
+    (times[times.len() / 2], steps, iters)
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    println!("threads: {} (rayon)", rayon::current_num_threads());
+    let set = data(1780, 2, 10, 7);
+    let (t, s, it) = fit_time(&set, 2, 31);
+    println!(
+        "planar size N=1780 C=2 W=10 K=2, {it} iterations, n_eff 10%: median {:.2} ms \
+         (last run: densities {:.2}, alpha {:.2}, weights {:.2}, M-step {:.2} ms)",
+        ms(t),
+        ms(s.densities),
+        ms(s.alpha),
+        ms(s.weights),
+        ms(s.m_step)
+    );
+    if quick {
+        return;
+    }
+    println!();
+    println!("| N | C | W | K | median fit (ms) | densities | alpha | weights | M-step |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for &n in &[1000usize, 4000, 16000] {
+        for &c in &[2usize, 4] {
+            for &w in &[10usize, 30] {
+                let set = data(n, c, w, 11);
+                for &k in &[2usize, 8, 16] {
+                    let runs = if n >= 16000 { 3 } else { 5 };
+                    let (t, s, _) = fit_time(&set, k, runs);
+                    println!(
+                        "| {n} | {c} | {w} | {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+                        ms(t),
+                        ms(s.densities),
+                        ms(s.alpha),
+                        ms(s.weights),
+                        ms(s.m_step)
+                    );
+                }
+            }
+        }
+    }
+}
