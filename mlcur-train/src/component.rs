@@ -36,21 +36,38 @@ pub(crate) struct Prepared<'a> {
     pub data: &'a SampleSet,
     /// [c; 1] rows, N x (C + 1).
     pub design: Mat<f64>,
-    /// [c; 1] columns, (C + 1) x N.
-    design_t: Mat<f64>,
-    /// Samples as columns, W x N.
-    samples_t: Mat<f64>,
+    /// [c; 1] of every sample, contiguous: N rows of C + 1.
+    design_rows: Vec<f64>,
+    /// Every sample, contiguous: N rows of W.
+    sample_rows: Vec<f64>,
+    /// C + 1.
+    c1: usize,
+    /// W.
+    w: usize,
 }
 
 impl<'a> Prepared<'a> {
     pub fn new(data: &'a SampleSet) -> Self {
         let design = linalg::design(data.contexts.as_ref());
+        let rows = |m: &Mat<f64>| -> Vec<f64> {
+            (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect()
+        };
         Prepared {
             data,
-            design_t: design.transpose().to_owned(),
+            design_rows: rows(&design),
+            sample_rows: rows(&data.samples),
+            c1: design.ncols(),
+            w: data.sample_dim(),
             design,
-            samples_t: data.samples.transpose().to_owned(),
         }
+    }
+
+    fn x(&self, i: usize) -> &[f64] {
+        &self.design_rows[i * self.c1..(i + 1) * self.c1]
+    }
+
+    fn y(&self, i: usize) -> &[f64] {
+        &self.sample_rows[i * self.w..(i + 1) * self.w]
     }
 
     fn n(&self) -> usize {
@@ -121,14 +138,18 @@ fn symmetric(acc: &[f64], d: usize) -> Mat<f64> {
 }
 
 impl Component {
-    /// Residual w_i - A^T [c_i; 1] of sample `i` into `r`.
+    /// A^T, contiguous: W rows of C + 1.
+    fn expert_rows(&self) -> Vec<f64> {
+        let (c1, w) = self.expert.shape();
+        (0..w * c1).map(|k| self.expert[(k % c1, k / c1)]).collect()
+    }
+
+    /// Residual w_i - A^T [c_i; 1] of sample `i` into `r`, with `at` from [`Self::expert_rows`].
     #[inline]
-    fn residual(&self, p: &Prepared<'_>, i: usize, r: &mut [f64]) {
-        let x = p.design_t.col_as_slice(i);
-        let y = p.samples_t.col_as_slice(i);
-        for (j, rj) in r.iter_mut().enumerate() {
-            let a = self.expert.col_as_slice(j);
-            let mut v = y[j];
+    fn residual(p: &Prepared<'_>, at: &[f64], i: usize, r: &mut [f64]) {
+        let (x, y) = (p.x(i), p.y(i));
+        for ((rj, a), &yj) in r.iter_mut().zip(at.chunks_exact(p.c1)).zip(y) {
+            let mut v = yj;
             for (ak, xk) in a.iter().zip(x) {
                 v -= ak * xk;
             }
@@ -140,11 +161,11 @@ impl Component {
     /// centred contexts and samples (then the bias is recovered), which keeps it well conditioned
     /// for large offsets; the ridge touches the slopes only.
     pub fn fit(p: &Prepared<'_>, w: &[f64], reg_covar: f64) -> Result<Component, TrainError> {
-        let (n, c, d) = (p.n(), p.c(), p.samples_t.nrows());
+        let (n, c, d) = (p.n(), p.c(), p.w);
         let mut mean_c = vec![0.0; c];
         let mut mean_y = vec![0.0; d];
         for i in 0..n {
-            let (x, y) = (p.design_t.col_as_slice(i), p.samples_t.col_as_slice(i));
+            let (x, y) = (p.x(i), p.y(i));
             for (m, xv) in mean_c.iter_mut().zip(x) {
                 *m += w[i] * xv;
             }
@@ -156,7 +177,7 @@ impl Component {
         let mut scy = vec![0.0; c * d];
         let (mut dc, mut dy) = (vec![0.0; c], vec![0.0; d]);
         for i in 0..n {
-            let (x, y) = (p.design_t.col_as_slice(i), p.samples_t.col_as_slice(i));
+            let (x, y) = (p.x(i), p.y(i));
             for j in 0..c {
                 dc[j] = x[j] - mean_c[j];
             }
@@ -198,8 +219,9 @@ impl Component {
         };
         let mut srr = vec![0.0; d * d];
         let mut r = vec![0.0; d];
+        let at = fitted.expert_rows();
         for i in 0..n {
-            fitted.residual(p, i, &mut r);
+            Self::residual(p, &at, i, &mut r);
             accumulate(&mut srr, w[i], &r, &r, true);
         }
         fitted.expert_cholesky = cholesky(symmetric(&srr, d).as_ref(), reg_covar)?;
@@ -231,10 +253,11 @@ impl Component {
     /// ln N(w_i | A^T [c_i; 1], S) for every sample.
     pub fn expert_log_density(&self, p: &Prepared<'_>) -> Vec<f64> {
         let white = Whitener::new(&self.expert_cholesky);
-        let mut r = vec![0.0; p.samples_t.nrows()];
+        let at = self.expert_rows();
+        let mut r = vec![0.0; p.w];
         (0..p.n())
             .map(|i| {
-                self.residual(p, i, &mut r);
+                Self::residual(p, &at, i, &mut r);
                 white.log_density(&mut r)
             })
             .collect()
@@ -246,7 +269,7 @@ impl Component {
         let mut d = vec![0.0; p.c()];
         (0..p.n())
             .map(|i| {
-                let x = p.design_t.col_as_slice(i);
+                let x = p.x(i);
                 for (j, dj) in d.iter_mut().enumerate() {
                     *dj = x[j] - self.context_mean[j];
                 }

@@ -291,9 +291,18 @@ fn conditional_log_likelihood(terms: &[(Vec<f64>, Vec<f64>)], log_prior: f64) ->
     let n = terms.first().map_or(0, |t| t.0.len());
     let mut total = 0.0;
     for i in 0..n {
-        let joint: Vec<f64> = terms.iter().map(|(e, c)| log_prior + c[i] + e[i]).collect();
-        let marginal: Vec<f64> = terms.iter().map(|(_, c)| log_prior + c[i]).collect();
-        total += log_sum_exp(&joint) - log_sum_exp(&marginal);
+        // Two log-sum-exps over the components, each shifted by its maximum.
+        let (mut mj, mut mm) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (e, c) in terms {
+            mj = mj.max(c[i] + e[i]);
+            mm = mm.max(c[i]);
+        }
+        let (mut sj, mut sm) = (0.0, 0.0);
+        for (e, c) in terms {
+            sj += (c[i] + e[i] - mj).exp();
+            sm += (c[i] - mm).exp();
+        }
+        total += (mj + log_prior + sj.ln()) - (mm + log_prior + sm.ln());
     }
     total / n.max(1) as f64
 }

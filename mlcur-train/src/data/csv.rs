@@ -31,8 +31,11 @@ pub fn read_table(path: &Path) -> Result<Table, TrainError> {
 
 /// Parses numeric CSV bytes (`path` names them in errors).
 pub fn parse_table(bytes: &[u8], path: &Path) -> Result<Table, TrainError> {
-    let mut reader =
-        csv::ReaderBuilder::new().has_headers(false).trim(csv::Trim::All).from_reader(bytes);
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(bytes);
     let mut header = None;
     let mut cols = None;
     let mut data = Vec::new();

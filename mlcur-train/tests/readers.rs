@@ -1,0 +1,144 @@
+//! Data readers: numpy and CSV files as numpy and editors write them, and errors that name the
+//! file, the array and the row.
+
+use std::path::{Path, PathBuf};
+
+use mlcur_train::data::{self, csv, npy};
+use mlcur_train::{SampleSet, TrainError};
+
+/// A .npy file by hand: header dict padded to a multiple of 64 bytes, then raw data.
+fn npy_raw(descr: &str, fortran: bool, shape: &str, data: &[u8]) -> Vec<u8> {
+    let dict = format!(
+        "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {shape}, }}",
+        if fortran { "True" } else { "False" }
+    );
+    let mut header = dict.into_bytes();
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(b' ');
+    }
+    header.push(b'\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(&header);
+    out.extend_from_slice(data);
+    out
+}
+
+fn p() -> &'static Path {
+    Path::new("x.npy")
+}
+
+fn message(e: TrainError) -> String {
+    e.to_string()
+}
+
+#[test]
+fn npy_dtypes_and_orders() {
+    let f32s: Vec<u8> =
+        [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    let a = npy::read_npy_bytes(&npy_raw("<f4", false, "(2, 3)", &f32s), p(), "a").unwrap();
+    assert_eq!((a.shape.clone(), a.data.clone()), (vec![2, 3], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]));
+    // Fortran order: stored column by column, read back row-major.
+    let f = npy::read_npy_bytes(&npy_raw("<f4", true, "(2, 3)", &f32s), p(), "a").unwrap();
+    assert_eq!(f.data, vec![1.0, 3.0, 5.0, 2.0, 4.0, 6.0]);
+    let ints: Vec<u8> = [7i64, -2].iter().flat_map(|v| v.to_le_bytes()).collect();
+    assert_eq!(
+        npy::read_npy_bytes(&npy_raw("<i8", false, "(2,)", &ints), p(), "a").unwrap().data,
+        vec![7.0, -2.0]
+    );
+    let be: Vec<u8> = [0.5f64].iter().flat_map(|v| v.to_be_bytes()).collect();
+    assert_eq!(
+        npy::read_npy_bytes(&npy_raw(">f8", false, "(1,)", &be), p(), "a").unwrap().data,
+        vec![0.5]
+    );
+    // Round trip of what mlcur-train writes.
+    let out = npy::npy_bytes(2, 2, &[1.5, -2.0, 3.25, 4.0]);
+    assert_eq!(npy::read_npy_bytes(&out, p(), "a").unwrap().data, vec![1.5, -2.0, 3.25, 4.0]);
+}
+
+#[test]
+fn npy_errors_name_the_problem() {
+    let e = message(npy::read_npy_bytes(b"hello", p(), "contexts").unwrap_err());
+    assert!(
+        e.contains("x.npy") && e.contains("array 'contexts'") && e.contains("not a valid .npy"),
+        "{e}"
+    );
+    let lying = npy_raw("<f8", false, "(1000000000, 1000)", &[0; 16]);
+    let e = message(npy::read_npy_bytes(&lying, p(), "samples").unwrap_err());
+    assert!(e.contains("header claims 1000000000000 values"), "{e}");
+    let short = npy_raw("<f8", false, "(4,)", &[0; 16]);
+    let e = message(npy::read_npy_bytes(&short, p(), "samples").unwrap_err());
+    assert!(e.contains("samples"), "{e}");
+    let strings = npy_raw("|S3", false, "(2,)", b"abcdef");
+    let e = message(npy::read_npy_bytes(&strings, p(), "samples").unwrap_err());
+    assert!(e.contains("not a float or integer type"), "{e}");
+    let cube = npy::Array { shape: vec![2, 2, 2], data: vec![0.0; 8] };
+    assert!(message(cube.into_matrix(p(), "samples").unwrap_err()).contains("expected 2-D"));
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mlcur-readers-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn sample_sets_check_shapes_and_values() {
+    let path = tmp("bad.npz");
+    std::fs::write(
+        &path,
+        npy::npz_bytes(&[("contexts", 3, 1, &[0.0, 1.0, 2.0]), ("samples", 2, 1, &[0.0, 1.0])]),
+    )
+    .unwrap();
+    let e = message(SampleSet::from_npz(&path, "contexts", "samples").unwrap_err());
+    assert!(e.contains("3 contexts but 2 samples"), "{e}");
+    std::fs::write(
+        &path,
+        npy::npz_bytes(&[
+            ("contexts", 2, 1, &[0.0, 1.0]),
+            ("samples", 2, 1, &[0.0, f64::INFINITY]),
+        ]),
+    )
+    .unwrap();
+    let e = message(SampleSet::from_npz(&path, "contexts", "samples").unwrap_err());
+    assert!(e.contains("bad.npz") && e.contains("samples: row 1, column 0 is inf"), "{e}");
+    std::fs::write(&path, b"").unwrap();
+    assert!(
+        message(SampleSet::from_npz(&path, "contexts", "samples").unwrap_err())
+            .contains("not an .npz archive")
+    );
+    let e = message(SampleSet::from_npz(&tmp("missing.npz"), "contexts", "samples").unwrap_err());
+    assert!(e.contains("missing.npz"), "{e}");
+}
+
+#[test]
+fn csv_tables() {
+    let t = csv::parse_table(b"t,q0,q1\n0,1,2\n0.5,3,4\n\n1,5,6\n", p()).unwrap();
+    assert_eq!(t.header.as_deref(), Some(&["t".to_string(), "q0".into(), "q1".into()][..]));
+    assert_eq!((t.rows(), t.cols), (3, 3));
+    let e = message(csv::parse_table(b"1,2\n3\n", p()).unwrap_err());
+    assert!(e.contains("line 2 has 1 columns, earlier rows have 2"), "{e}");
+    let e = message(csv::parse_table(b"1,2\n3,x\n", p()).unwrap_err());
+    assert!(e.contains("line 2, column 2: 'x' is not a number"), "{e}");
+    assert!(message(csv::parse_table(b"", p()).unwrap_err()).contains("no data rows"));
+}
+
+#[test]
+fn csv_demonstration_folders() {
+    let dir = tmp("demos");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("contexts.csv"), "c0,c1\n0.1,0.2\n0.3,0.4\n").unwrap();
+    std::fs::write(dir.join("demo_000.csv"), "time,j0\n0,1\n0.1,2\n0.2,3\n").unwrap();
+    std::fs::write(dir.join("demo_001.csv"), "time,j0\n0,1\n0.2,2\n").unwrap();
+    let demos = data::demos_from_csv_dir(&dir).unwrap();
+    assert_eq!(demos.len(), 2);
+    assert_eq!(demos[0].timestamps.as_deref(), Some(&[0.0, 0.1, 0.2][..]));
+    assert_eq!((demos[1].trajectory.nrows(), demos[1].trajectory.ncols()), (2, 1));
+    assert_eq!(demos[1].context, vec![0.3, 0.4]);
+    std::fs::write(dir.join("demo_001.csv"), "time,j0\n0,1\n0,2\n").unwrap();
+    let e = message(data::demos_from_csv_dir(&dir).unwrap_err());
+    assert!(e.contains("demonstration 1: timestamps must increase (row 1)"), "{e}");
+    std::fs::remove_file(dir.join("demo_001.csv")).unwrap();
+    let e = message(data::demos_from_csv_dir(&dir).unwrap_err());
+    assert!(e.contains("2 contexts but 1 demonstration files"), "{e}");
+}
