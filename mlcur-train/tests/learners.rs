@@ -288,3 +288,26 @@ fn nearest_neighbours() {
     assert_eq!(ten.predict(&[9.6, 0.0]), vec![95.0]);
     assert!(Knn::fit(&data, 21).is_err() && Knn::fit(&data, 0).is_err());
 }
+
+#[test]
+fn the_thread_count_does_not_change_the_model() {
+    let data = two_mode_data(150, 13);
+    let p = MlCurParams::new(3).seed(2).check().unwrap();
+    let bytes = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            mlcur::fit(&data, &p).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap()
+        })
+    };
+    let one = bytes(1);
+    assert_eq!(one, bytes(2));
+    assert_eq!(one, bytes(3));
+    let e = EmParams::new(2).check().unwrap();
+    let em_bytes = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            em::fit(&data, &e).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap()
+        })
+    };
+    assert_eq!(em_bytes(1), em_bytes(2));
+}

@@ -29,6 +29,9 @@ pub struct DataArgs {
     /// Name of the samples array in .npz files.
     #[arg(long, default_value = "samples")]
     pub samples_name: String,
+    /// Ignore the contexts: fit an unconditional Gaussian mixture over the samples (C = 0).
+    #[arg(long)]
+    pub unconditional: bool,
 }
 
 /// ProMP projection settings.
@@ -60,6 +63,16 @@ pub struct Loaded {
 
 impl DataArgs {
     pub fn load(&self, promp: &ProMpArgs) -> Result<Loaded> {
+        let mut loaded = self.load_conditional(promp)?;
+        if self.unconditional {
+            let samples = loaded.set.samples.clone();
+            loaded.set =
+                SampleSet::new(Mat::zeros(samples.nrows(), 0), samples, Path::new(&loaded.source))?;
+        }
+        Ok(loaded)
+    }
+
+    fn load_conditional(&self, promp: &ProMpArgs) -> Result<Loaded> {
         if let Some(path) = &self.samples {
             let set = SampleSet::from_file(path, &self.contexts_name, &self.samples_name)?;
             return Ok(Loaded { set, projection: None, source: path.display().to_string() });
