@@ -149,16 +149,10 @@ fn fit(a: &FitArgs) -> Result<()> {
     if let Some(path) = &a.trace {
         mlcur_train::write_atomically(path, report.trace_csv().as_bytes())?;
     }
-    summary(a, &loaded, &model, &report, started.elapsed().as_secs_f64())
+    summary(a, &loaded, &report, started.elapsed().as_secs_f64())
 }
 
-fn summary(
-    a: &FitArgs,
-    loaded: &inputs::Loaded,
-    model: &MixtureModel,
-    r: &FitReport,
-    secs: f64,
-) -> Result<()> {
+fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Result<()> {
     let set = &loaded.set;
     println!(
         "data       {} ({} samples, context {}, output {})",
@@ -211,7 +205,6 @@ fn summary(
         std::fs::metadata(&a.out)?.len(),
         a.scalar
     );
-    let _ = model;
     Ok(())
 }
 
@@ -380,11 +373,12 @@ fn inspect(path: &Path) -> Result<()> {
     }
     let scalar = header.scalar.size();
     println!(
-        "sizes       {} values: expert means {} B, expert covariances {} B, a firmware static of about {} B",
+        "sizes       {} values ({} B as {}): expert means {} B, expert covariances {} B",
         d.scalar_count().unwrap_or(0),
+        d.scalar_count().unwrap_or(0) * scalar,
+        header.scalar,
         d.components * (d.context + 1) * d.output * scalar,
         d.components * d.covariance * (d.covariance + 1) / 2 * scalar,
-        bytes.len()
     );
     Ok(())
 }
