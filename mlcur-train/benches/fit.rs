@@ -61,6 +61,20 @@ fn ms(d: Duration) -> f64 {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
+    // --cell N,C,W,K times one grid cell.
+    if let Some(cell) = std::env::args().skip_while(|a| a != "--cell").nth(1) {
+        let v: Vec<usize> = cell.split(',').map(|x| x.parse().expect("--cell N,C,W,K")).collect();
+        let (t, s, _) = fit_time(&data(v[0], v[1], v[2], 11), v[3], 3);
+        println!(
+            "{cell}: median {:.1} ms (densities {:.1}, alpha {:.1}, weights {:.1}, M-step {:.1})",
+            ms(t),
+            ms(s.densities),
+            ms(s.alpha),
+            ms(s.weights),
+            ms(s.m_step)
+        );
+        return;
+    }
     println!("threads: {} (rayon)", rayon::current_num_threads());
     let set = data(1780, 2, 10, 7);
     let (t, s, it) = fit_time(&set, 2, 31);

@@ -13,6 +13,10 @@ use crate::data::SampleSet;
 use crate::error::TrainError;
 use crate::linalg::{self, LN_2PI, cholesky, half_log_det, solve_lower_in_place};
 
+/// From this output dimension on, residuals, whitening and the residual covariance go through
+/// faer's blocked, SIMD matrix kernels; below it the per-sample loops are faster (no copies).
+const BATCH_FROM: usize = 16;
+
 /// Ridge on the expert slopes (not the bias): keeps the normal equations solvable for
 /// collinear or constant contexts without visibly biasing the fit.
 const SLOPE_RIDGE: f64 = 1e-10;
@@ -40,6 +44,10 @@ pub(crate) struct Prepared<'a> {
     design_rows: Vec<f64>,
     /// Every sample, contiguous: N rows of W.
     sample_rows: Vec<f64>,
+    /// [c; 1] as columns, (C + 1) x N, for the batched kernels.
+    design_t: Mat<f64>,
+    /// Samples as columns, W x N, for the batched kernels.
+    samples_t: Mat<f64>,
     /// C + 1.
     c1: usize,
     /// W.
@@ -58,6 +66,8 @@ impl<'a> Prepared<'a> {
             sample_rows: rows(&data.samples),
             c1: design.ncols(),
             w: data.sample_dim(),
+            design_t: design.transpose().to_owned(),
+            samples_t: data.samples.transpose().to_owned(),
             design,
         }
     }
@@ -217,15 +227,50 @@ impl Component {
             expert,
             expert_cholesky: Mat::identity(d, d),
         };
-        let mut srr = vec![0.0; d * d];
-        let mut r = vec![0.0; d];
-        let at = fitted.expert_rows();
-        for i in 0..n {
-            Self::residual(p, &at, i, &mut r);
-            accumulate(&mut srr, w[i], &r, &r, true);
-        }
-        fitted.expert_cholesky = cholesky(symmetric(&srr, d).as_ref(), reg_covar)?;
+        let residual_cov = if d >= BATCH_FROM {
+            let mut r = fitted.residuals_t(p);
+            for i in 0..n {
+                let s = w[i].sqrt();
+                for v in r.col_as_slice_mut(i) {
+                    *v *= s;
+                }
+            }
+            let mut g = Mat::<f64>::zeros(d, d);
+            faer::linalg::matmul::matmul(
+                g.as_mut(),
+                faer::Accum::Replace,
+                r.as_ref(),
+                r.transpose(),
+                1.0,
+                Par::Seq,
+            );
+            g
+        } else {
+            let mut srr = vec![0.0; d * d];
+            let mut r = vec![0.0; d];
+            let at = fitted.expert_rows();
+            for i in 0..n {
+                Self::residual(p, &at, i, &mut r);
+                accumulate(&mut srr, w[i], &r, &r, true);
+            }
+            symmetric(&srr, d)
+        };
+        fitted.expert_cholesky = cholesky(residual_cov.as_ref(), reg_covar)?;
         Ok(fitted)
+    }
+
+    /// All residuals as columns, W x N (the batched path).
+    fn residuals_t(&self, p: &Prepared<'_>) -> Mat<f64> {
+        let mut r = p.samples_t.clone();
+        faer::linalg::matmul::matmul(
+            r.as_mut(),
+            faer::Accum::Add,
+            self.expert.transpose(),
+            p.design_t.as_ref(),
+            -1.0,
+            Par::Seq,
+        );
+        r
     }
 
     /// The reference's random start: expert matrix entries ~ N(0, 1), expert covariance = sample
@@ -252,6 +297,14 @@ impl Component {
 
     /// ln N(w_i | A^T [c_i; 1], S) for every sample.
     pub fn expert_log_density(&self, p: &Prepared<'_>) -> Vec<f64> {
+        if p.w >= BATCH_FROM {
+            let mut z = self.residuals_t(p);
+            solve_lower_in_place(self.expert_cholesky.as_ref(), z.as_mut());
+            let norm = -half_log_det(self.expert_cholesky.as_ref()) - 0.5 * p.w as f64 * LN_2PI;
+            return (0..p.n())
+                .map(|i| norm - 0.5 * z.col_as_slice(i).iter().map(|v| v * v).sum::<f64>())
+                .collect();
+        }
         let white = Whitener::new(&self.expert_cholesky);
         let at = self.expert_rows();
         let mut r = vec![0.0; p.w];

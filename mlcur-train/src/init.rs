@@ -80,7 +80,8 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
         }
     }
     let mut labels = vec![0usize; n];
-    for _ in 0..25 {
+    // A few Lloyd rounds suffice: the clusters only seed the curricula, which ML-Cur then reshapes.
+    for _ in 0..10 {
         let mut changed = false;
         for (i, label) in labels.iter_mut().enumerate() {
             let best = (0..k)
