@@ -15,10 +15,10 @@ use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
 use crate::error::TrainError;
 use crate::export::to_model;
-use crate::init::{distinct_indices, kmeans_plus_plus, weights_from_labels};
+use crate::init::{require_samples, start};
 use crate::linalg::log_sum_exp;
 use crate::model::MixtureModel;
-use crate::params::{EmValidParams, Init};
+use crate::params::EmValidParams;
 use crate::report::{FitReport, Iteration};
 
 /// A fitted EM model with its report.
@@ -114,11 +114,7 @@ pub fn fit_observed(
     let p = params.get();
     let k = p.common.n_components;
     let n = data.len();
-    if n < k.max(2) {
-        return Err(TrainError::Infeasible(format!(
-            "{n} samples for {k} components: need at least max(K, 2) samples"
-        )));
-    }
+    require_samples(n, k)?;
     let prepared = Prepared::new(data);
     let mut best: Option<RunResult> = None;
     let mut objectives = Vec::new();
@@ -167,32 +163,16 @@ fn run(
     let cols = p.data.context_dim() + 1;
     let reg = prm.common.reg_covar;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut components, mut g) = match prm.common.init {
-        Init::Random => {
-            let idx = distinct_indices(n, k, &mut rng);
-            let comps = idx
-                .iter()
-                .map(|&i| Component::random(p, i, reg, &mut rng))
-                .collect::<Result<Vec<_>, _>>()?;
-            (comps, vec![0.0; k * cols])
-        }
-        Init::KMeansPlusPlus => {
-            let labels = kmeans_plus_plus(p.data, k, &mut rng);
-            let w = weights_from_labels(&labels, k);
-            let comps =
-                w.par_iter().map(|wo| Component::fit(p, wo, reg)).collect::<Result<Vec<_>, _>>()?;
-            // Responsibilities of the clusters, to start the gating.
-            let gamma: Vec<Vec<f64>> = (0..k)
-                .map(|o| {
-                    (0..n)
-                        .map(|i| if labels[i] == o { 0.95 } else { 0.05 / (k.max(2) - 1) as f64 })
-                        .collect()
-                })
-                .collect();
-            let g = fit_gating(&p.design, &gamma, prm.gating_l2, vec![0.0; k * cols]);
-            (comps, g)
-        }
-    };
+    let (mut components, _, labels) = start(p, prm.common.init, k, reg, &mut rng)?;
+    // The gating starts uniform, or from the clusters' responsibilities.
+    let mut g = vec![0.0; k * cols];
+    if let Some(labels) = labels {
+        let other = 0.05 / (k.max(2) - 1) as f64;
+        let gamma: Vec<Vec<f64>> = (0..k)
+            .map(|o| labels.iter().map(|&l| if l == o { 0.95 } else { other }).collect())
+            .collect();
+        g = fit_gating(&p.design, &gamma, prm.gating_l2, g);
+    }
     let mut trace = Vec::new();
     let mut converged = false;
     let mut previous = f64::NAN;

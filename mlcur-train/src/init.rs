@@ -4,8 +4,52 @@
 use faer::Mat;
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
+use rayon::prelude::*;
 
+use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
+use crate::error::TrainError;
+use crate::params::Init;
+
+/// Every mixture learner needs at least max(K, 2) samples.
+pub(crate) fn require_samples(n: usize, k: usize) -> Result<(), TrainError> {
+    if n < k.max(2) {
+        return Err(TrainError::Infeasible(format!(
+            "{n} samples for {k} components: need at least max(K, 2) samples"
+        )));
+    }
+    Ok(())
+}
+
+/// The starting components and data weights (K rows over the samples, each summing to 1), and
+/// the cluster labels when k-means++ made them.
+pub(crate) fn start(
+    p: &Prepared<'_>,
+    init: Init,
+    k: usize,
+    reg_covar: f64,
+    rng: &mut ChaCha8Rng,
+) -> Result<(Vec<Component>, Vec<Vec<f64>>, Option<Vec<usize>>), TrainError> {
+    let n = p.data.len();
+    match init {
+        Init::Random => {
+            let comps = distinct_indices(n, k, rng)
+                .iter()
+                .map(|&i| Component::random(p, i, reg_covar, rng))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok((comps, vec![vec![1.0 / n as f64; n]; k], None))
+        }
+        Init::KMeansPlusPlus => {
+            let labels = kmeans_plus_plus(p.data, k, rng);
+            let w = weights_from_labels(&labels, k);
+            let comps = w
+                .par_iter()
+                .map(|wo| Component::fit(p, wo, reg_covar))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok((comps, w, Some(labels)))
+        }
+    }
+}
 
 /// Per-component weights over the samples (each row sums to 1) from hard cluster labels: 0.95
 /// of a component's mass on its own cluster's samples, 0.05 spread over the rest (so no

@@ -11,10 +11,10 @@ use crate::data::SampleSet;
 use crate::dual;
 use crate::error::TrainError;
 use crate::export::to_model;
-use crate::init::{distinct_indices, kmeans_plus_plus, weights_from_labels};
+use crate::init::{require_samples, start};
 use crate::linalg::log_sum_exp;
 use crate::model::MixtureModel;
-use crate::params::{Alpha, Init, MlCurValidParams, Overcommit};
+use crate::params::{Alpha, MlCurValidParams, Overcommit};
 use crate::report::{FitReport, Iteration, StepTimes};
 
 /// Log-weights are kept above this (about 1e-300), so no weight is ever exactly 0 and every
@@ -55,11 +55,7 @@ pub fn fit_observed(
     let p = params.get();
     let k = p.common.n_components;
     let n = data.len();
-    if n < k.max(2) {
-        return Err(TrainError::Infeasible(format!(
-            "{n} samples for {k} components: need at least max(K, 2) samples"
-        )));
-    }
+    require_samples(n, k)?;
     let mut warnings = Vec::new();
     let n_eff = match p.alpha {
         Alpha::Auto(e) => {
@@ -152,23 +148,9 @@ fn run(
     let reg = prm.common.reg_covar;
     let ablation = prm.ablation;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut components, mut log_nu) = match prm.common.init {
-        Init::Random => {
-            let idx = distinct_indices(n, k, &mut rng);
-            let comps = idx
-                .iter()
-                .map(|&i| Component::random(p, i, reg, &mut rng))
-                .collect::<Result<Vec<_>, _>>()?;
-            (comps, vec![vec![-(n as f64).ln(); n]; k])
-        }
-        Init::KMeansPlusPlus => {
-            let labels = kmeans_plus_plus(p.data, k, &mut rng);
-            let w = weights_from_labels(&labels, k);
-            let comps =
-                w.par_iter().map(|wo| Component::fit(p, wo, reg)).collect::<Result<Vec<_>, _>>()?;
-            (comps, w.iter().map(|row| row.iter().map(|x| x.ln()).collect()).collect())
-        }
-    };
+    let (mut components, weights, _) = start(p, prm.common.init, k, reg, &mut rng)?;
+    let mut log_nu: Vec<Vec<f64>> =
+        weights.iter().map(|row| row.iter().map(|x| x.ln()).collect()).collect();
     if ablation.no_data_weights {
         log_nu = vec![vec![-(n as f64).ln(); n]; k];
     }

@@ -9,8 +9,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mlcur_core::{ModelSource, ScalarType};
 use mlcur_train::synthetic::{Shape, random_model};
 use mlcur_train::{
-    Ablation, Alpha, EffectiveSamples, EmParams, FitReport, GatingModel, Init, MixtureModel,
-    MlCurParams, Overcommit, SampleSet, em, knn::Knn, mlcur,
+    Ablation, Alpha, CommonParams, EffectiveSamples, EmParams, FitReport, GatingModel, Init,
+    MixtureModel, MlCurParams, Overcommit, SampleSet, em, knn::Knn, mlcur,
 };
 use rand::SeedableRng;
 
@@ -97,6 +97,16 @@ fn fit(a: &FitArgs) -> Result<()> {
         bar.set_position((restart * a.max_iter + it.iteration) as u64);
         bar.set_message(format!("restart {} objective {:.4}", restart + 1, it.objective));
     };
+    let common = CommonParams {
+        n_components: a.components,
+        max_iter: a.max_iter,
+        tol: a.tol,
+        n_init: a.n_init,
+        init,
+        seed: a.seed,
+        reg_covar: a.reg_covar,
+        store_covariance: !a.no_covariance,
+    };
     let (mut model, report) = match a.method {
         Method::Mlcur => {
             let alpha = match a.alpha {
@@ -108,17 +118,10 @@ fn fit(a: &FitArgs) -> Result<()> {
                 no_context_components: a.ablation.contains(&AblationArg::NoContextComponents),
                 no_responsibilities: a.ablation.contains(&AblationArg::NoResponsibilities),
             };
-            let params = MlCurParams::new(a.components)
+            let params = MlCurParams { common, ..MlCurParams::new(a.components) }
                 .alpha(alpha)
                 .overcommit(if a.adjust_n_eff { Overcommit::Adjust } else { Overcommit::Error })
                 .ablation(ablation)
-                .max_iter(a.max_iter)
-                .tol(a.tol)
-                .n_init(a.n_init)
-                .init(init)
-                .seed(a.seed)
-                .reg_covar(a.reg_covar)
-                .store_covariance(!a.no_covariance)
                 .check()?;
             let fit = mlcur::fit_observed(set, &params, &mut observe)?;
             (fit.model, fit.report)
@@ -127,15 +130,8 @@ fn fit(a: &FitArgs) -> Result<()> {
             if !a.ablation.is_empty() || a.alpha.is_some() {
                 bail!("--ablation and --alpha are ML-Cur options; drop them for --method em");
             }
-            let params = EmParams::new(a.components)
+            let params = EmParams { common, ..EmParams::new(a.components) }
                 .gating_l2(a.gating_l2)
-                .max_iter(a.max_iter)
-                .tol(a.tol)
-                .n_init(a.n_init)
-                .init(init)
-                .seed(a.seed)
-                .reg_covar(a.reg_covar)
-                .store_covariance(!a.no_covariance)
                 .check()?;
             let fit = em::fit_observed(set, &params, &mut observe)?;
             (fit.model, fit.report)
