@@ -163,10 +163,11 @@ fn run(
     let cols = p.data.context_dim() + 1;
     let reg = prm.common.reg_covar;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut components, _, labels) = start(p, prm.common.init, k, reg, &mut rng)?;
+    let begin = start(p, prm.common.init, k, reg, &mut rng)?;
+    let mut components = begin.components;
     // The gating starts uniform, or from the clusters' responsibilities.
     let mut g = vec![0.0; k * cols];
-    if let Some(labels) = labels {
+    if let Some(labels) = begin.labels {
         let other = 0.05 / (k.max(2) - 1) as f64;
         let gamma: Vec<Vec<f64>> = (0..k)
             .map(|o| labels.iter().map(|&l| if l == o { 0.95 } else { other }).collect())

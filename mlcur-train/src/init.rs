@@ -21,15 +21,24 @@ pub(crate) fn require_samples(n: usize, k: usize) -> Result<(), TrainError> {
     Ok(())
 }
 
-/// The starting components and data weights (K rows over the samples, each summing to 1), and
-/// the cluster labels when k-means++ made them.
+/// Where a fit starts.
+pub(crate) struct Start {
+    /// The components.
+    pub components: Vec<Component>,
+    /// Data weights, K rows over the samples, each summing to 1.
+    pub weights: Vec<Vec<f64>>,
+    /// The cluster of every sample, when k-means++ made them.
+    pub labels: Option<Vec<usize>>,
+}
+
+/// The starting components and data weights.
 pub(crate) fn start(
     p: &Prepared<'_>,
     init: Init,
     k: usize,
     reg_covar: f64,
     rng: &mut ChaCha8Rng,
-) -> Result<(Vec<Component>, Vec<Vec<f64>>, Option<Vec<usize>>), TrainError> {
+) -> Result<Start, TrainError> {
     let n = p.data.len();
     match init {
         Init::Random => {
@@ -37,7 +46,7 @@ pub(crate) fn start(
                 .iter()
                 .map(|&i| Component::random(p, i, reg_covar, rng))
                 .collect::<Result<Vec<_>, _>>()?;
-            Ok((comps, vec![vec![1.0 / n as f64; n]; k], None))
+            Ok(Start { components: comps, weights: vec![vec![1.0 / n as f64; n]; k], labels: None })
         }
         Init::KMeansPlusPlus => {
             let labels = kmeans_plus_plus(p.data, k, rng);
@@ -46,7 +55,7 @@ pub(crate) fn start(
                 .par_iter()
                 .map(|wo| Component::fit(p, wo, reg_covar))
                 .collect::<Result<Vec<_>, _>>()?;
-            Ok((comps, w, Some(labels)))
+            Ok(Start { components: comps, weights: w, labels: Some(labels) })
         }
     }
 }
