@@ -148,9 +148,10 @@ fn run(
     let reg = prm.common.reg_covar;
     let ablation = prm.ablation;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut components, weights, _) = start(p, prm.common.init, k, reg, &mut rng)?;
+    let begin = start(p, prm.common.init, k, reg, &mut rng)?;
+    let mut components = begin.components;
     let mut log_nu: Vec<Vec<f64>> =
-        weights.iter().map(|row| row.iter().map(|x| x.ln()).collect()).collect();
+        begin.weights.iter().map(|row| row.iter().map(|x| x.ln()).collect()).collect();
     if ablation.no_data_weights {
         log_nu = vec![vec![-(n as f64).ln(); n]; k];
     }
