@@ -206,13 +206,7 @@ impl Component {
             for j in 0..c {
                 normal[(j, j)] += SLOPE_RIDGE;
             }
-            let l = cholesky(normal.as_ref(), 0.0)?;
-            solve_lower_in_place(l.as_ref(), slopes.as_mut());
-            faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-                l.transpose(),
-                slopes.as_mut(),
-                Par::Seq,
-            );
+            crate::linalg::solve_spd_in_place(normal.as_ref(), slopes.as_mut())?;
         }
         let expert = Mat::from_fn(c + 1, d, |i, j| {
             if i < c {

@@ -50,6 +50,18 @@ pub fn solve_lower_in_place(l: MatRef<'_, f64>, b: faer::MatMut<'_, f64>) {
     faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, b, Par::Seq);
 }
 
+/// Solves A X = B in place for symmetric positive (semi)definite A (kept positive definite by
+/// [`cholesky`]): the normal equations of the least-squares fits.
+pub fn solve_spd_in_place(
+    a: MatRef<'_, f64>,
+    mut b: faer::MatMut<'_, f64>,
+) -> Result<(), TrainError> {
+    let l = cholesky(a, 0.0)?;
+    solve_lower_in_place(l.as_ref(), b.as_mut());
+    faer::linalg::triangular_solve::solve_upper_triangular_in_place(l.transpose(), b, Par::Seq);
+    Ok(())
+}
+
 /// Lower Cholesky factor of the inverse of L L^T (for storing a precision from a covariance).
 pub fn precision_cholesky(l: MatRef<'_, f64>) -> Result<Mat<f64>, TrainError> {
     let n = l.nrows();

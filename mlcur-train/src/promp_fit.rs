@@ -8,7 +8,7 @@ use mlcur_core::basis;
 
 use crate::data::{Demonstration, SampleSet};
 use crate::error::TrainError;
-use crate::linalg::{cholesky, solve_lower_in_place};
+use crate::linalg::solve_spd_in_place;
 use crate::model::ProMpSettings;
 
 /// Basis layout: `count` centres evenly spread over [-margin, 1 + margin], width h =
@@ -144,13 +144,7 @@ pub fn project(
             1.0,
             Par::Seq,
         );
-        let l = cholesky(gram.as_ref(), 0.0)?;
-        solve_lower_in_place(l.as_ref(), w.as_mut());
-        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-            l.transpose(),
-            w.as_mut(),
-            Par::Seq,
-        );
+        solve_spd_in_place(gram.as_ref(), w.as_mut())?;
         let mut recon = Mat::<f64>::zeros(t, d);
         matmul(recon.as_mut(), Accum::Replace, phi.as_ref(), w.as_ref(), 1.0, Par::Seq);
         let mut sq = 0.0;
