@@ -2,20 +2,17 @@
 //! weighted maximum-likelihood fit (the M-step shared by ML-Cur and EM) and their log-densities
 //! on all samples at once.
 //!
-//! The hot loops work on transposed data (one column per sample, so every sample is a
-//! contiguous slice) and hand the heavy lifting to faer's matrix products and triangular solves.
+//! The loops over samples live in [`crate::batch`]; this file turns parameters into the linear
+//! maps those loops apply, and weighted moments back into parameters.
 
-use faer::{Mat, Par};
+use faer::Mat;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::batch::{Batch, Whitening, packed};
 use crate::data::SampleSet;
 use crate::error::TrainError;
 use crate::linalg::{self, LN_2PI, cholesky, half_log_det, solve_lower_in_place};
-
-/// From this output dimension on, residuals, whitening and the residual covariance go through
-/// faer's blocked, SIMD matrix kernels; below it the per-sample loops are faster (no copies).
-const BATCH_FROM: usize = 16;
 
 /// Ridge on the expert slopes (not the bias): keeps the normal equations solvable for
 /// collinear or constant contexts without visibly biasing the fit.
@@ -38,46 +35,19 @@ pub(crate) struct Component {
 #[derive(Debug)]
 pub(crate) struct Prepared<'a> {
     pub data: &'a SampleSet,
-    /// [c; 1] rows, N x (C + 1).
+    /// [c; 1] rows, N x (C + 1) (the softmax gating's inputs).
     pub design: Mat<f64>,
-    /// [c; 1] of every sample, contiguous: N rows of C + 1.
-    design_rows: Vec<f64>,
-    /// Every sample, contiguous: N rows of W.
-    sample_rows: Vec<f64>,
-    /// [c; 1] as columns, (C + 1) x N, for the batched kernels.
-    design_t: Mat<f64>,
-    /// Samples as columns, W x N, for the batched kernels.
-    samples_t: Mat<f64>,
-    /// C + 1.
-    c1: usize,
-    /// W.
-    w: usize,
+    /// The chunked, centred copy the hot loops run on.
+    batch: Batch,
 }
 
 impl<'a> Prepared<'a> {
     pub fn new(data: &'a SampleSet) -> Self {
-        let design = linalg::design(data.contexts.as_ref());
-        let rows = |m: &Mat<f64>| -> Vec<f64> {
-            (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect()
-        };
         Prepared {
             data,
-            design_rows: rows(&design),
-            sample_rows: rows(&data.samples),
-            c1: design.ncols(),
-            w: data.sample_dim(),
-            design_t: design.transpose().to_owned(),
-            samples_t: data.samples.transpose().to_owned(),
-            design,
+            design: linalg::design(data.contexts.as_ref()),
+            batch: Batch::new(data.contexts.as_ref(), data.samples.as_ref()),
         }
-    }
-
-    fn x(&self, i: usize) -> &[f64] {
-        &self.design_rows[i * self.c1..(i + 1) * self.c1]
-    }
-
-    fn y(&self, i: usize) -> &[f64] {
-        &self.sample_rows[i * self.w..(i + 1) * self.w]
     }
 
     fn n(&self) -> usize {
@@ -87,184 +57,129 @@ impl<'a> Prepared<'a> {
     fn c(&self) -> usize {
         self.data.context_dim()
     }
-}
 
-/// ln N(x | 0, L L^T) of many vectors: L in row-major form for the forward substitution.
-struct Whitener {
-    rows: Vec<f64>,
-    inv_diag: Vec<f64>,
-    norm: f64,
-    dim: usize,
-}
-
-impl Whitener {
-    fn new(l: &Mat<f64>) -> Self {
-        let d = l.nrows();
-        let rows = (0..d * d).map(|k| l[(k / d, k % d)]).collect();
-        let inv_diag = (0..d).map(|j| 1.0 / l[(j, j)]).collect();
-        Whitener {
-            rows,
-            inv_diag,
-            norm: -half_log_det(l.as_ref()) - 0.5 * d as f64 * LN_2PI,
-            dim: d,
-        }
+    /// (expert, context) log-densities of every sample under each component.
+    pub fn log_densities(&self, comps: &[Component]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let maps: Vec<Whitening> = comps.iter().map(|c| c.whitening(&self.batch)).collect();
+        self.batch.log_densities(&maps)
     }
 
-    /// ln N(x | 0, L L^T); `x` is overwritten by L^-1 x.
-    #[inline]
-    fn log_density(&self, x: &mut [f64]) -> f64 {
-        let mut q = 0.0;
-        for j in 0..self.dim {
-            let row = &self.rows[j * self.dim..j * self.dim + j];
-            let mut s = x[j];
-            for (l, z) in row.iter().zip(&x[..j]) {
-                s -= l * z;
-            }
-            let v = s * self.inv_diag[j];
-            x[j] = v;
-            q += v * v;
-        }
-        self.norm - 0.5 * q
+    /// The weighted fit of one component per weight vector (each summing to 1).
+    pub fn fit(&self, weights: &[&[f64]], reg_covar: f64) -> Result<Vec<Component>, TrainError> {
+        self.batch
+            .moments(weights)
+            .iter()
+            .map(|m| Component::from_moments(&self.batch, m, reg_covar))
+            .collect()
     }
 }
 
-/// Adds w x y^T to the row-major `acc` (x.len() x y.len()); with `lower`, only j <= i of a
-/// square accumulation.
-#[inline]
-fn accumulate(acc: &mut [f64], w: f64, x: &[f64], y: &[f64], lower: bool) {
-    let m = y.len();
-    for (i, &xi) in x.iter().enumerate() {
-        let wx = w * xi;
-        let end = if lower { i + 1 } else { m };
-        for (a, &yj) in acc[i * m..i * m + end].iter_mut().zip(&y[..end]) {
-            *a += wx * yj;
-        }
-    }
-}
-
-/// A symmetric matrix from the lower triangle of a row-major accumulation.
-fn symmetric(acc: &[f64], d: usize) -> Mat<f64> {
-    Mat::from_fn(d, d, |i, j| if j <= i { acc[i * d + j] } else { acc[j * d + i] })
+/// L^-1 of a lower triangular L.
+fn inverse_lower(l: &Mat<f64>) -> Mat<f64> {
+    let mut x = Mat::<f64>::identity(l.nrows(), l.nrows());
+    solve_lower_in_place(l.as_ref(), x.as_mut());
+    x
 }
 
 impl Component {
-    /// A^T, contiguous: W rows of C + 1.
-    fn expert_rows(&self) -> Vec<f64> {
-        let (c1, w) = self.expert.shape();
-        (0..w * c1).map(|k| self.expert[(k % c1, k / c1)]).collect()
-    }
-
-    /// Residual w_i - A^T [c_i; 1] of sample `i` into `r`, with `at` from [`Self::expert_rows`].
-    #[inline]
-    fn residual(p: &Prepared<'_>, at: &[f64], i: usize, r: &mut [f64]) {
-        let (x, y) = (p.x(i), p.y(i));
-        for ((rj, a), &yj) in r.iter_mut().zip(at.chunks_exact(p.c1)).zip(y) {
-            let mut v = yj;
-            for (ak, xk) in a.iter().zip(x) {
-                v -= ak * xk;
-            }
-            *rj = v;
+    /// The weighted maximum-likelihood fit from the weighted moments of [c - c_mean; 1; w - w_mean]
+    /// (packed lower triangle, see [`Batch::moments`]). The regression runs on the moments about
+    /// the weighted means (the bias is recovered after), which keeps it well conditioned for
+    /// large offsets; the ridge touches the slopes only; the residual covariance is the Schur
+    /// complement S_ww - S_wc B.
+    fn from_moments(batch: &Batch, m: &[f64], reg_covar: f64) -> Result<Component, TrainError> {
+        let f = batch.features();
+        let c = batch.context_centre.len();
+        let d = f - c - 1;
+        let g = |a: usize, b: usize| m[packed(a, b)];
+        // Feature index of context j is j, of sample j is c + 1 + j; c is the constant 1.
+        let total = g(c, c);
+        if !(total > 0.0 && total.is_finite()) {
+            return Err(TrainError::Infeasible(
+                "a component's data weights sum to 0 or are not finite".into(),
+            ));
         }
-    }
-
-    /// Weighted fit: `w` holds one weight per sample, summing to 1. The regression is solved on
-    /// centred contexts and samples (then the bias is recovered), which keeps it well conditioned
-    /// for large offsets; the ridge touches the slopes only.
-    pub fn fit(p: &Prepared<'_>, w: &[f64], reg_covar: f64) -> Result<Component, TrainError> {
-        let (n, c, d) = (p.n(), p.c(), p.w);
-        let mut mean_c = vec![0.0; c];
-        let mut mean_y = vec![0.0; d];
-        for i in 0..n {
-            let (x, y) = (p.x(i), p.y(i));
-            for (m, xv) in mean_c.iter_mut().zip(x) {
-                *m += w[i] * xv;
-            }
-            for (m, yv) in mean_y.iter_mut().zip(y) {
-                *m += w[i] * yv;
-            }
-        }
-        let mut scc = vec![0.0; c * c];
-        let mut scy = vec![0.0; c * d];
-        let (mut dc, mut dy) = (vec![0.0; c], vec![0.0; d]);
-        for i in 0..n {
-            let (x, y) = (p.x(i), p.y(i));
-            for j in 0..c {
-                dc[j] = x[j] - mean_c[j];
-            }
-            for j in 0..d {
-                dy[j] = y[j] - mean_y[j];
-            }
-            accumulate(&mut scc, w[i], &dc, &dc, true);
-            accumulate(&mut scy, w[i], &dc, &dy, false);
-        }
-        let context_cov = symmetric(&scc, c);
+        let mean: Vec<f64> = (0..f).map(|a| g(a, c) / total).collect();
+        let cov = |a: usize, b: usize| g(a, b) / total - mean[a] * mean[b];
+        let context_cov = Mat::from_fn(c, c, &cov);
         let context_cholesky = cholesky(context_cov.as_ref(), reg_covar)?;
-        // Slopes B = (S_cc + ridge)^-1 S_cy, bias = mean_y - B^T mean_c.
-        let mut slopes = Mat::from_fn(c, d, |i, j| scy[i * d + j]);
+        // Slopes B = (S_cc + ridge)^-1 S_cw.
+        let mut slopes = Mat::from_fn(c, d, |i, j| cov(i, c + 1 + j));
         if c > 0 {
             let mut normal = context_cov;
             for j in 0..c {
                 normal[(j, j)] += SLOPE_RIDGE;
             }
-            crate::linalg::solve_spd_in_place(normal.as_ref(), slopes.as_mut())?;
+            linalg::solve_spd_in_place(normal.as_ref(), slopes.as_mut())?;
         }
+        let residual = Mat::from_fn(d, d, |i, j| {
+            let explained: f64 = (0..c).map(|k| cov(c + 1 + i, k) * slopes[(k, j)]).sum();
+            cov(c + 1 + i, c + 1 + j) - explained
+        });
+        let context_mean: Vec<f64> = (0..c).map(|j| mean[j] + batch.context_centre[j]).collect();
         let expert = Mat::from_fn(c + 1, d, |i, j| {
             if i < c {
                 slopes[(i, j)]
             } else {
-                mean_y[j] - (0..c).map(|k| slopes[(k, j)] * mean_c[k]).sum::<f64>()
+                mean[c + 1 + j] + batch.sample_centre[j]
+                    - (0..c).map(|k| slopes[(k, j)] * context_mean[k]).sum::<f64>()
             }
         });
-        let mut fitted = Component {
-            context_mean: mean_c,
+        Ok(Component {
+            context_mean,
             context_cholesky,
             expert,
-            expert_cholesky: Mat::identity(d, d),
-        };
-        let residual_cov = if d >= BATCH_FROM {
-            let mut r = fitted.residuals_t(p);
-            for i in 0..n {
-                let s = w[i].sqrt();
-                for v in r.col_as_slice_mut(i) {
-                    *v *= s;
-                }
-            }
-            let mut g = Mat::<f64>::zeros(d, d);
-            faer::linalg::matmul::matmul(
-                g.as_mut(),
-                faer::Accum::Replace,
-                r.as_ref(),
-                r.transpose(),
-                1.0,
-                Par::Seq,
-            );
-            g
-        } else {
-            let mut srr = vec![0.0; d * d];
-            let mut r = vec![0.0; d];
-            let at = fitted.expert_rows();
-            for i in 0..n {
-                Self::residual(p, &at, i, &mut r);
-                accumulate(&mut srr, w[i], &r, &r, true);
-            }
-            symmetric(&srr, d)
-        };
-        fitted.expert_cholesky = cholesky(residual_cov.as_ref(), reg_covar)?;
-        Ok(fitted)
+            expert_cholesky: cholesky(residual.as_ref(), reg_covar)?,
+        })
     }
 
-    /// All residuals as columns, W x N (the batched path).
-    fn residuals_t(&self, p: &Prepared<'_>) -> Mat<f64> {
-        let mut r = p.samples_t.clone();
-        faer::linalg::matmul::matmul(
-            r.as_mut(),
-            faer::Accum::Add,
-            self.expert.transpose(),
-            p.design_t.as_ref(),
-            -1.0,
-            Par::Seq,
-        );
-        r
+    /// Both log-densities as one linear map of the batch's feature vector (see [`Whitening`]).
+    fn whitening(&self, batch: &Batch) -> Whitening {
+        let f = batch.features();
+        let c = self.context_mean.len();
+        let d = self.expert.ncols();
+        let lc = inverse_lower(&self.context_cholesky);
+        let le = inverse_lower(&self.expert_cholesky);
+        let mut rows = vec![0.0; (c + d) * f];
+        let mut ends = Vec::with_capacity(c + d);
+        // Context rows: L_c^-1 [I | -(mu - c_mean)].
+        let shift: Vec<f64> =
+            (0..c).map(|j| self.context_mean[j] - batch.context_centre[j]).collect();
+        for r in 0..c {
+            let row = &mut rows[r * f..(r + 1) * f];
+            for j in 0..=r {
+                row[j] = lc[(r, j)];
+            }
+            row[c] = -(0..=r).map(|j| lc[(r, j)] * shift[j]).sum::<f64>();
+            ends.push(c + 1);
+        }
+        // Expert rows: L_e^-1 [-A_c^T | -offset | I], the residual in centred coordinates having
+        // offset = bias + A_c^T c_mean - w_mean.
+        let offset: Vec<f64> = (0..d)
+            .map(|j| {
+                self.expert[(c, j)]
+                    + (0..c).map(|k| self.expert[(k, j)] * batch.context_centre[k]).sum::<f64>()
+                    - batch.sample_centre[j]
+            })
+            .collect();
+        for r in 0..d {
+            let row = &mut rows[(c + r) * f..(c + r + 1) * f];
+            for j in 0..c {
+                row[j] = -(0..=r).map(|k| le[(r, k)] * self.expert[(j, k)]).sum::<f64>();
+            }
+            row[c] = -(0..=r).map(|k| le[(r, k)] * offset[k]).sum::<f64>();
+            for k in 0..=r {
+                row[c + 1 + k] = le[(r, k)];
+            }
+            ends.push(c + 2 + r);
+        }
+        let norm = |l: &Mat<f64>| -half_log_det(l.as_ref()) - 0.5 * l.nrows() as f64 * LN_2PI;
+        Whitening {
+            rows,
+            ends,
+            context_norm: norm(&self.context_cholesky),
+            expert_norm: norm(&self.expert_cholesky),
+        }
     }
 
     /// The reference's random start: expert matrix entries ~ N(0, 1), expert covariance = sample
@@ -287,41 +202,5 @@ impl Component {
             expert: Mat::from_fn(c + 1, w, |_, _| StandardNormal.sample(rng)),
             expert_cholesky: cholesky(wcov.as_ref(), reg_covar)?,
         })
-    }
-
-    /// ln N(w_i | A^T [c_i; 1], S) for every sample.
-    pub fn expert_log_density(&self, p: &Prepared<'_>) -> Vec<f64> {
-        if p.w >= BATCH_FROM {
-            let mut z = self.residuals_t(p);
-            solve_lower_in_place(self.expert_cholesky.as_ref(), z.as_mut());
-            let norm = -half_log_det(self.expert_cholesky.as_ref()) - 0.5 * p.w as f64 * LN_2PI;
-            return (0..p.n())
-                .map(|i| norm - 0.5 * z.col_as_slice(i).iter().map(|v| v * v).sum::<f64>())
-                .collect();
-        }
-        let white = Whitener::new(&self.expert_cholesky);
-        let at = self.expert_rows();
-        let mut r = vec![0.0; p.w];
-        (0..p.n())
-            .map(|i| {
-                Self::residual(p, &at, i, &mut r);
-                white.log_density(&mut r)
-            })
-            .collect()
-    }
-
-    /// ln N(c_i | mu, Sigma) for every sample.
-    pub fn context_log_density(&self, p: &Prepared<'_>) -> Vec<f64> {
-        let white = Whitener::new(&self.context_cholesky);
-        let mut d = vec![0.0; p.c()];
-        (0..p.n())
-            .map(|i| {
-                let x = p.x(i);
-                for (j, dj) in d.iter_mut().enumerate() {
-                    *dj = x[j] - self.context_mean[j];
-                }
-                white.log_density(&mut d)
-            })
-            .collect()
     }
 }

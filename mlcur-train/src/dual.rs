@@ -6,9 +6,10 @@
 //! g'(alpha) = H(nu) - H_min with nu_i ~ exp(r_i / alpha) nu~_i and H(nu) = -sum nu (ln nu - ln nu~),
 //! the entropy of the constraint; g''(alpha) = Var_nu(r) / alpha^3 >= 0. It is minimised over
 //! theta = ln alpha with argmin's L-BFGS (More-Thuente line search) inside [1e-6, 1e8], the
-//! reference's bounds (argmin has no L-BFGS-B: a step that leaves them ends the run), then
-//! polished by safeguarded Newton steps on g'(alpha) = 0 with a bracket at the bounds, so the
-//! constraint holds to 1e-10 whenever the optimum is inside them.
+//! reference's bounds (argmin has no L-BFGS-B: a step that leaves them ends the run), to a
+//! gradient of 1e-6, then polished by safeguarded Newton steps on g'(alpha) = 0 with a bracket
+//! at the bounds, so the constraint holds to 1e-10 whenever the optimum is inside them (Newton
+//! converges quadratically there, which is cheaper than driving L-BFGS to 1e-10).
 
 use std::cell::RefCell;
 
@@ -16,13 +17,12 @@ use argmin::core::{CostFunction, Executor, Gradient, State};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 
+use crate::fastexp::{exp, max_of};
+
 /// Bounds of alpha.
 pub const ALPHA_MIN: f64 = 1e-6;
 /// Bounds of alpha.
 pub const ALPHA_MAX: f64 = 1e8;
-
-/// Terms below the largest by more than this (in log space) change no f64 sum: skipped.
-const NEGLIGIBLE: f64 = -50.0;
 
 /// g, g', g'' and the constraint entropy at one alpha.
 #[derive(Debug, Clone, Copy)]
@@ -33,24 +33,55 @@ pub(crate) struct DualValue {
     pub entropy: f64,
 }
 
-/// Evaluates the dual in one pass over the samples.
-pub(crate) fn evaluate(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> DualValue {
-    let r_max = r.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let u = |i: usize| (r[i] - r_max) / alpha + log_resp[i];
-    let u_max = (0..r.len()).map(u).fold(f64::NEG_INFINITY, f64::max);
-    // Weighted sums with weights exp(u - u_max): Z, E[r'], E[r'^2] (r' = r - r_max).
-    let (mut z, mut m1, mut m2) = (0.0, 0.0, 0.0);
-    for i in 0..r.len() {
-        let ui = u(i) - u_max;
-        if ui < NEGLIGIBLE {
-            continue;
+/// Z = sum exp(u_i - u_max), sum e_i r'_i and sum e_i r'_i^2 with r' = r - r_max and
+/// u = r' / alpha + ln nu~, over 8 fixed lanes (vectorised, same bits on every instruction set).
+struct Sums<'a> {
+    r: &'a [f64],
+    log_resp: &'a [f64],
+    r_max: f64,
+    inv_alpha: f64,
+}
+
+impl pulp::WithSimd for Sums<'_> {
+    type Output = (f64, [f64; 3]);
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> (f64, [f64; 3]) {
+        // Simple loops over buffers: the form the loop vectoriser handles (lanes of a fused
+        // loop with a max and three sums did not vectorise).
+        let Sums { r, log_resp, r_max, inv_alpha } = self;
+        let mut e: Vec<f64> =
+            r.iter().zip(log_resp).map(|(ri, li)| (ri - r_max) * inv_alpha + li).collect();
+        let u_max = max_of(&e);
+        for x in e.iter_mut() {
+            *x = exp(*x - u_max);
         }
-        let e = ui.exp();
-        let rp = r[i] - r_max;
-        z += e;
-        m1 += e * rp;
-        m2 += e * rp * rp;
+        let mut acc = [[0.0f64; 8]; 3];
+        let n8 = e.len() / 8 * 8;
+        for (ec, rc) in e[..n8].chunks_exact(8).zip(r[..n8].chunks_exact(8)) {
+            for l in 0..8 {
+                let rp = rc[l] - r_max;
+                acc[0][l] += ec[l];
+                acc[1][l] += ec[l] * rp;
+                acc[2][l] += ec[l] * rp * rp;
+            }
+        }
+        for i in n8..e.len() {
+            let rp = r[i] - r_max;
+            acc[0][i - n8] += e[i];
+            acc[1][i - n8] += e[i] * rp;
+            acc[2][i - n8] += e[i] * rp * rp;
+        }
+        let sum = |a: &[f64; 8]| ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
+        (u_max, [sum(&acc[0]), sum(&acc[1]), sum(&acc[2])])
     }
+}
+
+/// Evaluates the dual in one pass over the samples (and one for the largest exponent).
+pub(crate) fn evaluate(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> DualValue {
+    let r_max = max_of(r);
+    let (u_max, [z, m1, m2]) =
+        pulp::Arch::new().dispatch(Sums { r, log_resp, r_max, inv_alpha: 1.0 / alpha });
     let log_z = u_max + z.ln();
     let (mean, second) = (m1 / z, m2 / z);
     let var = (second - mean * mean).max(0.0);
@@ -125,8 +156,8 @@ pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> Alp
     let problem = Dual { r, log_resp, h_min, cache: RefCell::new(None) };
     let theta0 = alpha0.clamp(ALPHA_MIN, ALPHA_MAX).ln();
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 5)
-        .with_tolerance_grad(1e-10)
-        .and_then(|s| s.with_tolerance_cost(1e-14));
+        .with_tolerance_grad(1e-6)
+        .and_then(|s| s.with_tolerance_cost(1e-9));
     let lbfgs_theta = solver
         .ok()
         .and_then(|s| {

@@ -9,14 +9,13 @@ use argmin::solver::quasinewton::LBFGS;
 use faer::Mat;
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
-use rayon::prelude::*;
 
 use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
 use crate::error::TrainError;
 use crate::export::to_model;
+use crate::fastexp::log_sum_exp;
 use crate::init::{require_samples, start};
-use crate::linalg::log_sum_exp;
 use crate::model::MixtureModel;
 use crate::params::EmValidParams;
 use crate::report::{FitReport, Iteration};
@@ -181,7 +180,7 @@ fn run(
     for iteration in 1..=prm.common.max_iter {
         // E-step.
         let expert: Vec<Vec<f64>> =
-            components.par_iter().map(|c| c.expert_log_density(p)).collect();
+            p.log_densities(&components).into_iter().map(|(e, _)| e).collect();
         let mut gamma = vec![vec![0.0; n]; k];
         let mut total = 0.0;
         let mut logits = vec![0.0; k];
@@ -206,18 +205,19 @@ fn run(
         }
         // M-step: experts with normalised responsibilities, then the gating.
         let sums: Vec<f64> = gamma.iter().map(|row| row.iter().sum::<f64>()).collect();
-        components = gamma
-            .par_iter()
+        let weights: Vec<Vec<f64>> = gamma
+            .iter()
             .zip(&sums)
             .map(|(row, &s)| {
-                let w: Vec<f64> = if s > 1e-300 {
+                if s > 1e-300 {
                     row.iter().map(|v| v / s).collect()
                 } else {
                     vec![1.0 / n as f64; n] // an empty component restarts from all data
-                };
-                Component::fit(p, &w, reg)
+                }
             })
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect();
+        let rows: Vec<&[f64]> = weights.iter().map(Vec::as_slice).collect();
+        components = p.fit(&rows, reg)?;
         g = fit_gating(&p.design, &gamma, prm.gating_l2, g);
         trace.push(Iteration {
             iteration,

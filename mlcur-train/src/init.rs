@@ -4,7 +4,6 @@
 use faer::Mat;
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
-use rayon::prelude::*;
 
 use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
@@ -51,10 +50,8 @@ pub(crate) fn start(
         Init::KMeansPlusPlus => {
             let labels = kmeans_plus_plus(p.data, k, rng);
             let w = weights_from_labels(&labels, k);
-            let comps = w
-                .par_iter()
-                .map(|wo| Component::fit(p, wo, reg_covar))
-                .collect::<Result<Vec<_>, _>>()?;
+            let rows: Vec<&[f64]> = w.iter().map(Vec::as_slice).collect();
+            let comps = p.fit(&rows, reg_covar)?;
             Ok(Start { components: comps, weights: w, labels: Some(labels) })
         }
     }

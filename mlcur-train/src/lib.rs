@@ -16,12 +16,14 @@
 //! # Ok::<(), mlcur_train::TrainError>(())
 //! ```
 
+mod batch;
 mod component;
 pub mod data;
 mod dual;
 pub mod em;
 mod error;
 mod export;
+mod fastexp;
 mod init;
 pub mod knn;
 mod linalg;
@@ -35,7 +37,7 @@ pub mod synthetic;
 pub use data::{Demonstration, SampleSet};
 pub use dual::{ALPHA_MAX, ALPHA_MIN, AlphaSolution};
 pub use error::TrainError;
-pub use linalg::log_sum_exp;
+pub use fastexp::log_sum_exp;
 pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings, write_atomically};
 pub use params::{
     Ablation, Alpha, CommonParams, EffectiveSamples, EmParams, EmValidParams, Init, MlCurParams,

@@ -11,15 +11,6 @@ use crate::error::TrainError;
 /// ln(2 pi).
 pub(crate) const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
-/// Stable ln sum exp of a slice; -inf for an empty slice or all -inf.
-pub fn log_sum_exp(values: &[f64]) -> f64 {
-    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !max.is_finite() {
-        return max;
-    }
-    max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
-}
-
 /// Lower Cholesky factor of `a` (symmetrised) + `reg` I. If that is not positive definite, the
 /// jitter grows tenfold until it is: covariances stay usable whatever the data.
 pub fn cholesky(a: MatRef<'_, f64>, reg: f64) -> Result<Mat<f64>, TrainError> {
@@ -150,11 +141,5 @@ mod tests {
         let p = precision_cholesky(l.as_ref()).unwrap();
         let pp = |i: usize, j: usize| (0..2).map(|k| p[(i, k)] * p[(j, k)]).sum::<f64>();
         assert!((pp(0, 1) - inv[0][1]).abs() < 1e-12 && (pp(1, 1) - inv[1][1]).abs() < 1e-12);
-    }
-
-    #[test]
-    fn log_sum_exp_is_stable() {
-        assert_eq!(log_sum_exp(&[-1e4, -1e4]), -1e4 + 2f64.ln());
-        assert_eq!(log_sum_exp(&[]), f64::NEG_INFINITY);
     }
 }

@@ -11,8 +11,8 @@ use crate::data::SampleSet;
 use crate::dual;
 use crate::error::TrainError;
 use crate::export::to_model;
+use crate::fastexp::{exp_in_place, log_sum_exp};
 use crate::init::{require_samples, start};
-use crate::linalg::log_sum_exp;
 use crate::model::MixtureModel;
 use crate::params::{Alpha, MlCurValidParams, Overcommit};
 use crate::report::{FitReport, Iteration, StepTimes};
@@ -155,8 +155,8 @@ fn run(
     if ablation.no_data_weights {
         log_nu = vec![vec![-(n as f64).ln(); n]; k];
     }
-    let mut nu: Vec<Vec<f64>> =
-        log_nu.iter().map(|row| row.iter().map(|l| l.exp()).collect()).collect();
+    let mut nu = log_nu.clone();
+    nu.iter_mut().for_each(|row| exp_in_place(row));
     let h_min = n_eff.map(f64::ln);
     let log_prior = -(k as f64).ln();
     let mut alpha = vec![1.0; k];
@@ -167,10 +167,7 @@ fn run(
     for iteration in 1..=prm.common.max_iter {
         // Log-densities of the current parameters.
         let t0 = std::time::Instant::now();
-        let terms: Vec<(Vec<f64>, Vec<f64>)> = components
-            .par_iter()
-            .map(|c| (c.expert_log_density(p), c.context_log_density(p)))
-            .collect();
+        let terms = p.log_densities(&components);
         let r: Vec<Vec<f64>> = terms
             .iter()
             .map(|(e, c)| {
@@ -181,7 +178,7 @@ fn run(
                     .collect()
             })
             .collect();
-        let avg_log_likelihood = conditional_log_likelihood(&terms, log_prior);
+        let avg_log_likelihood = conditional_log_likelihood(&terms);
         // ln nu~_{o|i}: the previous weights normalised over components (nu >= e^-690 > 0,
         // so the sum's logarithm is finite).
         let log_resp: Vec<Vec<f64>> = if ablation.no_responsibilities {
@@ -221,9 +218,8 @@ fn run(
                     log_nu[o][i] = r[o][i] * scale[o] + log_resp[o][i];
                 }
                 normalise(&mut log_nu[o]);
-                for i in 0..n {
-                    nu[o][i] = log_nu[o][i].exp();
-                }
+                nu[o].copy_from_slice(&log_nu[o]);
+                exp_in_place(&mut nu[o]);
             }
         }
         // Objective: the Lagrangian at the new weights, and the constraint entropies.
@@ -241,8 +237,8 @@ fn run(
         let t3 = std::time::Instant::now();
         times.weights += t3 - t2;
         // M-step.
-        components =
-            nu.par_iter().map(|w| Component::fit(p, w, reg)).collect::<Result<Vec<_>, _>>()?;
+        let rows: Vec<&[f64]> = nu.iter().map(Vec::as_slice).collect();
+        components = p.fit(&rows, reg)?;
         times.m_step += t3.elapsed();
         trace.push(Iteration {
             iteration,
@@ -269,23 +265,33 @@ fn run(
     Ok(Run { times, components, nu, trace, converged })
 }
 
-/// Mean over samples of ln p(w_i | c_i) = ln sum_o p(o) p(c_i|o) p(w_i|c_i,o) - ln p(c_i).
-fn conditional_log_likelihood(terms: &[(Vec<f64>, Vec<f64>)], log_prior: f64) -> f64 {
+/// Mean over samples of ln p(w_i | c_i) = ln sum_o p(o) p(c_i|o) p(w_i|c_i,o) - ln p(c_i) (the
+/// uniform prior cancels): two log-sum-exps over the components per sample, each shifted by its
+/// maximum, run across samples so the exponentials vectorise.
+fn conditional_log_likelihood(terms: &[(Vec<f64>, Vec<f64>)]) -> f64 {
     let n = terms.first().map_or(0, |t| t.0.len());
-    let mut total = 0.0;
-    for i in 0..n {
-        // Two log-sum-exps over the components, each shifted by its maximum.
-        let (mut mj, mut mm) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for (e, c) in terms {
-            mj = mj.max(c[i] + e[i]);
-            mm = mm.max(c[i]);
+    let (mut mj, mut mm) = (vec![f64::NEG_INFINITY; n], vec![f64::NEG_INFINITY; n]);
+    for (e, c) in terms {
+        for i in 0..n {
+            mj[i] = mj[i].max(c[i] + e[i]);
+            mm[i] = mm[i].max(c[i]);
         }
-        let (mut sj, mut sm) = (0.0, 0.0);
-        for (e, c) in terms {
-            sj += (c[i] + e[i] - mj).exp();
-            sm += (c[i] - mm).exp();
-        }
-        total += (mj + log_prior + sj.ln()) - (mm + log_prior + sm.ln());
     }
+    let (mut sj, mut sm, mut buf) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for (e, c) in terms {
+        for i in 0..n {
+            buf[i] = c[i] + e[i] - mj[i];
+        }
+        exp_in_place(&mut buf);
+        for i in 0..n {
+            sj[i] += buf[i];
+            buf[i] = c[i] - mm[i];
+        }
+        exp_in_place(&mut buf);
+        for i in 0..n {
+            sm[i] += buf[i];
+        }
+    }
+    let total: f64 = (0..n).map(|i| mj[i] - mm[i] + (sj[i] / sm[i]).ln()).sum();
     total / n.max(1) as f64
 }

@@ -10,9 +10,8 @@ use mlcur_core::{Dims, Field, Gating, ModelKind, ModelSource, ScalarType, Slot};
 use rand::RngExt;
 
 use crate::error::TrainError;
-use crate::linalg::{
-    LN_2PI, design, gaussian_log_density_rows, half_log_det, log_sum_exp, residuals,
-};
+use crate::fastexp::log_sum_exp;
+use crate::linalg::{LN_2PI, design, gaussian_log_density_rows, half_log_det, residuals};
 
 /// How a model computes p(o|c).
 #[derive(Debug, Clone, PartialEq)]
