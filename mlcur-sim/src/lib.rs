@@ -1,5 +1,9 @@
 //! `mlcur-sim`: tasks and verification for mlcur models.
 //!
-//! Not yet built: the planar reacher (issue 4) and the Franka Panda obstacle task in MuJoCo
-//! (issue 5) will live here.
+//! - [`planar`]: the paper's planar reacher, kinematics only.
 #![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod core_model;
+pub mod evaluate;
+pub mod planar;

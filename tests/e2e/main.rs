@@ -2,4 +2,5 @@
 
 mod firmware;
 mod golden;
+mod planar;
 mod train_to_core;

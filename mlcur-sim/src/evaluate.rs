@@ -1,0 +1,161 @@
+//! Evaluation shared by every task: a predictor answers each test context with a mode
+//! prediction and a sample, the task scores each answer (distance to the goal, collision), and
+//! the scores become a table row.
+
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use serde::Serialize;
+
+/// The task's verdict on one answer.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Outcome {
+    /// Distance of the end effector to the goal.
+    pub distance: f64,
+    /// Whether the answer collides (or is otherwise not executable).
+    pub collided: bool,
+}
+
+/// Summary of many outcomes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Number of test contexts.
+    pub n: usize,
+    /// Mean distance to the goal over all answers.
+    pub mean_distance: f64,
+    /// Median distance to the goal over all answers.
+    pub median_distance: f64,
+    /// Mean distance over the collision-free answers (NaN if there are none).
+    pub mean_distance_collision_free: f64,
+    /// Share of answers that collide.
+    pub collision_rate: f64,
+}
+
+impl Metrics {
+    /// Summarises `outcomes`; non-finite distances count as collisions and as infinitely far.
+    pub fn from_outcomes(outcomes: &[Outcome]) -> Metrics {
+        let n = outcomes.len();
+        let mut d: Vec<f64> = outcomes
+            .iter()
+            .map(|o| if o.distance.is_finite() { o.distance } else { f64::INFINITY })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        let median = match n {
+            0 => f64::NAN,
+            _ if n % 2 == 1 => d[n / 2],
+            _ => 0.5 * (d[n / 2 - 1] + d[n / 2]),
+        };
+        let free: Vec<f64> = outcomes.iter().filter(|o| !o.collided).map(|o| o.distance).collect();
+        Metrics {
+            n,
+            mean_distance: d.iter().sum::<f64>() / n.max(1) as f64,
+            median_distance: median,
+            mean_distance_collision_free: if free.is_empty() {
+                f64::NAN
+            } else {
+                free.iter().sum::<f64>() / free.len() as f64
+            },
+            collision_rate: outcomes.iter().filter(|o| o.collided).count() as f64 / n.max(1) as f64,
+        }
+    }
+}
+
+/// Something that answers test contexts: a model, a baseline, or the demonstrations.
+pub trait Predictor {
+    /// The deterministic answer for test context `index`.
+    fn mode(&mut self, index: usize, context: &[f64]) -> Vec<f64>;
+    /// A random answer, if the predictor has any randomness.
+    fn sample(&mut self, index: usize, context: &[f64], rng: &mut ChaCha8Rng) -> Option<Vec<f64>>;
+}
+
+/// One method's results.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    /// Method name, e.g. "ML-Cur K=2".
+    pub method: String,
+    /// Scores of the mode predictions.
+    pub mode: Metrics,
+    /// Scores of one sample per context, if the method samples.
+    pub sample: Option<Metrics>,
+    /// Training time in seconds, for trained models.
+    pub fit_seconds: Option<f64>,
+}
+
+/// Scores `predictor` on every context; the samples use `seed`.
+pub fn evaluate(
+    method: &str,
+    predictor: &mut dyn Predictor,
+    contexts: &[Vec<f64>],
+    score: &dyn Fn(&[f64], &[f64]) -> Outcome,
+    seed: u64,
+) -> Row {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut modes = Vec::with_capacity(contexts.len());
+    let mut samples = Vec::with_capacity(contexts.len());
+    for (i, c) in contexts.iter().enumerate() {
+        modes.push(score(c, &predictor.mode(i, c)));
+        if let Some(s) = predictor.sample(i, c, &mut rng) {
+            samples.push(score(c, &s));
+        }
+    }
+    Row {
+        method: method.to_string(),
+        mode: Metrics::from_outcomes(&modes),
+        sample: (!samples.is_empty()).then(|| Metrics::from_outcomes(&samples)),
+        fit_seconds: None,
+    }
+}
+
+/// The rows as an aligned text table.
+pub fn table(rows: &[Row], unit: &str) -> String {
+    let mut s = format!(
+        "{:<22} {:>10} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
+        "method",
+        "collisions",
+        format!("mean d ({unit})"),
+        format!("median d"),
+        "collisions",
+        "mean d",
+        "fit (s)"
+    );
+    s.push_str(&format!(
+        "{:<22} {:^36} | {:^23} |\n",
+        "", "mode prediction", "one sample per context"
+    ));
+    for r in rows {
+        let (sc, sd) = r.sample.map_or(("-".to_string(), "-".to_string()), |m| {
+            (format!("{:.3}", m.collision_rate), format!("{:.3}", m.mean_distance))
+        });
+        s.push_str(&format!(
+            "{:<22} {:>10.3} {:>12.3} {:>12.3} | {:>10} {:>12} | {:>8}\n",
+            r.method,
+            r.mode.collision_rate,
+            r.mode.mean_distance,
+            r.mode.median_distance,
+            sc,
+            sd,
+            r.fit_seconds.map_or("-".to_string(), |t| format!("{t:.3}"))
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metrics_summarise_outcomes() {
+        let o = |distance, collided| Outcome { distance, collided };
+        let m = Metrics::from_outcomes(&[
+            o(1.0, false),
+            o(3.0, true),
+            o(2.0, false),
+            o(f64::NAN, true),
+        ]);
+        assert_eq!(m.n, 4);
+        assert_eq!(m.collision_rate, 0.5);
+        assert_eq!(m.median_distance, 2.5);
+        assert_eq!(m.mean_distance, f64::INFINITY);
+        assert_eq!(m.mean_distance_collision_free, 1.5);
+    }
+}

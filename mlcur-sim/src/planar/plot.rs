@@ -1,0 +1,177 @@
+//! Pictures of the planar experiment (plotters, SVG and PNG): arm configurations with the
+//! obstacles, panel by panel (like the paper's Fig. 2), and the context Gaussians of a model's
+//! components as ellipses over the training targets (like its Fig. 6). Panels carry no text
+//! (plotters' text needs system fonts); the README's captions name them.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::arm::{LINKS, OBSTACLES, joint_positions};
+use super::demonstrator::{Demonstrations, Mode};
+use super::experiment::score;
+use crate::core_model::VectorModel;
+
+/// One panel of arms: configurations with their targets.
+#[derive(Debug, Clone)]
+pub struct ArmPanel {
+    /// (target, joint angles) pairs.
+    pub arms: Vec<([f64; 2], Vec<f64>)>,
+}
+
+const PURPLE: RGBColor = RGBColor(128, 0, 160);
+const OBSTACLE: RGBColor = RGBColor(220, 60, 50);
+const COLLIDED: RGBColor = RGBColor(255, 150, 0);
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+];
+
+type Area<'a, DB> = DrawingArea<DB, Shift>;
+
+fn draw_arms<DB: DrawingBackend>(area: &Area<'_, DB>, panel: &ArmPanel) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    area.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(area)
+        .margin(10)
+        .build_cartesian_2d(-1.0f64..8.0, -4.5f64..7.0)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    for o in OBSTACLES {
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(o.x[0], o.y[0]), (o.x[1], o.y[1])],
+                OBSTACLE.mix(0.8).filled(),
+            )))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    for (target, q) in &panel.arms {
+        let collided = score(target, q).collided;
+        let Ok(q) = <[f64; LINKS]>::try_from(q.as_slice()) else { continue };
+        let p = joint_positions(&q);
+        let colour = if collided { COLLIDED.mix(0.9) } else { BLACK.mix(0.35) };
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                p.iter().map(|v| (v[0], v[1])).collect::<Vec<_>>(),
+                colour.stroke_width(1),
+            )))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        chart
+            .draw_series([
+                Circle::new((p[LINKS][0], p[LINKS][1]), 3, RED.filled()),
+                Circle::new((target[0], target[1]), 3, PURPLE.filled()),
+            ])
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    Ok(())
+}
+
+fn draw_ellipses<DB: DrawingBackend>(
+    area: &Area<'_, DB>,
+    train: &Demonstrations,
+    model: &dyn VectorModel,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    area.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut chart = ChartBuilder::on(area)
+        .margin(10)
+        .build_cartesian_2d(4.0f64..6.5, 1.5f64..6.5)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mode_colour = |m: Mode| match m {
+        Mode::Above => RGBColor(120, 120, 120),
+        Mode::Between => RGBColor(90, 160, 220),
+        Mode::Below => RGBColor(230, 140, 60),
+    };
+    chart
+        .draw_series(
+            train
+                .targets
+                .iter()
+                .zip(&train.modes)
+                .map(|(t, m)| Circle::new((t[0], t[1]), 2, mode_colour(*m).mix(0.6).filled())),
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    for o in 0..model.components() {
+        let Some((mean, cov)) = model.context_gaussian(o) else { continue };
+        // The 2-sigma ellipse from the eigen-decomposition of the 2 x 2 covariance.
+        let (a, b, d) = (cov[0], cov[1], cov[3]);
+        let half = 0.5 * (a - d);
+        let root = (half * half + b * b).sqrt();
+        let (l1, l2) = (0.5 * (a + d) + root, (0.5 * (a + d) - root).max(0.0));
+        let angle = 0.5 * (2.0 * b).atan2(a - d);
+        let pts: Vec<(f64, f64)> = (0..=72)
+            .map(|i| {
+                let t = i as f64 / 72.0 * std::f64::consts::TAU;
+                let (u, v) = (2.0 * l1.sqrt() * t.cos(), 2.0 * l2.sqrt() * t.sin());
+                (
+                    mean[0] + u * angle.cos() - v * angle.sin(),
+                    mean[1] + u * angle.sin() + v * angle.cos(),
+                )
+            })
+            .collect();
+        let colour = PALETTE[o % PALETTE.len()];
+        chart
+            .draw_series(std::iter::once(PathElement::new(pts, colour.stroke_width(3))))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        chart
+            .draw_series(std::iter::once(Circle::new((mean[0], mean[1]), 5, colour.filled())))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    Ok(())
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` with the arm panels side by side.
+pub fn arms(dir: &Path, stem: &str, panels: &[ArmPanel]) -> anyhow::Result<()> {
+    let size = (360 * panels.len() as u32, 460);
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        for (area, panel) in root.split_evenly((1, panels.len())).iter().zip(panels) {
+            draw_arms(area, panel)?;
+        }
+        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    let root = BitMapBackend::new(&png, size).into_drawing_area();
+    for (area, panel) in root.split_evenly((1, panels.len())).iter().zip(panels) {
+        draw_arms(area, panel)?;
+    }
+    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Writes `<stem>.svg` and `<stem>.png`: one panel per model with its context Gaussians over
+/// the training targets (coloured by the demonstrated mode).
+pub fn context_gaussians(
+    dir: &Path,
+    stem: &str,
+    train: &Demonstrations,
+    models: &[&dyn VectorModel],
+) -> anyhow::Result<()> {
+    let size = (400 * models.len() as u32, 400);
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        for (area, m) in root.split_evenly((1, models.len())).iter().zip(models) {
+            draw_ellipses(area, train, *m)?;
+        }
+        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    let root = BitMapBackend::new(&png, size).into_drawing_area();
+    for (area, m) in root.split_evenly((1, models.len())).iter().zip(models) {
+        draw_ellipses(area, train, *m)?;
+    }
+    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
