@@ -130,24 +130,66 @@ where
     Ok(())
 }
 
+/// A picture made of panels side by side, drawn on any plotters backend.
+trait Picture {
+    fn panels(&self) -> usize;
+    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+fn draw_all<DB: DrawingBackend>(root: Area<'_, DB>, picture: &impl Picture) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (i, area) in root.split_evenly((1, picture.panels())).iter().enumerate() {
+        picture.draw(i, area)?;
+    }
+    root.present().map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` of the same picture.
+fn write(dir: &Path, stem: &str, panel: (u32, u32), picture: &impl Picture) -> anyhow::Result<()> {
+    let size = (panel.0 * picture.panels() as u32, panel.1);
+    let svg = dir.join(format!("{stem}.svg"));
+    draw_all(SVGBackend::new(&svg, size).into_drawing_area(), picture)?;
+    let png = dir.join(format!("{stem}.png"));
+    draw_all(BitMapBackend::new(&png, size).into_drawing_area(), picture)
+}
+
+struct Arms<'a>(&'a [ArmPanel]);
+
+impl Picture for Arms<'_> {
+    fn panels(&self) -> usize {
+        self.0.len()
+    }
+
+    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_arms(area, &self.0[index])
+    }
+}
+
+struct Gaussians<'a>(&'a Demonstrations, &'a [&'a dyn VectorModel]);
+
+impl Picture for Gaussians<'_> {
+    fn panels(&self) -> usize {
+        self.1.len()
+    }
+
+    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_ellipses(area, self.0, self.1[index])
+    }
+}
+
 /// Writes `<stem>.svg` and `<stem>.png` with the arm panels side by side.
 pub fn arms(dir: &Path, stem: &str, panels: &[ArmPanel]) -> anyhow::Result<()> {
-    let size = (360 * panels.len() as u32, 460);
-    let svg = dir.join(format!("{stem}.svg"));
-    let png = dir.join(format!("{stem}.png"));
-    {
-        let root = SVGBackend::new(&svg, size).into_drawing_area();
-        for (area, panel) in root.split_evenly((1, panels.len())).iter().zip(panels) {
-            draw_arms(area, panel)?;
-        }
-        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
-    }
-    let root = BitMapBackend::new(&png, size).into_drawing_area();
-    for (area, panel) in root.split_evenly((1, panels.len())).iter().zip(panels) {
-        draw_arms(area, panel)?;
-    }
-    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(())
+    write(dir, stem, (360, 460), &Arms(panels))
 }
 
 /// Writes `<stem>.svg` and `<stem>.png`: one panel per model with its context Gaussians over
@@ -158,20 +200,5 @@ pub fn context_gaussians(
     train: &Demonstrations,
     models: &[&dyn VectorModel],
 ) -> anyhow::Result<()> {
-    let size = (400 * models.len() as u32, 400);
-    let svg = dir.join(format!("{stem}.svg"));
-    let png = dir.join(format!("{stem}.png"));
-    {
-        let root = SVGBackend::new(&svg, size).into_drawing_area();
-        for (area, m) in root.split_evenly((1, models.len())).iter().zip(models) {
-            draw_ellipses(area, train, *m)?;
-        }
-        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
-    }
-    let root = BitMapBackend::new(&png, size).into_drawing_area();
-    for (area, m) in root.split_evenly((1, models.len())).iter().zip(models) {
-        draw_ellipses(area, train, *m)?;
-    }
-    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(())
+    write(dir, stem, (400, 400), &Gaussians(train, models))
 }
