@@ -108,17 +108,18 @@ pub fn evaluate(
 /// The rows as an aligned text table.
 pub fn table(rows: &[Row], unit: &str) -> String {
     let mut s = format!(
-        "{:<22} {:>10} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
+        "{:<22} {:>10} {:>12} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
         "method",
         "collisions",
         format!("mean d ({unit})"),
-        format!("median d"),
+        "median d",
+        "d, no coll.",
         "collisions",
         "mean d",
         "fit (s)"
     );
     s.push_str(&format!(
-        "{:<22} {:^36} | {:^23} |\n",
+        "{:<22} {:^49} | {:^23} |\n",
         "", "mode prediction", "one sample per context"
     ));
     for r in rows {
@@ -126,11 +127,12 @@ pub fn table(rows: &[Row], unit: &str) -> String {
             (format!("{:.3}", m.collision_rate), format!("{:.3}", m.mean_distance))
         });
         s.push_str(&format!(
-            "{:<22} {:>10.3} {:>12.3} {:>12.3} | {:>10} {:>12} | {:>8}\n",
+            "{:<22} {:>10.3} {:>12.4} {:>12.4} {:>12.4} | {:>10} {:>12} | {:>8}\n",
             r.method,
             r.mode.collision_rate,
             r.mode.mean_distance,
             r.mode.median_distance,
+            r.mode.mean_distance_collision_free,
             sc,
             sd,
             r.fit_seconds.map_or("-".to_string(), |t| format!("{t:.3}"))

@@ -6,4 +6,6 @@
 
 pub mod core_model;
 pub mod evaluate;
+pub mod ik;
+pub mod panda;
 pub mod planar;

@@ -10,3 +10,18 @@ fn synthetic_panda_model_is_reproducible() {
     let rebuilt = random_model(Shape::PANDA, 0).to_bytes(ScalarType::F32).unwrap();
     assert!(shipped == rebuilt, "{} differs from `mlcur-train demo`'s output", path.display());
 }
+
+#[test]
+fn panda_obstacle_model_is_reproducible() {
+    // The main command's model: generated demonstrations in MuJoCo, ProMPs, ML-Cur, f32.
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/panda-obstacles.mlcur");
+    let shipped = std::fs::read(&path).unwrap();
+    let scene = mlcur_sim::panda::scene::Scene::load().expect("run bash tests/scripts/setup.sh");
+    let run = mlcur_sim::panda::experiment::run(&scene, &Default::default()).unwrap();
+    assert!(
+        shipped == run.ml_cur,
+        "{} differs from what `bash tests/scripts/main.sh` writes now: run it and commit the file",
+        path.display()
+    );
+}

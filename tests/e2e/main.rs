@@ -2,5 +2,6 @@
 
 mod firmware;
 mod golden;
+mod panda;
 mod planar;
 mod train_to_core;

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# The main job, end to end, on a fresh machine: install what is needed, build the model file and
-# evaluate it with mlcur-core (the firmware's f32 code path), printing the trajectory.
+# The main job, end to end, on a fresh machine: install what is needed (MuJoCo 3.17.0 and the
+# Franka Panda included), generate the Panda obstacle demonstrations in MuJoCo, fit ProMPs and
+# ML-Cur / EM / k-NN, write models/panda-obstacles.mlcur, play every method's f32 trajectories
+# (through mlcur-core, the firmware's code path) back in MuJoCo, print the table.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 bash tests/scripts/setup.sh
-cargo run --release --quiet -p mlcur-train -- demo "$@"
+cargo run --release --quiet -p mlcur-sim -- panda --out out/panda --ship models/panda-obstacles.mlcur "$@"

@@ -24,4 +24,6 @@ if ! command -v qemu-system-arm >/dev/null 2>&1; then
   apt-get update -qq
   apt-get install -y -qq qemu-system-arm >/dev/null
 fi
+# MuJoCo and the Panda model for mlcur-sim.
+bash tests/scripts/mujoco.sh
 log "ok"

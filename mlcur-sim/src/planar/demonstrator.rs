@@ -7,12 +7,13 @@
 //! least squares pulls the chosen joints onto the jittered vias and the end effector onto the
 //! target. Only collision-free configurations that reach the target are kept.
 
-use faer::{Mat, Side};
+use faer::Mat;
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
 use super::arm::{LINKS, TARGET_X, TARGET_Y, collides, joint_positions};
+use crate::ik::dls_step;
 
 /// A way of reaching the target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -125,26 +126,7 @@ fn pull(q: &mut [f64; LINKS], ends: &[usize], points: &[[f64; 2]], weights: &[f6
                 weights[r / 2] * (p[j][0] - p[l][0])
             }
         });
-        let mut jjt =
-            Mat::from_fn(m, m, |a, b| (0..LINKS).map(|l| jac[(a, l)] * jac[(b, l)]).sum::<f64>());
-        for a in 0..m {
-            jjt[(a, a)] += 1e-3;
-        }
-        let Ok(llt) = jjt.llt(Side::Lower) else { break };
-        let l = llt.L();
-        let mut y = Mat::from_fn(m, 1, |r, _| e[r]);
-        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-            l,
-            y.as_mut(),
-            faer::Par::Seq,
-        );
-        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-            l.transpose(),
-            y.as_mut(),
-            faer::Par::Seq,
-        );
-        let dq: Vec<f64> =
-            (0..LINKS).map(|c| (0..m).map(|r| jac[(r, c)] * y[(r, 0)]).sum()).collect();
+        let Some(dq) = dls_step(&jac, &e, 1e-3) else { break };
         let largest = dq.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let scale = if largest > 0.3 { 0.3 / largest } else { 1.0 };
         for (qi, d) in q.iter_mut().zip(&dq) {

@@ -171,6 +171,34 @@ pub struct Demonstration {
     pub context: Vec<f64>,
 }
 
+/// Writes demonstrations as the `.npz` [`demos_from_npz`] reads: `trajectories` (stacked),
+/// `lengths`, `contexts` and, when every demonstration has them, `timestamps`.
+pub fn demos_to_npz_bytes(demos: &[Demonstration]) -> Vec<u8> {
+    let d = demos.first().map_or(0, |x| x.trajectory.ncols());
+    let c = demos.first().map_or(0, |x| x.context.len());
+    let traj: Vec<f64> = demos
+        .iter()
+        .flat_map(|x| {
+            let m = &x.trajectory;
+            (0..m.nrows()).flat_map(move |i| (0..m.ncols()).map(move |j| m[(i, j)]))
+        })
+        .collect();
+    let lengths: Vec<f64> = demos.iter().map(|x| x.trajectory.nrows() as f64).collect();
+    let contexts: Vec<f64> = demos.iter().flat_map(|x| x.context.iter().copied()).collect();
+    let total = traj.len() / d.max(1);
+    let stamps: Option<Vec<f64>> =
+        demos.iter().map(|x| x.timestamps.clone()).collect::<Option<Vec<_>>>().map(|v| v.concat());
+    let mut arrays: Vec<(&str, usize, usize, &[f64])> = vec![
+        ("trajectories", total, d, &traj),
+        ("lengths", demos.len(), 1, &lengths),
+        ("contexts", demos.len(), c, &contexts),
+    ];
+    if let Some(s) = &stamps {
+        arrays.push(("timestamps", s.len(), 1, s));
+    }
+    npy::npz_bytes(&arrays)
+}
+
 /// Reads demonstrations from an `.npz` file: `trajectories` (sum T_i x D, the demonstrations
 /// stacked), `lengths` (N integers T_i), `contexts` (N x C) and optionally `timestamps`
 /// (sum T_i values).

@@ -6,6 +6,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use mlcur_sim::core_model::load_planar;
 use mlcur_sim::evaluate::table;
+use mlcur_sim::panda::experiment::{self as panda_experiment, Execution, PandaConfig};
 use mlcur_sim::planar::experiment::{self, PlanarConfig};
 use mlcur_sim::planar::plot::{self, ArmPanel};
 use mlcur_train::write_atomically;
@@ -39,6 +40,31 @@ enum Command {
         /// Also run K in {1, 2, 4, 8} over this many seeds (mean +- std) into sweep.json.
         #[arg(long)]
         sweep: Option<usize>,
+    },
+    /// The Franka Panda obstacle task in MuJoCo: demonstrations, ProMP + ML-Cur / EM / k-NN,
+    /// playback of the core's f32 trajectories, scores.
+    Panda {
+        /// Folder for data, models and results.json.
+        #[arg(long, default_value = "out/panda")]
+        out: PathBuf,
+        /// Training demonstrations.
+        #[arg(long, default_value_t = 228)]
+        train: usize,
+        /// Test contexts.
+        #[arg(long, default_value_t = 50)]
+        test: usize,
+        /// Seed of data and fits.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Also copy the ML-Cur model file here (e.g. models/panda-obstacles.mlcur).
+        #[arg(long)]
+        ship: Option<PathBuf>,
+        /// Also run this many seeds and summarise them (mean +- std) into results.json.
+        #[arg(long)]
+        compare: Option<usize>,
+        /// Execute trajectories in the physics (PD tracking) instead of kinematic playback.
+        #[arg(long)]
+        physics: bool,
     },
 }
 
@@ -116,6 +142,68 @@ fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Resul
     Ok(())
 }
 
+fn panda(
+    out: &Path,
+    cfg: &PandaConfig,
+    ship: Option<&Path>,
+    compare: Option<usize>,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let scene = panda_experiment::scene()?;
+    let t = std::time::Instant::now();
+    let run = panda_experiment::run(&scene, cfg)?;
+    let demos = panda_experiment::to_demonstrations(&run.train);
+    let npz = |d: &[mlcur_train::Demonstration]| mlcur_train::data::demos_to_npz_bytes(d);
+    write(&out.join("train-demos.npz"), &npz(&demos))?;
+    write(&out.join("test-demos.npz"), &npz(&panda_experiment::to_demonstrations(&run.test)))?;
+    write(&out.join("ml-cur-k12.mlcur"), &run.ml_cur)?;
+    write(&out.join("em-k12.mlcur"), &run.em)?;
+    if let Some(path) = ship {
+        write(path, &run.ml_cur)?;
+    }
+    println!(
+        "Franka Panda obstacle task (MuJoCo 3.17.0): {} training demonstrations, {} test contexts, seed {}, \
+         ProMP reconstruction RMSE {:.4} rad, {:.1} s",
+        cfg.n_train,
+        cfg.n_test,
+        cfg.seed,
+        run.projection_rmse,
+        t.elapsed().as_secs_f64()
+    );
+    let how = match cfg.execution {
+        Execution::Kinematic => "played back kinematically",
+        Execution::Tracked => "tracked by the position actuators in the physics",
+    };
+    println!("trajectories from the f32 model files through mlcur-core, {how} at {} Hz", cfg.rate);
+    print!("{}", table(&run.rows, "m"));
+    let mut json = serde_json::json!({ "config": {
+        "n_train": cfg.n_train, "n_test": cfg.n_test, "seed": cfg.seed, "n_eff": cfg.n_eff,
+        "components": panda_experiment::K, "max_iter": cfg.max_iter, "rate_hz": cfg.rate },
+        "projection_rmse": run.projection_rmse, "rows": run.rows });
+    if let Some(seeds) = compare {
+        let rows = panda_experiment::compare(&scene, cfg, seeds)?;
+        println!("\nover {seeds} seeds (mean +- std):");
+        println!(
+            "{:<16} {:>20} {:>34}",
+            "method", "collision rate", "distance, collision-free (m)"
+        );
+        for r in &rows {
+            println!(
+                "{:<16} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}",
+                r.method,
+                r.collision_rate[0],
+                r.collision_rate[1],
+                r.distance_collision_free[0],
+                r.distance_collision_free[1]
+            );
+        }
+        json["compare"] = serde_json::to_value(&rows)?;
+    }
+    write(&out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -128,6 +216,12 @@ fn main() -> std::process::ExitCode {
                 ..Default::default()
             };
             planar(&out, &cfg, sweep)
+        }
+        Command::Panda { out, train, test, seed, ship, compare, physics } => {
+            let execution = if physics { Execution::Tracked } else { Execution::Kinematic };
+            let cfg =
+                PandaConfig { n_train: train, n_test: test, seed, execution, ..Default::default() };
+            panda(&out, &cfg, ship.as_deref(), compare)
         }
     };
     match result {

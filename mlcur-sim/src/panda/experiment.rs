@@ -1,0 +1,417 @@
+//! The Panda task end to end: demonstrations in MuJoCo, ProMP projection and ML-Cur / EM fits
+//! through `mlcur-train`, model files decoded by `mlcur-core` in f32 (the firmware's type and code
+//! path) and played back step by step in MuJoCo, with 1-NN, 10-NN and the demonstrations as
+//! reference rows.
+
+use std::time::Instant;
+
+use faer::Mat;
+use mlcur_core::{ProMpModel, ScalarType};
+use mlcur_train::knn::Knn;
+use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
+use mlcur_train::{
+    Alpha, Demonstration, EffectiveSamples, EmParams, MixtureModel, MlCurParams, Overcommit, em,
+    mlcur,
+};
+use serde::Serialize;
+
+use super::demonstrator::{PandaDemo, PandaDemonstrator};
+use super::scene::{GOAL_X, HEIGHT, JOINTS, Scene, SceneError, VELOCITY_LIMIT};
+use crate::evaluate::{Metrics, Outcome, Row};
+
+/// Components of the shipped model (the paper's 12).
+pub const K: usize = 12;
+/// Basis functions per joint.
+pub const BASIS: usize = 20;
+/// ProMP weights per trajectory.
+pub const WEIGHTS: usize = JOINTS * BASIS;
+/// The model type firmware embeds: f32, 12 components, 4-D context, 7 joints x 20 basis
+/// functions, no expert covariances.
+pub type FirmwareModel = ProMpModel<f32, K, 4, 5, JOINTS, BASIS, WEIGHTS, 0>;
+/// The same model in f64, for the host comparison.
+pub type HostModel = ProMpModel<f64, K, 4, 5, JOINTS, BASIS, WEIGHTS, 0>;
+
+/// Sizes and seeds of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PandaConfig {
+    /// Training demonstrations (the paper: 228).
+    pub n_train: usize,
+    /// Test contexts (the paper: 50).
+    pub n_test: usize,
+    /// Seed of the demonstrations and the fits.
+    pub seed: u64,
+    /// ML-Cur's minimum effective samples per component.
+    pub n_eff: usize,
+    /// Iteration limit of both fits.
+    pub max_iter: usize,
+    /// Playback rate (Hz).
+    pub rate: f64,
+    /// How the trajectories are executed.
+    pub execution: Execution,
+}
+
+impl Default for PandaConfig {
+    fn default() -> Self {
+        PandaConfig {
+            n_train: 228,
+            n_test: 50,
+            seed: 0,
+            n_eff: 15,
+            max_iter: 50,
+            rate: 50.0,
+            execution: Execution::Kinematic,
+        }
+    }
+}
+
+/// Demonstrations in `mlcur-train`'s form.
+pub fn to_demonstrations(demos: &[PandaDemo]) -> Vec<Demonstration> {
+    demos
+        .iter()
+        .map(|d| Demonstration {
+            trajectory: Mat::from_fn(d.trajectory.len(), JOINTS, |t, j| d.trajectory[t][j]),
+            timestamps: None,
+            context: d.context.to_vec(),
+        })
+        .collect()
+}
+
+/// ProMP projection of the demonstrations (20 basis functions per joint).
+pub fn projection(demos: &[PandaDemo], rate: f64) -> anyhow::Result<Projection> {
+    let params = ProjectionParams {
+        basis: BasisSpec { count: BASIS, ..BasisSpec::default() },
+        sample_period: Some(1.0 / rate),
+        ..ProjectionParams::default()
+    };
+    Ok(project(&to_demonstrations(demos), &params)?)
+}
+
+/// A trained model and its fit time.
+#[derive(Debug, Clone)]
+pub struct Trained {
+    /// The model, with the ProMP settings.
+    pub model: MixtureModel,
+    /// Wall-clock fit time.
+    pub fit_seconds: f64,
+}
+
+/// ML-Cur with K components, autotuned alpha from `n_eff`.
+pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
+    let params = MlCurParams::new(K)
+        .alpha(Alpha::Auto(EffectiveSamples::Count(cfg.n_eff)))
+        .overcommit(Overcommit::Adjust)
+        .max_iter(cfg.max_iter)
+        .seed(cfg.seed)
+        .store_covariance(false)
+        .check()?;
+    let t = Instant::now();
+    let mut model = mlcur::fit(&p.samples, &params)?.model;
+    model.promp = Some(p.settings.clone());
+    Ok(Trained { model, fit_seconds: t.elapsed().as_secs_f64() })
+}
+
+/// EM for the softmax-gated mixture with K components.
+pub fn fit_em(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
+    let params =
+        EmParams::new(K).max_iter(cfg.max_iter).seed(cfg.seed).store_covariance(false).check()?;
+    let t = Instant::now();
+    let mut model = em::fit(&p.samples, &params)?.model;
+    model.promp = Some(p.settings.clone());
+    Ok(Trained { model, fit_seconds: t.elapsed().as_secs_f64() })
+}
+
+/// Decodes a model file into the firmware's type.
+pub fn firmware_model(bytes: &[u8]) -> anyhow::Result<Box<FirmwareModel>> {
+    let mut m = Box::new(FirmwareModel::zeroed());
+    m.decode_into(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(m)
+}
+
+/// A played-back trajectory's verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Playback {
+    /// Distance of the final end-effector position to the goal (m).
+    pub distance: f64,
+    /// Contact with an obstacle at any step.
+    pub obstacle_contact: bool,
+    /// A joint outside its range at any step.
+    pub out_of_range: bool,
+    /// Largest joint speed relative to its limit (1 = at the limit).
+    pub peak_speed: f64,
+}
+
+impl Playback {
+    /// The task's outcome: a collision is an obstacle contact or a joint-limit violation.
+    pub fn outcome(&self) -> Outcome {
+        Outcome { distance: self.distance, collided: self.obstacle_contact || self.out_of_range }
+    }
+}
+
+/// Kinematic playback of joint positions in the scene placed for `context`.
+pub fn play(
+    scene: &Scene,
+    context: &[f64; 4],
+    trajectory: &[[f64; JOINTS]],
+    rate: f64,
+) -> Playback {
+    let mut data = scene.data();
+    scene.place(&mut data, context);
+    let mut out = Playback {
+        distance: f64::INFINITY,
+        obstacle_contact: false,
+        out_of_range: false,
+        peak_speed: 0.0,
+    };
+    let mut last = None;
+    for (i, q) in trajectory.iter().enumerate() {
+        let c = scene.check(&mut data, q);
+        out.obstacle_contact |= c.obstacle_contact;
+        out.out_of_range |= c.out_of_range;
+        if i > 0 {
+            let p: &[f64; JOINTS] = &trajectory[i - 1];
+            for j in 0..JOINTS {
+                out.peak_speed = out.peak_speed.max((q[j] - p[j]).abs() * rate / VELOCITY_LIMIT[j]);
+            }
+        }
+        last = Some(c.ee);
+    }
+    if let Some(e) = last {
+        out.distance =
+            ((e[0] - GOAL_X).powi(2) + (e[1] - context[3]).powi(2) + (e[2] - HEIGHT).powi(2))
+                .sqrt();
+    }
+    out
+}
+
+/// How a trajectory is executed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Execution {
+    /// Joint positions set directly, step by step (kinematic playback).
+    Kinematic,
+    /// The physics: the Panda's position actuators track the trajectory (PD with the
+    /// Menagerie gains, gravity on), then hold the last point for half a second.
+    Tracked,
+}
+
+/// Executes `trajectory` in the scene placed for `context`, the chosen way.
+pub fn execute(
+    scene: &Scene,
+    context: &[f64; 4],
+    trajectory: &[[f64; JOINTS]],
+    rate: f64,
+    how: Execution,
+) -> Playback {
+    match how {
+        Execution::Kinematic => play(scene, context, trajectory, rate),
+        Execution::Tracked => track(scene, context, trajectory, rate),
+    }
+}
+
+/// PD tracking in the physics (see [`Execution::Tracked`]).
+pub fn track(
+    scene: &Scene,
+    context: &[f64; 4],
+    trajectory: &[[f64; JOINTS]],
+    rate: f64,
+) -> Playback {
+    let mut out = Playback {
+        distance: f64::INFINITY,
+        obstacle_contact: false,
+        out_of_range: false,
+        peak_speed: 0.0,
+    };
+    let Some(first) = trajectory.first() else { return out };
+    if trajectory.iter().flatten().any(|v| !v.is_finite()) {
+        out.out_of_range = true;
+        return out;
+    }
+    let mut data = scene.data();
+    scene.place(&mut data, context);
+    scene.check(&mut data, first);
+    let substeps = ((1.0 / rate) / scene.model.opt().timestep).round().max(1.0) as usize;
+    let hold = (0.5 * rate).round() as usize;
+    let target = |i: usize| &trajectory[i.min(trajectory.len() - 1)];
+    for i in 0..trajectory.len() + hold {
+        {
+            let ctrl = data.ctrl_mut();
+            ctrl[..JOINTS].copy_from_slice(target(i));
+            ctrl[JOINTS] = 255.0; // gripper open
+        }
+        for _ in 0..substeps {
+            data.step();
+            out.obstacle_contact |= scene.obstacle_contact(&data);
+            let qpos = data.qpos();
+            let q: [f64; JOINTS] = std::array::from_fn(|j| qpos[scene.qpos[j]]);
+            out.out_of_range |= scene.out_of_range(&q);
+            let qvel = data.qvel();
+            for j in 0..JOINTS {
+                out.peak_speed = out.peak_speed.max(qvel[scene.qpos[j]].abs() / VELOCITY_LIMIT[j]);
+            }
+        }
+    }
+    let e = data.site_xpos()[scene.ee];
+    out.distance =
+        ((e[0] - GOAL_X).powi(2) + (e[1] - context[3]).powi(2) + (e[2] - HEIGHT).powi(2)).sqrt();
+    out
+}
+
+/// The trajectory of ProMP weights `w` as firmware evaluates it: the core's f32 ProMP, step by
+/// step, over the model's duration at `rate` Hz. Non-finite weights give NaN positions.
+pub fn core_trajectory(model: &FirmwareModel, w: &[f32; WEIGHTS], rate: f64) -> Vec<[f64; JOINTS]> {
+    let duration = model.promp().duration().unwrap_or(1.0) as f64;
+    let steps = (duration * rate).round() as usize + 1;
+    match model.promp().steps(w, None, steps) {
+        Ok(it) => it.map(|s| s.position.map(f64::from)).collect(),
+        Err(_) => vec![[f64::NAN; JOINTS]; steps],
+    }
+}
+
+fn weights32(w: &[f64]) -> [f32; WEIGHTS] {
+    let mut out = [f32::NAN; WEIGHTS];
+    for (o, v) in out.iter_mut().zip(w) {
+        *o = *v as f32;
+    }
+    out
+}
+
+fn context32(c: &[f64; 4]) -> [f32; 4] {
+    c.map(|v| v as f32)
+}
+
+/// Everything one run produced.
+#[derive(Debug)]
+pub struct PandaRun {
+    /// Training demonstrations.
+    pub train: Vec<PandaDemo>,
+    /// Test demonstrations (their contexts are the test contexts).
+    pub test: Vec<PandaDemo>,
+    /// One row per method.
+    pub rows: Vec<Row>,
+    /// ML-Cur's model file (f32, firmware type).
+    pub ml_cur: Vec<u8>,
+    /// EM's model file (f32, firmware type).
+    pub em: Vec<u8>,
+    /// RMSE of the ProMP reconstruction of the training demonstrations (rad).
+    pub projection_rmse: f64,
+}
+
+fn row(method: &str, outcomes: &[Outcome], fit_seconds: Option<f64>) -> Row {
+    Row { method: method.into(), mode: Metrics::from_outcomes(outcomes), sample: None, fit_seconds }
+}
+
+/// Generates the data, fits every method, plays every prediction back in MuJoCo.
+pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
+    let demonstrator = PandaDemonstrator { rate: cfg.rate, ..PandaDemonstrator::default() };
+    let train = demonstrator.generate(scene, cfg.n_train, cfg.seed);
+    let test = demonstrator.generate(scene, cfg.n_test, cfg.seed.wrapping_add(0x5EED_0000));
+    let p = projection(&train, cfg.rate)?;
+    let cur = fit_ml_cur(&p, cfg)?;
+    let em_fit = fit_em(&p, cfg)?;
+    let ml_cur = cur.model.to_bytes(ScalarType::F32)?;
+    let em_bytes = em_fit.model.to_bytes(ScalarType::F32)?;
+    let cur_core = firmware_model(&ml_cur)?;
+    let em_core = firmware_model(&em_bytes)?;
+    let mut rows = Vec::new();
+    let demo_outcomes: Vec<Outcome> = test
+        .iter()
+        .map(|d| execute(scene, &d.context, &d.trajectory, cfg.rate, cfg.execution).outcome())
+        .collect();
+    rows.push(row("demonstrations", &demo_outcomes, None));
+    for k in [1, 10] {
+        let knn = Knn::fit(&p.samples, k)?;
+        let outcomes: Vec<Outcome> = test
+            .iter()
+            .map(|d| {
+                let w = weights32(&knn.predict(&d.context));
+                execute(
+                    scene,
+                    &d.context,
+                    &core_trajectory(&cur_core, &w, cfg.rate),
+                    cfg.rate,
+                    cfg.execution,
+                )
+                .outcome()
+            })
+            .collect();
+        rows.push(row(&format!("{k}-NN"), &outcomes, None));
+    }
+    for (name, model, fit) in [
+        (format!("EM K={K}"), &em_core, em_fit.fit_seconds),
+        (format!("ML-Cur K={K}"), &cur_core, cur.fit_seconds),
+    ] {
+        let outcomes: Vec<Outcome> = test
+            .iter()
+            .map(|d| {
+                let mut w = [0.0f32; WEIGHTS];
+                let traj = match model.weights(&context32(&d.context), &mut w) {
+                    Ok(_) => core_trajectory(model, &w, cfg.rate),
+                    Err(_) => vec![[f64::NAN; JOINTS]],
+                };
+                execute(scene, &d.context, &traj, cfg.rate, cfg.execution).outcome()
+            })
+            .collect();
+        rows.push(row(&name, &outcomes, Some(fit)));
+    }
+    Ok(PandaRun { train, test, rows, ml_cur, em: em_bytes, projection_rmse: p.rmse_overall() })
+}
+
+/// Loads the scene, with the setup hint if MuJoCo or the model is missing.
+pub fn scene() -> Result<Scene, SceneError> {
+    Scene::load()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// One method over many seeds: mean and std of the collision rate and of the mean distance of
+/// the collision-free trajectories.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeedSummary {
+    /// Method.
+    pub method: String,
+    /// Seeds.
+    pub seeds: usize,
+    /// Collision rate, mean and std over seeds.
+    pub collision_rate: [f64; 2],
+    /// Mean distance of collision-free trajectories (m), mean and std over seeds.
+    pub distance_collision_free: [f64; 2],
+}
+
+/// [`run`] for `seeds` seeds, summarised per method.
+pub fn compare(
+    scene: &Scene,
+    base: &PandaConfig,
+    seeds: usize,
+) -> anyhow::Result<Vec<SeedSummary>> {
+    let mut per: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
+    for s in 0..seeds as u64 {
+        let r = run(scene, &PandaConfig { seed: base.seed.wrapping_add(s), ..base.clone() })?;
+        for row in r.rows {
+            let entry = match per.iter_mut().position(|e| e.0 == row.method) {
+                Some(i) => &mut per[i],
+                None => {
+                    per.push((row.method.clone(), Vec::new(), Vec::new()));
+                    per.last_mut().ok_or_else(|| anyhow::anyhow!("empty"))?
+                }
+            };
+            entry.1.push(row.mode.collision_rate);
+            if row.mode.mean_distance_collision_free.is_finite() {
+                entry.2.push(row.mode.mean_distance_collision_free);
+            }
+        }
+    }
+    let stats = |v: &[f64]| {
+        let m = mean(v);
+        [m, (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()]
+    };
+    Ok(per
+        .into_iter()
+        .map(|(method, c, d)| SeedSummary {
+            method,
+            seeds,
+            collision_rate: stats(&c),
+            distance_collision_free: stats(&d),
+        })
+        .collect())
+}

@@ -1,0 +1,89 @@
+//! The core's trajectories checked against the MuJoCo Panda: a model trained on generated
+//! demonstrations is decoded by `mlcur-core` in f32 (the firmware's type), evaluated step by step
+//! as firmware would, and played back in MuJoCo; the same model in f64 on the host agrees.
+
+use mlcur_core::ScalarType;
+use mlcur_sim::panda::demonstrator::PandaDemonstrator;
+use mlcur_sim::panda::experiment::{
+    FirmwareModel, HostModel, PandaConfig, WEIGHTS, core_trajectory, firmware_model, fit_ml_cur,
+    play, projection,
+};
+use mlcur_sim::panda::scene::{JOINTS, Scene};
+
+#[test]
+fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
+    let scene = Scene::load().expect("MuJoCo and the Panda: run bash tests/scripts/setup.sh");
+    let cfg = PandaConfig::default();
+    let demos = PandaDemonstrator::default().generate(&scene, cfg.n_train, 7);
+    let p = projection(&demos, cfg.rate).unwrap();
+    let model = fit_ml_cur(&p, &cfg).unwrap().model;
+    let fw: Box<FirmwareModel> = firmware_model(&model.to_bytes(ScalarType::F32).unwrap()).unwrap();
+    let mut host = Box::new(HostModel::zeroed());
+    host.decode_into(&model.to_bytes(ScalarType::F64).unwrap()).unwrap();
+
+    // Contexts where the demonstrations are: the training contexts.
+    let (mut free, mut checked, mut worst_gap, mut distance_sum) = (0, 0, 0.0f64, 0.0);
+    for d in demos.iter().take(60) {
+        let c32 = d.context.map(|v| v as f32);
+        let mut w32 = [0.0f32; WEIGHTS];
+        let o = fw.weights(&c32, &mut w32).unwrap();
+        let traj = core_trajectory(&fw, &w32, cfg.rate);
+        let result = play(&scene, &d.context, &traj, cfg.rate);
+        // Limits hold on every trajectory, safe or not.
+        assert!(!result.out_of_range, "joint limits violated at {:?}", d.context);
+        assert!(result.peak_speed <= 1.0, "velocity limit exceeded: {}", result.peak_speed);
+        if !result.obstacle_contact {
+            free += 1;
+            distance_sum += result.distance;
+            // Within 2 cm each (the paper's methods reach about 2 cm on average on human data).
+            assert!(
+                result.distance < 0.02,
+                "goal missed by {} m at {:?}",
+                result.distance,
+                d.context
+            );
+        }
+        // f64 on the host: the same trajectory within f32 precision (where the gating agrees).
+        let mut w64 = [0.0f64; WEIGHTS];
+        if host.weights(&d.context, &mut w64).unwrap() == o {
+            let steps = traj.len();
+            for (t, s) in host.promp().steps(&w64, None, steps).unwrap().enumerate() {
+                for j in 0..JOINTS {
+                    worst_gap = worst_gap.max((s.position[j] - traj[t][j]).abs());
+                }
+            }
+            checked += 1;
+        }
+    }
+    eprintln!(
+        "collision-free {free} of 60 (mean goal distance {:.4} m), f32 = f64 gating on {checked}, largest \
+         f32-f64 gap {worst_gap:.2e} rad",
+        distance_sum / free.max(1) as f64
+    );
+    assert!(checked >= 55, "the f32 and f64 gatings disagree on {} of 60 contexts", 60 - checked);
+    assert!(worst_gap < 1e-4, "f32 and f64 trajectories differ by {worst_gap} rad");
+    assert!(
+        distance_sum / free as f64 <= 0.005,
+        "mean goal distance {} m",
+        distance_sum / free as f64
+    );
+    // Most training contexts are collision-free; the rest are where the demonstrations took a
+    // rarer way than the component that wins there (the model keeps the main ways, by design).
+    assert!(free >= 36, "only {free} of 60 trajectories at training contexts are collision-free");
+    // Where each component's demonstrations are, at the mean of its context Gaussian, its
+    // expert's trajectory is safe.
+    let mut safe_at_means = 0;
+    for o in 0..12 {
+        let mean = *fw.mixture().context_mean(o).unwrap();
+        let c64 = mean.map(f64::from);
+        let mut w = [0.0f32; WEIGHTS];
+        fw.weights(&mean, &mut w).unwrap();
+        let r = play(&scene, &c64, &core_trajectory(&fw, &w, cfg.rate), cfg.rate);
+        assert!(!r.out_of_range && r.peak_speed <= 1.0);
+        if !r.obstacle_contact && r.distance < 0.02 {
+            safe_at_means += 1;
+        }
+    }
+    eprintln!("{safe_at_means} of 12 component means safe and on the goal");
+    assert!(safe_at_means >= 6, "only {safe_at_means} of 12 component means are safe");
+}
