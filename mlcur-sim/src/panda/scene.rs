@@ -127,7 +127,8 @@ impl Scene {
         let path = dir.join("mlcur-obstacles.xml");
         let xml = scene_xml();
         if std::fs::read_to_string(&path).ok().as_deref() != Some(xml.as_str()) {
-            std::fs::write(&path, &xml)
+            // Atomically: tests in parallel may load the scene at the same time.
+            mlcur_train::write_atomically(&path, xml.as_bytes())
                 .map_err(|e| SceneError::Load { path: path.clone(), message: e.to_string() })?;
         }
         let model = MjModel::from_xml(&path)
