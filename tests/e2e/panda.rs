@@ -16,7 +16,8 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     let cfg = PandaConfig::default();
     let demos = PandaDemonstrator::default().generate(&scene, cfg.n_train, 7);
     let p = projection(&demos, cfg.rate).unwrap();
-    let model = fit_ml_cur(&p, &cfg).unwrap().model;
+    let trained = fit_ml_cur(&p, &cfg).unwrap();
+    let model = trained.model;
     let fw: Box<FirmwareModel> = firmware_model(&model.to_bytes(ScalarType::F32).unwrap()).unwrap();
     let mut host = Box::new(HostModel::zeroed());
     host.decode_into(&model.to_bytes(ScalarType::F64).unwrap()).unwrap();
@@ -85,5 +86,24 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
         }
     }
     eprintln!("{safe_at_means} of 12 component means safe and on the goal");
+    // Where the demonstrations are, for the component that answers: every training context whose
+    // demonstration is in the curriculum of the component the gating picks there (weight of at
+    // least half an effective sample) should get a collision-free trajectory; measured: 79 %.
+    let (mut covered, mut covered_free) = (0, 0);
+    for (i, d) in demos.iter().enumerate() {
+        let mut w = [0.0f32; WEIGHTS];
+        let o = fw.weights(&d.context.map(|v| v as f32), &mut w).unwrap();
+        if trained.curricula[o][i] * cfg.n_eff as f64 >= 0.5 {
+            covered += 1;
+            let r = play(&scene, &d.context, &core_trajectory(&fw, &w, cfg.rate), cfg.rate);
+            if !r.obstacle_contact && !r.out_of_range {
+                covered_free += 1;
+            }
+        }
+    }
+    eprintln!(
+        "{covered_free} of {covered} demonstrations in the answering curriculum are reproduced collision-free"
+    );
+    assert!(covered >= 100 && covered_free * 10 >= covered * 7, "{covered_free} of {covered}");
     assert!(safe_at_means >= 6, "only {safe_at_means} of 12 component means are safe");
 }

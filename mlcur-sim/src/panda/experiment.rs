@@ -93,6 +93,8 @@ pub struct Trained {
     pub model: MixtureModel,
     /// Wall-clock fit time.
     pub fit_seconds: f64,
+    /// ML-Cur's curricula: per component, the weight of every training sample (empty for EM).
+    pub curricula: Vec<Vec<f64>>,
 }
 
 /// ML-Cur with K components, autotuned alpha from `n_eff`.
@@ -105,9 +107,11 @@ pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> 
         .store_covariance(false)
         .check()?;
     let t = Instant::now();
-    let mut model = mlcur::fit(&p.samples, &params)?.model;
+    let fit = mlcur::fit(&p.samples, &params)?;
+    let fit_seconds = t.elapsed().as_secs_f64();
+    let mut model = fit.model;
     model.promp = Some(p.settings.clone());
-    Ok(Trained { model, fit_seconds: t.elapsed().as_secs_f64() })
+    Ok(Trained { model, fit_seconds, curricula: fit.weights })
 }
 
 /// EM for the softmax-gated mixture with K components.
@@ -117,7 +121,7 @@ pub fn fit_em(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
     let t = Instant::now();
     let mut model = em::fit(&p.samples, &params)?.model;
     model.promp = Some(p.settings.clone());
-    Ok(Trained { model, fit_seconds: t.elapsed().as_secs_f64() })
+    Ok(Trained { model, fit_seconds: t.elapsed().as_secs_f64(), curricula: Vec::new() })
 }
 
 /// Decodes a model file into the firmware's type.
