@@ -6,8 +6,8 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrainError {
-    /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    /// Reading or writing a file failed (the OS error is the source, so `{:#}` chains show it once).
+    #[error("cannot read or write {path}")]
     Io {
         /// The file.
         path: PathBuf,

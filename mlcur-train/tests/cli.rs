@@ -306,3 +306,130 @@ fn demonstrations_become_a_promp_model() {
         assert!((p[1] as f64 - z).abs() < 0.03, "{k}: {p:?}");
     }
 }
+
+/// `fit --samples` on contexts (N x C) and samples (N x W): stdout or stderr, whether a model was
+/// written, and its bytes' finiteness checked through `inspect`.
+fn fit_table_row(name: &str, c: Mat<f64>, w: Mat<f64>, extra: &[&str]) -> (bool, String) {
+    let data = tmp(&format!("{name}.npz"));
+    let cc: Vec<f64> = (0..c.nrows())
+        .flat_map(|i| (0..c.ncols()).map(move |j| (i, j)))
+        .map(|(i, j)| c[(i, j)])
+        .collect();
+    let ww: Vec<f64> = (0..w.nrows())
+        .flat_map(|i| (0..w.ncols()).map(move |j| (i, j)))
+        .map(|(i, j)| w[(i, j)])
+        .collect();
+    let bytes = npy::npz_bytes(&[
+        ("contexts", c.nrows(), c.ncols(), &cc),
+        ("samples", w.nrows(), w.ncols(), &ww),
+    ]);
+    std::fs::write(&data, bytes).unwrap();
+    let model = tmp(&format!("{name}.mlcur"));
+    let _ = std::fs::remove_file(&model);
+    let mut args =
+        vec!["fit", "--samples", data.to_str().unwrap(), "--out", model.to_str().unwrap(), "-q"];
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    let text =
+        String::from_utf8_lossy(if out.status.success() { &out.stdout } else { &out.stderr })
+            .into_owned();
+    if out.status.success() {
+        // Written, complete, and every value finite (the core's decoder checks that).
+        let shown = ok(&["inspect", model.to_str().unwrap()]);
+        assert!(shown.contains("dimensions") && shown.contains("ok"), "{shown}");
+    } else {
+        assert!(!model.exists(), "{name}: a failed fit left a model file");
+    }
+    (out.status.success(), text)
+}
+
+fn two_modes(n: usize, c: usize) -> (Mat<f64>, Mat<f64>) {
+    let ctx = Mat::from_fn(n, c, |i, j| ((i * (j + 3)) % 29) as f64 / 29.0);
+    let w = Mat::from_fn(n, 2, |i, j| {
+        let s = if i % 10 < 7 { 1.0 } else { -1.0 };
+        s * (1.0 + (0..c).map(|k| ctx[(i, k)]).sum::<f64>()) * (j + 1) as f64
+            + 0.01 * ((i * 7 + j) % 5) as f64
+    });
+    (ctx, w)
+}
+
+#[test]
+fn training_inputs_table() {
+    // Each row of docs/bad-inputs.md: an error that names the problem, or a finite, usable model.
+    let (c, mut w) = two_modes(100, 1);
+    w[(10, 0)] = f64::INFINITY;
+    let (okay, msg) = fit_table_row("inf", c, w, &[]);
+    assert!(!okay && msg.contains("samples: row 10, column 0 is inf"), "{msg}");
+
+    let (c, w) = two_modes(100, 1);
+    let short = Mat::from_fn(90, 2, |i, j| w[(i, j)]);
+    let (okay, msg) = fit_table_row("mismatched", c, short, &[]);
+    assert!(!okay && msg.contains("100") && msg.contains("90"), "{msg}");
+
+    let (c, w) = two_modes(3, 1);
+    let (okay, msg) = fit_table_row("few", c, w, &["-k", "5"]);
+    assert!(!okay && msg.contains("3 samples") && msg.contains("5 components"), "{msg}");
+
+    let c = Mat::from_fn(100, 1, |_, _| 0.5);
+    let w = Mat::from_fn(100, 2, |_, j| j as f64);
+    let (okay, msg) = fit_table_row("duplicated", c, w, &["-k", "2"]);
+    assert!(okay, "duplicated samples: {msg}");
+
+    let (c1, w) = two_modes(100, 1);
+    let c = Mat::from_fn(100, 2, |i, j| if j == 0 { c1[(i, 0)] } else { 3.0 });
+    let (okay, msg) = fit_table_row("constant-context", c, w, &["-k", "2"]);
+    assert!(okay, "constant context dimension: {msg}");
+
+    let (_, w) = two_modes(100, 1);
+    let (okay, msg) = fit_table_row("no-context", Mat::zeros(100, 0), w, &["-k", "2"]);
+    assert!(okay, "zero-dimensional context: {msg}");
+
+    let (c, w) = two_modes(100, 1);
+    let huge = Mat::from_fn(100, 2, |i, j| 1e8 * w[(i, j)]);
+    let (okay, msg) =
+        fit_table_row("huge", Mat::from_fn(100, 1, |i, _| 1e8 * c[(i, 0)]), huge, &["-k", "2"]);
+    assert!(okay, "magnitudes of 1e8: {msg}");
+
+    let (c, w) = two_modes(100, 1);
+    let (okay, msg) = fit_table_row("n-eff", c, w, &["-k", "1", "--n-eff", "500"]);
+    assert!(!okay && msg.contains("exceeds N = 100"), "{msg}");
+
+    let empty = tmp("empty.npz");
+    std::fs::write(&empty, b"").unwrap();
+    let model = tmp("empty.mlcur");
+    let msg =
+        fails(&["fit", "--samples", empty.to_str().unwrap(), "--out", model.to_str().unwrap()]);
+    assert!(msg.contains("empty.npz") && msg.contains("not an .npz archive"), "{msg}");
+    assert!(!model.exists());
+
+    // A demonstration of one time step.
+    let demos = tmp("one-step.npz");
+    let mut list: Vec<mlcur_train::Demonstration> = (0..20)
+        .map(|i| mlcur_train::Demonstration {
+            trajectory: Mat::from_fn(10, 2, |t, j| (t * (j + 1)) as f64 * 0.1 + i as f64 * 0.01),
+            timestamps: None,
+            context: vec![i as f64 / 20.0],
+        })
+        .collect();
+    list[5].trajectory = Mat::from_fn(1, 2, |_, j| j as f64);
+    std::fs::write(&demos, mlcur_train::data::demos_to_npz_bytes(&list)).unwrap();
+    let out = run(&[
+        "fit",
+        "--demos",
+        demos.to_str().unwrap(),
+        "-k",
+        "2",
+        "--basis",
+        "4",
+        "--out",
+        model.to_str().unwrap(),
+        "-q",
+    ]);
+    let msg = String::from_utf8_lossy(if out.status.success() { &out.stdout } else { &out.stderr })
+        .into_owned();
+    assert!(out.status.success(), "a one-step demonstration: {msg}");
+    if !out.status.success() {
+        assert!(msg.contains("demonstration 5") || msg.contains("row 5"), "{msg}");
+        assert!(!model.exists());
+    }
+}

@@ -142,3 +142,20 @@ fn csv_demonstration_folders() {
     let e = message(data::demos_from_csv_dir(&dir).unwrap_err());
     assert!(e.contains("2 contexts but 1 demonstration files"), "{e}");
 }
+
+#[test]
+fn npy_header_lengths_past_the_file_are_errors_not_allocations() {
+    // Found by fuzzing (tests/fuzz/regressions/read_npy): a version-2 header whose 4-byte length
+    // asked for 2 GiB.
+    let found = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fuzz/regressions/read_npy/oom-header-length"),
+    )
+    .unwrap();
+    let e = message(npy::read_npy_bytes(&found, p(), "x").unwrap_err());
+    assert!(e.contains("header claims") && e.contains("bytes"), "{e}");
+    let mut v1 = npy_raw("<f8", false, "(1,)", &[0; 8]);
+    v1[8..10].copy_from_slice(&u16::MAX.to_le_bytes());
+    let e = message(npy::read_npy_bytes(&v1, p(), "x").unwrap_err());
+    assert!(e.contains("header claims 65535 bytes"), "{e}");
+}

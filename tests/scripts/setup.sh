@@ -24,6 +24,16 @@ if ! command -v qemu-system-arm >/dev/null 2>&1; then
   apt-get update -qq
   apt-get install -y -qq qemu-system-arm >/dev/null
 fi
+# Nightly and cargo-fuzz for the bounded fuzz run (tests/scripts/fuzz.sh).
+if ! rustup toolchain list | grep -q '^nightly'; then
+  log "installing the nightly toolchain (for cargo-fuzz)"
+  rustup toolchain install nightly --profile minimal
+fi
+if ! cargo fuzz --version >/dev/null 2>&1; then
+  log "installing cargo-fuzz 0.13.2"
+  cargo install cargo-fuzz --version 0.13.2 --locked --quiet
+fi
+
 # MuJoCo and the Panda model for mlcur-sim.
 bash tests/scripts/mujoco.sh
 log "ok"

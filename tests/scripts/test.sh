@@ -11,6 +11,7 @@ step() { printf '\n== %s\n' "$*"; }
 step "format"
 cargo fmt --all -- --check
 (cd tests/firmware && cargo fmt -- --check)
+(cd tests/fuzz && cargo fmt -- --check)
 
 step "clippy"
 cargo clippy --workspace --all-targets --quiet -- -D warnings
@@ -27,3 +28,6 @@ cargo test --workspace --release
 
 step "firmware figures (BENCHMARKS.md)"
 cargo run --release --quiet -p mlcur-tests --bin firmware-report
+
+step "fuzzing (bounded: FUZZ_SECONDS per target, default 10)"
+FUZZ_SECONDS="${FUZZ_SECONDS:-10}" bash tests/scripts/fuzz.sh

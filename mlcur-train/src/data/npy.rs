@@ -43,7 +43,35 @@ fn read_npy<R: Read>(
     name: &str,
 ) -> Result<Array, TrainError> {
     let bad = |m: String| TrainError::data(path, format!("array '{name}': {m}"));
-    let file = NpyFile::new(reader).map_err(|e| bad(format!("not a valid .npy array ({e})")))?;
+    // The header length is checked against the input before npyz allocates a buffer for it
+    // (a 4-byte length could ask for 4 GiB; found by fuzzing).
+    let mut reader = reader;
+    let mut head = [0u8; 12];
+    let mut got = 0;
+    while got < head.len() {
+        match reader.read(&mut head[got..]) {
+            Ok(0) => break,
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(bad(format!("unreadable ({e})"))),
+        }
+    }
+    if got >= 10 && head[..6] == *b"\x93NUMPY" {
+        let (len, preamble) = match head[6] {
+            1 => (u64::from(u16::from_le_bytes([head[8], head[9]])), 10),
+            _ if got == 12 => {
+                (u64::from(u32::from_le_bytes([head[8], head[9], head[10], head[11]])), 12)
+            }
+            _ => (0, 10),
+        };
+        if preamble + len > available {
+            return Err(bad(format!(
+                "the header claims {len} bytes but the file holds {available} (truncated or not an .npy array)"
+            )));
+        }
+    }
+    let file = NpyFile::new(std::io::Read::chain(&head[..got], reader))
+        .map_err(|e| bad(format!("not a valid .npy array ({e})")))?;
     let shape: Vec<usize> = file.shape().iter().map(|&s| s as usize).collect();
     let count = file.shape().iter().try_fold(1u64, |acc, &s| acc.checked_mul(s));
     let order = file.order();

@@ -1,0 +1,63 @@
+//! Every single-bit flip and every truncation of the golden model files is rejected with a typed
+//! error, and a rejected file leaves the model as it was: a corrupted file can never be accepted.
+
+use std::path::PathBuf;
+
+use mlcur_core::{DecodeError, Mixture, ProMpModel};
+
+fn golden(name: &str) -> Vec<u8> {
+    std::fs::read(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models").join(name)).unwrap()
+}
+
+/// Runs `decode` on every corruption of `good`; returns how many variants were tried.
+fn every_corruption(
+    good: &[u8],
+    decode: &mut dyn FnMut(&[u8]) -> Result<(), DecodeError>,
+) -> usize {
+    assert_eq!(decode(good), Ok(()));
+    let mut tried = 0;
+    let mut bytes = good.to_vec();
+    for i in 0..bytes.len() {
+        for bit in 0..8 {
+            bytes[i] ^= 1 << bit;
+            let result = decode(&bytes);
+            assert!(result.is_err(), "flipping bit {bit} of byte {i} was accepted");
+            bytes[i] ^= 1 << bit;
+            tried += 1;
+        }
+    }
+    for len in 0..good.len() {
+        assert!(decode(&good[..len]).is_err(), "the first {len} bytes were accepted");
+        tried += 1;
+    }
+    tried
+}
+
+#[test]
+fn every_bit_flip_and_truncation_of_the_promp_file_is_rejected() {
+    let good = golden("golden-promp-f32.mlcur");
+    let mut reference = Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed());
+    reference.decode_into(&good).unwrap();
+    let mut m = reference.clone();
+    let tried = every_corruption(&good, &mut |b| {
+        let r = m.decode_into(b);
+        // Whatever was rejected, the model still holds the good file's values.
+        assert!(r.is_ok() || *m == *reference, "a rejected file changed the model");
+        r
+    });
+    assert_eq!(tried, good.len() * 9);
+}
+
+#[test]
+fn every_bit_flip_and_truncation_of_the_vector_file_is_rejected() {
+    let good = golden("golden-vector-f64.mlcur");
+    let mut reference = Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed());
+    reference.decode_into(&good).unwrap();
+    let mut m = reference.clone();
+    let tried = every_corruption(&good, &mut |b| {
+        let r = m.decode_into(b);
+        assert!(r.is_ok() || *m == *reference, "a rejected file changed the model");
+        r
+    });
+    assert_eq!(tried, good.len() * 9);
+}
