@@ -291,7 +291,8 @@ fn nearest_neighbours() {
 
 #[test]
 fn the_thread_count_does_not_change_the_model() {
-    let data = two_mode_data(150, 13);
+    // 1,200 samples: 10 chunks in 3 blocks, so the partial sums really are split across threads.
+    let data = two_mode_data(1200, 13);
     let p = MlCurParams::new(3).seed(2).check().unwrap();
     let bytes = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
