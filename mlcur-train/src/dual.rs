@@ -40,6 +40,8 @@ struct Sums<'a> {
     log_resp: &'a [f64],
     r_max: f64,
     inv_alpha: f64,
+    /// The exponents, then the exponentials (reused across evaluations).
+    scratch: &'a mut Vec<f64>,
 }
 
 impl pulp::WithSimd for Sums<'_> {
@@ -49,10 +51,10 @@ impl pulp::WithSimd for Sums<'_> {
     fn with_simd<S: pulp::Simd>(self, _: S) -> (f64, [f64; 3]) {
         // Simple loops over buffers: the form the loop vectoriser handles (lanes of a fused
         // loop with a max and three sums did not vectorise).
-        let Sums { r, log_resp, r_max, inv_alpha } = self;
-        let mut e: Vec<f64> =
-            r.iter().zip(log_resp).map(|(ri, li)| (ri - r_max) * inv_alpha + li).collect();
-        let u_max = max_of(&e);
+        let Sums { r, log_resp, r_max, inv_alpha, scratch: e } = self;
+        e.clear();
+        e.extend(r.iter().zip(log_resp).map(|(ri, li)| (ri - r_max) * inv_alpha + li));
+        let u_max = max_of(e);
         for x in e.iter_mut() {
             *x = exp(*x - u_max);
         }
@@ -79,9 +81,13 @@ impl pulp::WithSimd for Sums<'_> {
 
 /// Evaluates the dual in one pass over the samples (and one for the largest exponent).
 pub(crate) fn evaluate(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> DualValue {
+    thread_local! {
+        static SCRATCH: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    }
     let r_max = max_of(r);
-    let (u_max, [z, m1, m2]) =
-        pulp::Arch::new().dispatch(Sums { r, log_resp, r_max, inv_alpha: 1.0 / alpha });
+    let (u_max, [z, m1, m2]) = SCRATCH.with_borrow_mut(|scratch| {
+        pulp::Arch::new().dispatch(Sums { r, log_resp, r_max, inv_alpha: 1.0 / alpha, scratch })
+    });
     let log_z = u_max + z.ln();
     let (mean, second) = (m1 / z, m2 / z);
     let var = (second - mean * mean).max(0.0);
@@ -158,27 +164,39 @@ pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> Alp
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 5)
         .with_tolerance_grad(1e-6)
         .and_then(|s| s.with_tolerance_cost(1e-9));
-    let lbfgs_theta = solver
-        .ok()
-        .and_then(|s| {
-            Executor::new(problem, s)
-                .configure(|state| state.param(vec![theta0]).max_iters(50))
-                .run()
-                .ok()
-        })
-        .and_then(|res| res.state().get_best_param().map(|p| p[0]))
-        .filter(|t| t.is_finite())
-        .unwrap_or(theta0);
-    polish(r, log_resp, h_min, lbfgs_theta.exp().clamp(ALPHA_MIN, ALPHA_MAX))
+    let result = solver.ok().and_then(|s| {
+        Executor::new(problem, s)
+            .configure(|state| state.param(vec![theta0]).max_iters(50))
+            .run()
+            .ok()
+    });
+    let (theta, last) = match result {
+        Some(mut res) => {
+            let best = res.state().get_best_param().map(|p| p[0]).filter(|t| t.is_finite());
+            let last = res.problem.problem.take().and_then(|d| d.cache.into_inner());
+            (best.unwrap_or(theta0), last)
+        }
+        None => (theta0, None),
+    };
+    let alpha = theta.exp().clamp(ALPHA_MIN, ALPHA_MAX);
+    // L-BFGS usually ends on its best point: its evaluation there starts the polish.
+    let known = last.filter(|(t, _)| *t == theta && theta.exp() == alpha).map(|(_, v)| v);
+    polish(r, log_resp, h_min, alpha, known)
 }
 
 /// Safeguarded Newton on g'(alpha) = 0 (g' is increasing): keeps a bracket, falls back to
 /// bisection in log alpha when a Newton step leaves it.
-fn polish(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> AlphaSolution {
+fn polish(
+    r: &[f64],
+    log_resp: &[f64],
+    h_min: f64,
+    alpha: f64,
+    known: Option<DualValue>,
+) -> AlphaSolution {
     const TOL: f64 = 1e-10;
     let eval = |a: f64| evaluate(r, log_resp, h_min, a);
     let mut a = alpha.clamp(ALPHA_MIN, ALPHA_MAX);
-    let mut v = eval(a);
+    let mut v = known.unwrap_or_else(|| eval(a));
     if v.slope.abs() <= TOL {
         return AlphaSolution { alpha: a, entropy: v.entropy, at_bound: false };
     }

@@ -159,3 +159,23 @@ fn npy_header_lengths_past_the_file_are_errors_not_allocations() {
     let e = message(npy::read_npy_bytes(&v1, p(), "x").unwrap_err());
     assert!(e.contains("header claims 65535 bytes"), "{e}");
 }
+
+#[test]
+fn npy_headers_with_nested_values_are_rejected_quickly() {
+    // Found by fuzzing (tests/fuzz/regressions/read_npy): nested brackets that the Python-literal
+    // parser takes exponential time on.
+    let found = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fuzz/regressions/read_npy/timeout-nested-brackets"),
+    )
+    .unwrap();
+    let e = message(npy::read_npy_bytes(&found, p(), "x").unwrap_err());
+    assert!(e.contains("nested values"), "{e}");
+    let structured = npy_raw("[('a', '<f8')]", false, "(1,)", &[0; 8]);
+    assert!(
+        message(npy::read_npy_bytes(&structured, p(), "x").unwrap_err()).contains("nested values")
+    );
+    // Plain arrays still read.
+    let plain = npy_raw("<f8", false, "(2, 1)", &[0; 16]);
+    assert_eq!(npy::read_npy_bytes(&plain, p(), "x").unwrap().shape, vec![2, 1]);
+}

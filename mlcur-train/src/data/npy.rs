@@ -56,6 +56,7 @@ fn read_npy<R: Read>(
             Err(e) => return Err(bad(format!("unreadable ({e})"))),
         }
     }
+    let mut header = Vec::new();
     if got >= 10 && head[..6] == *b"\x93NUMPY" {
         let (len, preamble) = match head[6] {
             1 => (u64::from(u16::from_le_bytes([head[8], head[9]])), 10),
@@ -69,9 +70,36 @@ fn read_npy<R: Read>(
                 "the header claims {len} bytes but the file holds {available} (truncated or not an .npy array)"
             )));
         }
+        // The header text, checked before npyz parses it: its Python-literal parser takes
+        // exponential time on deeply nested brackets (found by fuzzing). A plain numpy array's
+        // header is a flat dict with one tuple; nested values only come with structured dtypes,
+        // which are not read anyway.
+        header = head[preamble as usize..got].to_vec();
+        let rest = (len as usize).saturating_sub(header.len());
+        (&mut reader)
+            .take(rest as u64)
+            .read_to_end(&mut header)
+            .map_err(|e| bad(format!("unreadable ({e})")))?;
+        let mut depth = 0i32;
+        let mut deepest = 0;
+        for &b in &header {
+            match b {
+                b'(' | b'[' | b'{' => depth += 1,
+                b')' | b']' | b'}' => depth -= 1,
+                _ => {}
+            }
+            deepest = deepest.max(depth);
+        }
+        if deepest > 2 || header.contains(&b'[') {
+            return Err(bad(
+                "the header holds nested values (structured dtypes are not supported: save a plain float or integer array)".into(),
+            ));
+        }
+        got = preamble as usize;
     }
-    let file = NpyFile::new(std::io::Read::chain(&head[..got], reader))
-        .map_err(|e| bad(format!("not a valid .npy array ({e})")))?;
+    let file =
+        NpyFile::new(std::io::Read::chain(&head[..got], std::io::Read::chain(&header[..], reader)))
+            .map_err(|e| bad(format!("not a valid .npy array ({e})")))?;
     let shape: Vec<usize> = file.shape().iter().map(|&s| s as usize).collect();
     let count = file.shape().iter().try_fold(1u64, |acc, &s| acc.checked_mul(s));
     let order = file.order();
