@@ -33,31 +33,37 @@ fn every_corruption(
     tried
 }
 
-#[test]
-fn every_bit_flip_and_truncation_of_the_promp_file_is_rejected() {
-    let good = golden("golden-promp-f32.mlcur");
-    let mut reference = Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed());
-    reference.decode_into(&good).unwrap();
-    let mut m = reference.clone();
+/// Decodes the golden file `name` into `fresh`, then every corruption of it into a copy of the
+/// result, asserting each is rejected and leaves the copy unchanged.
+fn check<M: Clone + PartialEq>(
+    name: &str,
+    mut fresh: M,
+    decode: fn(&mut M, &[u8]) -> Result<(), DecodeError>,
+) {
+    let good = golden(name);
+    decode(&mut fresh, &good).unwrap();
+    let reference = fresh.clone();
     let tried = every_corruption(&good, &mut |b| {
-        let r = m.decode_into(b);
+        let r = decode(&mut fresh, b);
         // Whatever was rejected, the model still holds the good file's values.
-        assert!(r.is_ok() || *m == *reference, "a rejected file changed the model");
+        assert!(r.is_ok() || fresh == reference, "a rejected file changed the model");
         r
     });
     assert_eq!(tried, good.len() * 9);
 }
 
 #[test]
+fn every_bit_flip_and_truncation_of_the_promp_file_is_rejected() {
+    check(
+        "golden-promp-f32.mlcur",
+        Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed()),
+        |m, b| m.decode_into(b),
+    );
+}
+
+#[test]
 fn every_bit_flip_and_truncation_of_the_vector_file_is_rejected() {
-    let good = golden("golden-vector-f64.mlcur");
-    let mut reference = Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed());
-    reference.decode_into(&good).unwrap();
-    let mut m = reference.clone();
-    let tried = every_corruption(&good, &mut |b| {
-        let r = m.decode_into(b);
-        assert!(r.is_ok() || *m == *reference, "a rejected file changed the model");
-        r
+    check("golden-vector-f64.mlcur", Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed()), |m, b| {
+        m.decode_into(b)
     });
-    assert_eq!(tried, good.len() * 9);
 }

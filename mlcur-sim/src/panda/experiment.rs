@@ -145,6 +145,14 @@ pub struct Playback {
 }
 
 impl Playback {
+    /// Nothing executed yet: infinitely far, no contact, no violation.
+    const NOTHING: Playback = Playback {
+        distance: f64::INFINITY,
+        obstacle_contact: false,
+        out_of_range: false,
+        peak_speed: 0.0,
+    };
+
     /// The task's outcome: a collision is an obstacle contact or a joint-limit violation.
     pub fn outcome(&self) -> Outcome {
         Outcome { distance: self.distance, collided: self.obstacle_contact || self.out_of_range }
@@ -160,12 +168,7 @@ pub fn play(
 ) -> Playback {
     let mut data = scene.data();
     scene.place(&mut data, context);
-    let mut out = Playback {
-        distance: f64::INFINITY,
-        obstacle_contact: false,
-        out_of_range: false,
-        peak_speed: 0.0,
-    };
+    let mut out = Playback::NOTHING;
     let mut last = None;
     for (i, q) in trajectory.iter().enumerate() {
         let c = scene.check(&mut data, q);
@@ -218,12 +221,7 @@ pub fn track(
     trajectory: &[[f64; JOINTS]],
     rate: f64,
 ) -> Playback {
-    let mut out = Playback {
-        distance: f64::INFINITY,
-        obstacle_contact: false,
-        out_of_range: false,
-        peak_speed: 0.0,
-    };
+    let mut out = Playback::NOTHING;
     let Some(first) = trajectory.first() else { return out };
     if trajectory.iter().flatten().any(|v| !v.is_finite()) {
         out.out_of_range = true;
