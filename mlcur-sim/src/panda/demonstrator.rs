@@ -206,12 +206,6 @@ impl PandaDemonstrator {
             let error = reach(scene, data, &mut q, target, &down, 8);
             let check = scene.check(data, &q);
             if error > self.tolerance || check.obstacle_contact || check.out_of_range {
-                if std::env::var_os("DBG").is_some() {
-                    eprintln!(
-                        "step {i}/{steps} err {error:.4} contact {} range {} target {target:?}",
-                        check.obstacle_contact, check.out_of_range
-                    );
-                }
                 return None;
             }
             if let Some(prev) = trajectory.last() {
@@ -254,9 +248,7 @@ mod tests {
     #[test]
     fn demonstrations_are_valid_and_go_both_ways() {
         let scene = Scene::load().unwrap();
-        let t = std::time::Instant::now();
         let demos = PandaDemonstrator::default().generate(&scene, 20, 1);
-        eprintln!("20 demos in {:?}", t.elapsed());
         let mut data = scene.data();
         let lengths: Vec<usize> = demos.iter().map(|d| d.trajectory.len()).collect();
         assert!(lengths.iter().min() != lengths.iter().max(), "durations differ: {lengths:?}");
