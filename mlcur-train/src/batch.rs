@@ -14,10 +14,19 @@ use rayon::prelude::*;
 const CHUNK: usize = 128;
 /// Chunks per parallel task.
 const BLOCK: usize = 4;
-/// Samples whose partial sums the density kernel keeps in registers at once.
-const GROUP: usize = 16;
-/// Independent accumulators per moment in the moment kernel.
+/// Samples per vector: every kernel works on `[f64; LANES]`, which is one AVX-512 register
+/// (two AVX2 ones), and each lane runs its own samples' sums, so the bits do not depend on
+/// the register width.
 const LANES: usize = 8;
+/// Vectors of samples per density tile.
+const VECTORS: usize = 4;
+/// Rows (outputs of the linear map) or features per tile: the register tiles are TILE x VECTORS
+/// (densities) and TILE x TILE (moments) accumulators.
+const TILE: usize = 4;
+
+type Lanes = [f64; LANES];
+
+const _: () = assert!(LANES == 8, "Wide::sum adds 8 lanes");
 
 /// The samples, centred and chunked.
 #[derive(Debug)]
@@ -25,6 +34,8 @@ pub(crate) struct Batch {
     n: usize,
     c: usize,
     w: usize,
+    /// Features per sample rounded up to a multiple of TILE (the padding features are 0).
+    stride: usize,
     chunks: usize,
     /// Chunk after chunk; in a chunk feature after feature, CHUNK samples each (0 past N).
     values: Vec<[f64; CHUNK]>,
@@ -40,7 +51,8 @@ pub(crate) struct Batch {
 pub(crate) struct Whitening {
     /// Row-major, one row of F coefficients per output.
     pub rows: Vec<f64>,
-    /// Row r only uses coefficients 0..ends[r] (the rest are 0: L^-1 is triangular).
+    /// Row r only uses coefficients 0..ends[r] (the rest are 0: L^-1 is triangular); ends do
+    /// not decrease from row to row.
     pub ends: Vec<usize>,
     /// ln of the context Gaussian's normaliser.
     pub context_norm: f64,
@@ -48,84 +60,207 @@ pub(crate) struct Whitening {
     pub expert_norm: f64,
 }
 
-/// Sums of an 8-lane accumulator in a fixed order.
+/// LANES samples in the registers of the instruction set pulp picked: one vector with AVX-512,
+/// two with AVX2, eight scalars without SIMD (only the first `LANES / S::F64_LANES` parts are
+/// used). Lane l holds sample l's sum on every instruction set, so all give the same bits.
+#[derive(Clone, Copy)]
+struct Wide<S: pulp::Simd>([S::f64s; LANES]);
+
+impl<S: pulp::Simd> Wide<S> {
+    const PARTS: usize = LANES / S::F64_LANES;
+
+    #[inline(always)]
+    fn splat(simd: S, x: f64) -> Self {
+        Wide([simd.splat_f64s(x); LANES])
+    }
+
+    #[inline(always)]
+    fn load(simd: S, x: &Lanes) -> Self {
+        let (parts, _) = S::as_simd_f64s(x);
+        let mut out = Self::splat(simd, 0.0);
+        out.0[..Self::PARTS].copy_from_slice(&parts[..Self::PARTS]);
+        out
+    }
+
+    /// self * b + c, fused.
+    #[inline(always)]
+    fn mul_add(self, simd: S, b: Self, c: Self) -> Self {
+        let mut out = c;
+        for h in 0..Self::PARTS {
+            out.0[h] = simd.mul_add_f64s(self.0[h], b.0[h], c.0[h]);
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn mul(self, simd: S, b: Self) -> Self {
+        let mut out = b;
+        for h in 0..Self::PARTS {
+            out.0[h] = simd.mul_f64s(self.0[h], b.0[h]);
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn store(self, out: &mut Lanes) {
+        let (parts, _) = S::as_mut_simd_f64s(out);
+        parts[..Self::PARTS].copy_from_slice(&self.0[..Self::PARTS]);
+    }
+}
+
+/// The lanes' sum in a fixed order.
 #[inline(always)]
-fn lane_sum(a: &[f64; LANES]) -> f64 {
+fn lane_sum(a: &Lanes) -> f64 {
     ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
 }
 
+#[inline(always)]
+fn lanes(row: &[f64; CHUNK], at: usize) -> &Lanes {
+    row[at..at + LANES].try_into().unwrap_or(&[0.0; LANES])
+}
+
+#[inline(always)]
+fn lanes_mut(row: &mut [f64], at: usize) -> &mut Lanes {
+    (&mut row[at..at + LANES]).try_into().expect("LANES values")
+}
+
+/// A [`Whitening`] cut into tiles of TILE rows for [`quad_forms`]: per tile the coefficients
+/// feature after feature, TILE at a time (rows past the map's end 0).
+struct Tiles {
+    /// (first index in `coef`, features the tile runs over, rows in the tile).
+    tiles: Vec<(usize, usize, usize)>,
+    coef: Vec<[f64; TILE]>,
+}
+
+impl Tiles {
+    fn new(wh: &Whitening) -> Self {
+        let rows = wh.ends.len();
+        let f = wh.rows.len() / rows.max(1);
+        let (mut tiles, mut coef) = (Vec::new(), Vec::new());
+        for r0 in (0..rows).step_by(TILE) {
+            let height = TILE.min(rows - r0);
+            // Ends do not decrease, so the last row's end covers the tile.
+            let end = wh.ends[r0 + height - 1];
+            tiles.push((coef.len(), end, height));
+            coef.extend((0..end).map(|j| {
+                core::array::from_fn(|t| if t < height { wh.rows[(r0 + t) * f + j] } else { 0.0 })
+            }));
+        }
+        Tiles { tiles, coef }
+    }
+}
+
 /// Squared norms of the whitened context (`qc`) and expert (`qe`) residuals of one chunk.
+///
+/// Register tile: TILE rows of the map times VECTORS x LANES samples. Every (row, sample) sum
+/// runs over the features in order from 0, and a row's coefficients past its end are 0, so a
+/// tile that runs to its last row's end adds exact zeros to the shorter rows.
 #[inline(always)]
-fn quad_forms(z: &[[f64; CHUNK]], c: usize, wh: &Whitening, qc: &mut [f64], qe: &mut [f64]) {
-    let f = z.len();
+fn quad_forms<S: pulp::Simd>(
+    simd: S,
+    z: &[[f64; CHUNK]],
+    c: usize,
+    wh: &Tiles,
+    qc: &mut [f64],
+    qe: &mut [f64],
+) {
+    let zero = Wide::splat(simd, 0.0);
+    const GROUP: usize = VECTORS * LANES;
     for g in (0..CHUNK).step_by(GROUP) {
-        let mut acc_c = [0.0f64; GROUP];
-        let mut acc_e = [0.0f64; GROUP];
-        for (r, &end) in wh.ends.iter().enumerate() {
-            let mut s = [0.0f64; GROUP];
-            for (zj, &m) in z.iter().zip(&wh.rows[r * f..r * f + end]) {
-                let zj: &[f64; GROUP] = zj[g..g + GROUP].try_into().unwrap_or(&[0.0; GROUP]);
-                for l in 0..GROUP {
-                    s[l] = m.mul_add(zj[l], s[l]);
+        let mut acc_c = [zero; VECTORS];
+        let mut acc_e = [zero; VECTORS];
+        let mut r0 = 0;
+        for &(at, end, height) in &wh.tiles {
+            let mut s = [[zero; VECTORS]; TILE];
+            for (zj, m) in z[..end].iter().zip(&wh.coef[at..at + end]) {
+                let zv: [Wide<S>; VECTORS] =
+                    core::array::from_fn(|v| Wide::load(simd, lanes(zj, g + v * LANES)));
+                for (st, &mt) in s.iter_mut().zip(m) {
+                    let mt = Wide::splat(simd, mt);
+                    for v in 0..VECTORS {
+                        st[v] = mt.mul_add(simd, zv[v], st[v]);
+                    }
                 }
             }
-            let acc = if r < c { &mut acc_c } else { &mut acc_e };
-            for l in 0..GROUP {
-                acc[l] = s[l].mul_add(s[l], acc[l]);
+            for (t, st) in s.iter().enumerate().take(height) {
+                let acc = if r0 + t < c { &mut acc_c } else { &mut acc_e };
+                for v in 0..VECTORS {
+                    acc[v] = st[v].mul_add(simd, st[v], acc[v]);
+                }
             }
+            r0 += TILE;
         }
-        qc[g..g + GROUP].copy_from_slice(&acc_c);
-        qe[g..g + GROUP].copy_from_slice(&acc_e);
+        for v in 0..VECTORS {
+            let at = g + v * LANES;
+            acc_c[v].store(lanes_mut(qc, at));
+            acc_e[v].store(lanes_mut(qe, at));
+        }
     }
 }
 
-/// sum_i v_i z_i over a chunk, in LANES fixed partial sums.
+/// Adds sum_i v_ai z_bi over the samples of `z` (whole chunks) and `v` (the same chunks
+/// weighted) to the packed lower triangle `out` (b <= a < f).
+///
+/// Register tile: TILE x TILE moments, each in one vector of LANES partial sums (lane l adds
+/// samples l, l + LANES, ... in order) that runs over all the given samples before its lanes
+/// are added.
 #[inline(always)]
-fn dot(v: &[f64; CHUNK], z: &[f64; CHUNK]) -> f64 {
-    let mut acc = [[0.0f64; LANES]; 2];
-    for i in (0..CHUNK).step_by(2 * LANES) {
-        for h in 0..2 {
-            for l in 0..LANES {
-                acc[h][l] = v[i + h * LANES + l].mul_add(z[i + h * LANES + l], acc[h][l]);
+fn moments<S: pulp::Simd>(
+    simd: S,
+    z: &[[f64; CHUNK]],
+    v: &[[f64; CHUNK]],
+    stride: usize,
+    f: usize,
+    out: &mut [f64],
+) {
+    let chunks = z.len() / stride.max(1);
+    let zero = Wide::splat(simd, 0.0);
+    for a0 in (0..f).step_by(TILE) {
+        for b0 in (0..=a0).step_by(TILE) {
+            let mut acc = [[zero; TILE]; TILE];
+            for ch in 0..chunks {
+                let (zc, vc) = (&z[ch * stride..], &v[ch * stride..]);
+                for i in (0..CHUNK).step_by(LANES) {
+                    let va: [Wide<S>; TILE] =
+                        core::array::from_fn(|x| Wide::load(simd, lanes(&vc[a0 + x], i)));
+                    let zb: [Wide<S>; TILE] =
+                        core::array::from_fn(|y| Wide::load(simd, lanes(&zc[b0 + y], i)));
+                    for x in 0..TILE {
+                        for y in 0..TILE {
+                            acc[x][y] = va[x].mul_add(simd, zb[y], acc[x][y]);
+                        }
+                    }
+                }
+            }
+            for (x, acc_x) in acc.iter().enumerate() {
+                for (y, acc_xy) in acc_x.iter().enumerate() {
+                    let (a, b) = (a0 + x, b0 + y);
+                    if b <= a && a < f {
+                        let mut l = [0.0; LANES];
+                        acc_xy.store(&mut l);
+                        out[packed(a, b)] += lane_sum(&l);
+                    }
+                }
             }
         }
     }
-    lane_sum(&acc[0]) + lane_sum(&acc[1])
 }
 
-/// Adds sum_i w_i z_ai z_bi over one chunk to the packed lower triangle `out` (b <= a).
-#[inline(always)]
-fn moments(z: &[[f64; CHUNK]], w: &[f64; CHUNK], out: &mut [f64]) {
-    let mut v = [0.0f64; CHUNK];
-    let mut at = 0;
-    for (a, za) in z.iter().enumerate() {
-        for i in 0..CHUNK {
-            v[i] = w[i] * za[i];
+/// Which instruction set the kernels run on: the best one pulp finds, or (to test that all
+/// give the same bits) plain scalar code.
+#[derive(Debug, Clone, Copy)]
+enum Isa {
+    Best,
+    #[cfg_attr(not(test), allow(dead_code))]
+    Scalar,
+}
+
+impl Isa {
+    fn run<T: pulp::WithSimd>(self, task: T) -> T::Output {
+        match self {
+            Isa::Best => pulp::Arch::new().dispatch(task),
+            Isa::Scalar => pulp::Simd::vectorize(pulp::Scalar::new(), task),
         }
-        let mut b = 0;
-        // Four moments at a time share the loads of v.
-        while b + 4 <= a + 1 {
-            let (z0, z1, z2, z3) = (&z[b], &z[b + 1], &z[b + 2], &z[b + 3]);
-            let mut acc = [[0.0f64; LANES]; 4];
-            for i in (0..CHUNK).step_by(LANES) {
-                for l in 0..LANES {
-                    let vi = v[i + l];
-                    acc[0][l] = vi.mul_add(z0[i + l], acc[0][l]);
-                    acc[1][l] = vi.mul_add(z1[i + l], acc[1][l]);
-                    acc[2][l] = vi.mul_add(z2[i + l], acc[2][l]);
-                    acc[3][l] = vi.mul_add(z3[i + l], acc[3][l]);
-                }
-            }
-            for (t, acc_t) in acc.iter().enumerate() {
-                out[at + b + t] += lane_sum(acc_t);
-            }
-            b += 4;
-        }
-        while b <= a {
-            out[at + b] += dot(&v, &z[b]);
-            b += 1;
-        }
-        at += a + 1;
     }
 }
 
@@ -139,7 +274,7 @@ pub(crate) fn packed(a: usize, b: usize) -> usize {
 /// (the kernels are `inline(always)`, so they inherit its target features).
 struct DensityTask<'a> {
     batch: &'a Batch,
-    comps: &'a [Whitening],
+    comps: &'a [Tiles],
     blk: usize,
     out: &'a mut [f64],
 }
@@ -148,7 +283,7 @@ impl pulp::WithSimd for DensityTask<'_> {
     type Output = ();
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
         let DensityTask { batch, comps, blk, out } = self;
         let (c, span) = (batch.c, BLOCK * CHUNK);
         for ch in blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks) {
@@ -156,7 +291,7 @@ impl pulp::WithSimd for DensityTask<'_> {
             let at = (ch - blk * BLOCK) * CHUNK;
             for (o, wh) in comps.iter().enumerate() {
                 let (qc, qe) = out[o * 2 * span..(o + 1) * 2 * span].split_at_mut(span);
-                quad_forms(z, c, wh, &mut qc[at..at + CHUNK], &mut qe[at..at + CHUNK]);
+                quad_forms(simd, z, c, wh, &mut qc[at..at + CHUNK], &mut qe[at..at + CHUNK]);
             }
         }
     }
@@ -174,19 +309,27 @@ impl pulp::WithSimd for MomentTask<'_> {
     type Output = ();
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
         let MomentTask { batch, weights, blk, out } = self;
-        let f = batch.features();
+        let (f, stride) = (batch.features(), batch.stride);
         let size = f * (f + 1) / 2;
-        let mut w = [0.0f64; CHUNK];
-        for ch in blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks) {
-            let z = batch.chunk(ch);
-            let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(batch.n));
-            for (o, wo) in weights.iter().enumerate() {
+        let chunks = blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks);
+        let z = &batch.values[chunks.start * stride..chunks.end * stride];
+        // The weighted features w_i z_ai, one component at a time.
+        let mut v = vec![[0.0f64; CHUNK]; z.len()];
+        for (o, wo) in weights.iter().enumerate() {
+            for (k, ch) in chunks.clone().enumerate() {
+                let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(batch.n));
+                let mut w = [0.0f64; CHUNK];
                 w[..hi - lo].copy_from_slice(&wo[lo..hi]);
-                w[hi - lo..].fill(0.0);
-                moments(z, &w, &mut out[o * size..(o + 1) * size]);
+                for (va, za) in v[k * stride..(k + 1) * stride].iter_mut().zip(batch.chunk(ch)) {
+                    for i in (0..CHUNK).step_by(LANES) {
+                        let wi = Wide::load(simd, lanes(&w, i));
+                        wi.mul(simd, Wide::load(simd, lanes(za, i))).store(lanes_mut(va, i));
+                    }
+                }
             }
+            moments(simd, z, &v, stride, f, &mut out[o * size..(o + 1) * size]);
         }
     }
 }
@@ -199,11 +342,11 @@ impl Batch {
             (0..m.ncols()).map(|j| m.col(j).iter().sum::<f64>() / n.max(1) as f64).collect()
         };
         let (context_centre, sample_centre) = (mean(contexts), mean(samples));
-        let f = c + 1 + w;
+        let stride = (c + 1 + w).next_multiple_of(TILE);
         let chunks = n.div_ceil(CHUNK);
-        let mut values = vec![[0.0; CHUNK]; chunks * f];
+        let mut values = vec![[0.0; CHUNK]; chunks * stride];
         for i in 0..n {
-            let (row, at) = ((i / CHUNK) * f, i % CHUNK);
+            let (row, at) = ((i / CHUNK) * stride, i % CHUNK);
             for j in 0..c {
                 values[row + j][at] = contexts[(i, j)] - context_centre[j];
             }
@@ -212,7 +355,7 @@ impl Batch {
                 values[row + c + 1 + j][at] = samples[(i, j)] - sample_centre[j];
             }
         }
-        Batch { n, c, w, chunks, values, context_centre, sample_centre }
+        Batch { n, c, w, stride, chunks, values, context_centre, sample_centre }
     }
 
     /// Features per sample: C + 1 + W.
@@ -223,8 +366,7 @@ impl Batch {
 
     #[inline(always)]
     fn chunk(&self, k: usize) -> &[[f64; CHUNK]] {
-        let f = self.features();
-        &self.values[k * f..(k + 1) * f]
+        &self.values[k * self.stride..(k + 1) * self.stride]
     }
 
     fn blocks(&self) -> usize {
@@ -233,24 +375,34 @@ impl Batch {
 
     /// (expert, context) log-densities of every sample under every component.
     pub fn log_densities(&self, comps: &[Whitening]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        self.log_densities_on(Isa::Best, comps)
+    }
+
+    fn log_densities_on(&self, isa: Isa, comps: &[Whitening]) -> Vec<(Vec<f64>, Vec<f64>)> {
         let k = comps.len();
         let span = BLOCK * CHUNK;
         // Per block: component after component, the squared norms (context, then expert).
         let mut buf = vec![0.0; self.blocks() * k * 2 * span];
+        let tiles: Vec<Tiles> = comps.iter().map(Tiles::new).collect();
         if k > 0 {
             buf.par_chunks_mut(k * 2 * span).enumerate().for_each(|(blk, out)| {
-                pulp::Arch::new().dispatch(DensityTask { batch: self, comps, blk, out });
+                isa.run(DensityTask { batch: self, comps: &tiles, blk, out });
             });
         }
         comps
             .iter()
             .enumerate()
             .map(|(o, wh)| {
-                let (mut e, mut cx) = (Vec::with_capacity(self.n), Vec::with_capacity(self.n));
-                for i in 0..self.n {
-                    let base = (i / span) * k * 2 * span + o * 2 * span + i % span;
-                    cx.push(wh.context_norm - 0.5 * buf[base]);
-                    e.push(wh.expert_norm - 0.5 * buf[base + span]);
+                let (mut e, mut cx) = (vec![0.0; self.n], vec![0.0; self.n]);
+                let parts = e.chunks_mut(span).zip(cx.chunks_mut(span));
+                for ((e, cx), blk) in parts.zip(buf.chunks(k * 2 * span)) {
+                    let (qc, qe) = blk[o * 2 * span..(o + 1) * 2 * span].split_at(span);
+                    for (x, q) in cx.iter_mut().zip(qc) {
+                        *x = wh.context_norm - 0.5 * q;
+                    }
+                    for (x, q) in e.iter_mut().zip(qe) {
+                        *x = wh.expert_norm - 0.5 * q;
+                    }
                 }
                 (e, cx)
             })
@@ -260,13 +412,17 @@ impl Batch {
     /// For every weight vector (N weights), sum_i w_i z_i z_i^T over the feature vectors z_i,
     /// as a packed lower triangle of F x F.
     pub fn moments(&self, weights: &[&[f64]]) -> Vec<Vec<f64>> {
+        self.moments_on(Isa::Best, weights)
+    }
+
+    fn moments_on(&self, isa: Isa, weights: &[&[f64]]) -> Vec<Vec<f64>> {
         let (k, f) = (weights.len(), self.features());
         let size = f * (f + 1) / 2;
         let partials: Vec<Vec<f64>> = (0..self.blocks())
             .into_par_iter()
             .map(|blk| {
                 let mut out = vec![0.0; k * size];
-                pulp::Arch::new().dispatch(MomentTask { batch: self, weights, blk, out: &mut out });
+                isa.run(MomentTask { batch: self, weights, blk, out: &mut out });
                 out
             })
             .collect();
@@ -323,13 +479,48 @@ mod tests {
     }
 
     #[test]
+    fn scalar_code_gives_the_same_bits() {
+        let (n, c, w) = (700, 3, 9);
+        let (ctx, smp) = data(n, c, w);
+        let b = Batch::new(ctx.as_ref(), smp.as_ref());
+        let f = b.features();
+        let wts: Vec<f64> = (0..n).map(|i| 0.1 + ((i * 13) % 7) as f64 / 3.0).collect();
+        let bits = |m: &[Vec<f64>]| -> Vec<Vec<u64>> {
+            m.iter().map(|v| v.iter().map(|x| x.to_bits()).collect()).collect()
+        };
+        assert_eq!(
+            bits(&b.moments_on(Isa::Best, &[&wts])),
+            bits(&b.moments_on(Isa::Scalar, &[&wts]))
+        );
+        let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { r + 2 }).collect();
+        let rows: Vec<f64> = (0..(c + w) * f)
+            .map(|k| if k % f < ends[k / f] { ((k * 5) % 9) as f64 * 0.07 - 0.3 } else { 0.0 })
+            .collect();
+        let wh = || Whitening {
+            rows: rows.clone(),
+            ends: ends.clone(),
+            context_norm: 0.5,
+            expert_norm: -1.0,
+        };
+        let (best, scalar) =
+            (b.log_densities_on(Isa::Best, &[wh()]), b.log_densities_on(Isa::Scalar, &[wh()]));
+        let (be, bc) = (&best[0].0, &best[0].1);
+        let (se, sc) = (&scalar[0].0, &scalar[0].1);
+        assert_eq!(bits(&[be.clone(), bc.clone()]), bits(&[se.clone(), sc.clone()]));
+    }
+
+    #[test]
     fn quadratic_forms_match_a_direct_product() {
         let (n, c, w) = (260, 2, 4);
         let (ctx, smp) = data(n, c, w);
         let b = Batch::new(ctx.as_ref(), smp.as_ref());
         let f = b.features();
-        let rows: Vec<f64> = (0..(c + w) * f).map(|k| ((k * 7) % 5) as f64 * 0.1 - 0.2).collect();
-        let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { f }).collect();
+        // Ends as a whitening map has them (context rows c + 1, expert rows growing by one),
+        // coefficients past a row's end 0.
+        let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { r + 2 }).collect();
+        let rows: Vec<f64> = (0..(c + w) * f)
+            .map(|k| if k % f < ends[k / f] { ((k * 7) % 5) as f64 * 0.1 - 0.2 } else { 0.0 })
+            .collect();
         let wh = Whitening {
             rows: rows.clone(),
             ends: ends.clone(),

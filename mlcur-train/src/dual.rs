@@ -7,9 +7,10 @@
 //! the entropy of the constraint; g''(alpha) = Var_nu(r) / alpha^3 >= 0. It is minimised over
 //! theta = ln alpha with argmin's L-BFGS (More-Thuente line search) inside [1e-6, 1e8], the
 //! reference's bounds (argmin has no L-BFGS-B: a step that leaves them ends the run), to a
-//! gradient of 1e-6, then polished by safeguarded Newton steps on g'(alpha) = 0 with a bracket
-//! at the bounds, so the constraint holds to 1e-10 whenever the optimum is inside them (Newton
-//! converges quadratically there, which is cheaper than driving L-BFGS to 1e-10).
+//! gradient of 1e-3, then polished by safeguarded Newton steps on g'(alpha) = 0 inside a
+//! bracket, so the constraint holds to 1e-10 whenever the optimum is inside the bounds (Newton
+//! converges quadratically there, which is cheaper than driving L-BFGS further: about 4.6
+//! evaluations per solve in all, from the previous iteration's alpha).
 
 use std::cell::RefCell;
 
@@ -162,7 +163,7 @@ pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> Alp
     let problem = Dual { r, log_resp, h_min, cache: RefCell::new(None) };
     let theta0 = alpha0.clamp(ALPHA_MIN, ALPHA_MAX).ln();
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 5)
-        .with_tolerance_grad(1e-6)
+        .with_tolerance_grad(1e-3)
         .and_then(|s| s.with_tolerance_cost(1e-9));
     let result = solver.ok().and_then(|s| {
         Executor::new(problem, s)
@@ -200,28 +201,30 @@ fn polish(
     if v.slope.abs() <= TOL {
         return AlphaSolution { alpha: a, entropy: v.entropy, at_bound: false };
     }
-    // Bracket the root of the increasing g'; a bound that does not bracket is the answer.
+    // Newton inside a bracket of the root of the increasing g'. A bound joins the bracket only
+    // once it is evaluated, which happens when a step would reach it: if it does not bracket,
+    // the constraint cannot be met inside the bounds and the bound is the answer.
     let (mut lo, mut hi) = (ALPHA_MIN, ALPHA_MAX);
+    let (mut lo_known, mut hi_known) = (false, false);
     if v.slope < 0.0 {
-        lo = a;
-        let hv = if a == ALPHA_MAX { v } else { eval(ALPHA_MAX) };
-        if hv.slope <= 0.0 {
-            return AlphaSolution { alpha: ALPHA_MAX, entropy: hv.entropy, at_bound: true };
-        }
+        (lo, lo_known) = (a, true);
     } else {
-        hi = a;
-        let lv = if a == ALPHA_MIN { v } else { eval(ALPHA_MIN) };
-        if lv.slope >= 0.0 {
-            return AlphaSolution { alpha: ALPHA_MIN, entropy: lv.entropy, at_bound: true };
-        }
+        (hi, hi_known) = (a, true);
     }
     for _ in 0..200 {
         let newton = a - v.slope / v.curvature;
-        a = if newton.is_finite() && newton > lo && newton < hi {
-            newton
-        } else {
-            (lo * hi).sqrt()
-        };
+        let inside = newton.is_finite() && newton > lo && newton < hi;
+        let bracketed = lo_known && hi_known;
+        if !inside && !bracketed {
+            let (bound, slope_ok): (f64, fn(f64) -> bool) =
+                if lo_known { (ALPHA_MAX, |s| s > 0.0) } else { (ALPHA_MIN, |s| s < 0.0) };
+            let bv = if a == bound { v } else { eval(bound) };
+            if !slope_ok(bv.slope) {
+                return AlphaSolution { alpha: bound, entropy: bv.entropy, at_bound: true };
+            }
+            (lo_known, hi_known) = (true, true);
+        }
+        a = if inside { newton } else { (lo * hi).sqrt() };
         v = eval(a);
         if v.slope.abs() <= TOL {
             break;

@@ -108,7 +108,17 @@ pub fn fit(data: &SampleSet, params: &EmValidParams) -> Result<EmFit, TrainError
 pub fn fit_observed(
     data: &SampleSet,
     params: &EmValidParams,
-    observe: &mut dyn FnMut(usize, &Iteration),
+    observe: &mut (dyn FnMut(usize, &Iteration) + Send),
+) -> Result<EmFit, TrainError> {
+    // On a worker thread of rayon's pool, the parallel loops of every iteration start without
+    // waking the pool from outside (which costs more than a small fit's loops).
+    rayon::scope(|_| fit_on_worker(data, params, observe))
+}
+
+fn fit_on_worker(
+    data: &SampleSet,
+    params: &EmValidParams,
+    observe: &mut (dyn FnMut(usize, &Iteration) + Send),
 ) -> Result<EmFit, TrainError> {
     let p = params.get();
     let k = p.common.n_components;

@@ -1,9 +1,9 @@
 //! Initial curricula: random (as the reference implementation) or k-means++ clusters of the
 //! standardised [c, w], turned into per-component data weights.
 
-use faer::Mat;
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
@@ -78,34 +78,38 @@ pub(crate) fn weights_from_labels(labels: &[usize], k: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Standardised features [c, w] (zero mean, unit variance per column; constant columns stay 0).
-fn features(data: &SampleSet) -> Mat<f64> {
+/// Standardised features [c, w] (zero mean, unit variance per column; constant columns stay
+/// 0), row-major: sample i is `f[i * m..(i + 1) * m]` with m = C + W.
+fn features(data: &SampleSet) -> (Vec<f64>, usize) {
     let (n, c, w) = (data.len(), data.context_dim(), data.sample_dim());
-    let col =
-        |i: usize, j: usize| if j < c { data.contexts[(i, j)] } else { data.samples[(i, j - c)] };
-    let mut f = Mat::from_fn(n, c + w, col);
-    for j in 0..c + w {
-        let mean = (0..n).map(|i| f[(i, j)]).sum::<f64>() / n as f64;
-        let var = (0..n).map(|i| (f[(i, j)] - mean).powi(2)).sum::<f64>() / n as f64;
+    let m = c + w;
+    let mut f = vec![0.0; n * m];
+    for j in 0..m {
+        let col: Vec<f64> = (0..n)
+            .map(|i| if j < c { data.contexts[(i, j)] } else { data.samples[(i, j - c)] })
+            .collect();
+        let mean = col.iter().sum::<f64>() / n as f64;
+        let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
         let scale = if var > 0.0 { 1.0 / var.sqrt() } else { 0.0 };
-        for i in 0..n {
-            f[(i, j)] = (f[(i, j)] - mean) * scale;
+        for (i, x) in col.iter().enumerate() {
+            f[i * m + j] = (x - mean) * scale;
         }
     }
-    f
+    (f, m)
 }
 
-fn dist2(f: &Mat<f64>, i: usize, centre: &[f64]) -> f64 {
-    centre.iter().enumerate().map(|(j, c)| (f[(i, j)] - c).powi(2)).sum()
+fn dist2(x: &[f64], centre: &[f64]) -> f64 {
+    x.iter().zip(centre).map(|(x, c)| (x - c).powi(2)).sum()
 }
 
 /// k-means++ seeding followed by Lloyd iterations; returns a cluster label per sample.
 pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
-    let f = features(data);
-    let (n, m) = f.shape();
-    let row = |i: usize| -> Vec<f64> { (0..m).map(|j| f[(i, j)]).collect() };
-    let mut centres = vec![row(rng.random_range(0..n))];
-    let mut d2: Vec<f64> = (0..n).map(|i| dist2(&f, i, &centres[0])).collect();
+    let (f, m) = features(data);
+    let n = data.len();
+    let row = |i: usize| &f[i * m..(i + 1) * m];
+    let mut centres = vec![row(rng.random_range(0..n)).to_vec()];
+    let mut d2: Vec<f64> = f.chunks_exact(m.max(1)).map(|x| dist2(x, &centres[0])).collect();
+    d2.resize(n, 0.0); // m = 0: every distance is 0
     while centres.len() < k {
         let total: f64 = d2.iter().sum();
         let next = if total > 0.0 {
@@ -123,31 +127,45 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
             // Every sample coincides with a centre (duplicated data): any sample will do.
             rng.random_range(0..n)
         };
-        centres.push(row(next));
-        let c = centres.last().cloned().unwrap_or_default();
-        for (i, d) in d2.iter_mut().enumerate() {
-            *d = d.min(dist2(&f, i, &c));
-        }
+        centres.push(row(next).to_vec());
+        let c = &centres[centres.len() - 1];
+        d2.par_iter_mut()
+            .with_min_len(1024)
+            .enumerate()
+            .for_each(|(i, d)| *d = d.min(dist2(row(i), c)));
     }
     let mut labels = vec![0usize; n];
     // A few Lloyd rounds suffice: the clusters only seed the curricula, which ML-Cur then reshapes.
     for _ in 0..10 {
-        let mut changed = false;
-        for (i, label) in labels.iter_mut().enumerate() {
-            let best = (0..k)
-                .map(|o| (o, dist2(&f, i, &centres[o])))
-                .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
-                .0;
-            changed |= *label != best;
-            *label = best;
+        let changed = labels
+            .par_iter_mut()
+            .with_min_len(1024)
+            .enumerate()
+            .map(|(i, label)| {
+                let best = (0..k)
+                    .map(|o| (o, dist2(row(i), &centres[o])))
+                    .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+                    .0;
+                let changed = *label != best;
+                *label = best;
+                changed
+            })
+            .reduce(|| false, |a, b| a | b);
+        // Centres: member sums in sample order, as one pass over the samples.
+        let mut sums = vec![0.0; k * m];
+        let mut counts = vec![0usize; k];
+        for (i, &l) in labels.iter().enumerate() {
+            counts[l] += 1;
+            for (s, x) in sums[l * m..(l + 1) * m].iter_mut().zip(row(i)) {
+                *s += x;
+            }
         }
         for (o, centre) in centres.iter_mut().enumerate() {
-            let members: Vec<usize> = (0..n).filter(|&i| labels[i] == o).collect();
-            if members.is_empty() {
+            if counts[o] == 0 {
                 continue; // keep the old centre; the 0.05 weights still give it data
             }
-            for (j, c) in centre.iter_mut().enumerate() {
-                *c = members.iter().map(|&i| f[(i, j)]).sum::<f64>() / members.len() as f64;
+            for (c, s) in centre.iter_mut().zip(&sums[o * m..(o + 1) * m]) {
+                *c = s / counts[o] as f64;
             }
         }
         if !changed {

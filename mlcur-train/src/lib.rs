@@ -24,6 +24,7 @@ pub mod em;
 mod error;
 mod export;
 mod fastexp;
+mod fastln;
 mod init;
 pub mod knn;
 mod linalg;

@@ -12,6 +12,7 @@ use crate::dual;
 use crate::error::TrainError;
 use crate::export::to_model;
 use crate::fastexp::{exp_in_place, log_sum_exp};
+use crate::fastln::ln_in_place;
 use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
 use crate::params::{Alpha, MlCurValidParams, Overcommit};
@@ -50,7 +51,17 @@ pub fn fit(data: &SampleSet, params: &MlCurValidParams) -> Result<MlCurFit, Trai
 pub fn fit_observed(
     data: &SampleSet,
     params: &MlCurValidParams,
-    observe: &mut dyn FnMut(usize, &Iteration),
+    observe: &mut (dyn FnMut(usize, &Iteration) + Send),
+) -> Result<MlCurFit, TrainError> {
+    // On a worker thread of rayon's pool, the parallel loops of every iteration start without
+    // waking the pool from outside (which costs more than a small fit's loops).
+    rayon::scope(|_| fit_on_worker(data, params, observe))
+}
+
+fn fit_on_worker(
+    data: &SampleSet,
+    params: &MlCurValidParams,
+    observe: &mut (dyn FnMut(usize, &Iteration) + Send),
 ) -> Result<MlCurFit, TrainError> {
     let p = params.get();
     let k = p.common.n_components;
@@ -169,7 +180,7 @@ fn run(
         let t0 = std::time::Instant::now();
         let terms = p.log_densities(&components);
         let r: Vec<Vec<f64>> = terms
-            .iter()
+            .par_iter()
             .map(|(e, c)| {
                 (0..n)
                     .map(|i| {
@@ -184,9 +195,17 @@ fn run(
         let log_resp: Vec<Vec<f64>> = if ablation.no_responsibilities {
             vec![vec![0.0; n]; k]
         } else {
-            let log_total: Vec<f64> =
-                (0..n).map(|i| (0..k).map(|o| nu[o][i]).sum::<f64>().ln()).collect();
-            (0..k).map(|o| (0..n).map(|i| log_nu[o][i] - log_total[i]).collect()).collect()
+            let mut log_total = nu[0].clone();
+            for row in &nu[1..] {
+                for (t, v) in log_total.iter_mut().zip(row) {
+                    *t += v;
+                }
+            }
+            ln_in_place(&mut log_total);
+            log_nu
+                .par_iter()
+                .map(|row| row.iter().zip(&log_total).map(|(l, t)| l - t).collect())
+                .collect()
         };
         let t1 = std::time::Instant::now();
         times.densities += t1 - t0;
@@ -211,26 +230,33 @@ fn run(
         };
         let t2 = std::time::Instant::now();
         times.alpha += t2 - t1;
-        // Weight step.
-        if !ablation.no_data_weights {
-            for o in 0..k {
-                for i in 0..n {
-                    log_nu[o][i] = r[o][i] * scale[o] + log_resp[o][i];
+        // Weight step, then the objective (the Lagrangian at the new weights) and the constraint
+        // entropies, component by component in parallel (each sum in sample order).
+        let parts: Vec<(f64, f64)> = log_nu
+            .par_iter_mut()
+            .zip(nu.par_iter_mut())
+            .enumerate()
+            .map(|(o, (log_nu, nu))| {
+                let (r, log_resp) = (&r[o], &log_resp[o]);
+                if !ablation.no_data_weights {
+                    for i in 0..n {
+                        log_nu[i] = r[i] * scale[o] + log_resp[i];
+                    }
+                    normalise(log_nu);
+                    nu.copy_from_slice(log_nu);
+                    exp_in_place(nu);
                 }
-                normalise(&mut log_nu[o]);
-                nu[o].copy_from_slice(&log_nu[o]);
-                exp_in_place(&mut nu[o]);
-            }
-        }
-        // Objective: the Lagrangian at the new weights, and the constraint entropies.
+                let (mut lik, mut ent) = (0.0, 0.0);
+                for i in 0..n {
+                    lik += nu[i] * r[i];
+                    ent -= nu[i] * (log_nu[i] - log_resp[i]);
+                }
+                (lik, ent)
+            })
+            .collect();
         let mut objective = 0.0;
         let mut effective = Vec::with_capacity(k);
-        for o in 0..k {
-            let (mut lik, mut ent) = (0.0, 0.0);
-            for i in 0..n {
-                lik += nu[o][i] * r[o][i];
-                ent -= nu[o][i] * (log_nu[o][i] - log_resp[o][i]);
-            }
+        for (o, (lik, ent)) in parts.iter().enumerate() {
             objective += (lik + alpha[o] * ent) / k as f64;
             effective.push(ent.exp());
         }
@@ -267,31 +293,45 @@ fn run(
 
 /// Mean over samples of ln p(w_i | c_i) = ln sum_o p(o) p(c_i|o) p(w_i|c_i,o) - ln p(c_i) (the
 /// uniform prior cancels): two log-sum-exps over the components per sample, each shifted by its
-/// maximum, run across samples so the exponentials vectorise.
+/// maximum, run across samples so the exponentials vectorise; ranges of samples in parallel,
+/// their partial sums added in order.
 fn conditional_log_likelihood(terms: &[(Vec<f64>, Vec<f64>)]) -> f64 {
+    const RANGE: usize = 2048;
     let n = terms.first().map_or(0, |t| t.0.len());
-    let (mut mj, mut mm) = (vec![f64::NEG_INFINITY; n], vec![f64::NEG_INFINITY; n]);
-    for (e, c) in terms {
-        for i in 0..n {
-            mj[i] = mj[i].max(c[i] + e[i]);
-            mm[i] = mm[i].max(c[i]);
+    let partial = |lo: usize| -> f64 {
+        let hi = (lo + RANGE).min(n);
+        let m = hi - lo;
+        let (mut mj, mut mm) = (vec![f64::NEG_INFINITY; m], vec![f64::NEG_INFINITY; m]);
+        for (e, c) in terms {
+            let (e, c) = (&e[lo..hi], &c[lo..hi]);
+            for i in 0..m {
+                mj[i] = mj[i].max(c[i] + e[i]);
+                mm[i] = mm[i].max(c[i]);
+            }
         }
-    }
-    let (mut sj, mut sm, mut buf) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    for (e, c) in terms {
-        for i in 0..n {
-            buf[i] = c[i] + e[i] - mj[i];
+        let (mut sj, mut sm, mut buf) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        for (e, c) in terms {
+            let (e, c) = (&e[lo..hi], &c[lo..hi]);
+            for i in 0..m {
+                buf[i] = c[i] + e[i] - mj[i];
+            }
+            exp_in_place(&mut buf);
+            for i in 0..m {
+                sj[i] += buf[i];
+                buf[i] = c[i] - mm[i];
+            }
+            exp_in_place(&mut buf);
+            for i in 0..m {
+                sm[i] += buf[i];
+            }
         }
-        exp_in_place(&mut buf);
-        for i in 0..n {
-            sj[i] += buf[i];
-            buf[i] = c[i] - mm[i];
+        for i in 0..m {
+            buf[i] = sj[i] / sm[i];
         }
-        exp_in_place(&mut buf);
-        for i in 0..n {
-            sm[i] += buf[i];
-        }
-    }
-    let total: f64 = (0..n).map(|i| mj[i] - mm[i] + (sj[i] / sm[i]).ln()).sum();
-    total / n.max(1) as f64
+        ln_in_place(&mut buf);
+        (0..m).map(|i| mj[i] - mm[i] + buf[i]).sum()
+    };
+    let partials: Vec<f64> =
+        (0..n).step_by(RANGE).collect::<Vec<_>>().into_par_iter().map(partial).collect();
+    partials.iter().sum::<f64>() / n.max(1) as f64
 }
