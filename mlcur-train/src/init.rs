@@ -78,38 +78,73 @@ pub(crate) fn weights_from_labels(labels: &[usize], k: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Standardised features [c, w] (zero mean, unit variance per column; constant columns stay
-/// 0), row-major: sample i is `f[i * m..(i + 1) * m]` with m = C + W.
-fn features(data: &SampleSet) -> (Vec<f64>, usize) {
-    let (n, c, w) = (data.len(), data.context_dim(), data.sample_dim());
-    let m = c + w;
-    let mut f = vec![0.0; n * m];
-    for j in 0..m {
-        let col: Vec<f64> = (0..n)
-            .map(|i| if j < c { data.contexts[(i, j)] } else { data.samples[(i, j - c)] })
-            .collect();
-        let mean = col.iter().sum::<f64>() / n as f64;
-        let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-        let scale = if var > 0.0 { 1.0 / var.sqrt() } else { 0.0 };
-        for (i, x) in col.iter().enumerate() {
-            f[i * m + j] = (x - mean) * scale;
-        }
-    }
-    (f, m)
+/// Samples per lane group of the k-means distances.
+const LANES: usize = 8;
+
+/// Standardised features [c, w] (zero mean, unit variance per column; constant columns stay 0)
+/// of n samples, m = C + W each, in groups of LANES samples, feature-major inside a group (0 past
+/// n), so one distance runs for LANES samples at once, each lane summing over the features in
+/// order (the same sum a sample-by-sample loop does).
+struct Features {
+    n: usize,
+    m: usize,
+    groups: Vec<[f64; LANES]>,
 }
 
-fn dist2(x: &[f64], centre: &[f64]) -> f64 {
-    x.iter().zip(centre).map(|(x, c)| (x - c).powi(2)).sum()
+impl Features {
+    fn new(data: &SampleSet) -> Self {
+        let (n, c, w) = (data.len(), data.context_dim(), data.sample_dim());
+        let m = c + w;
+        let mut groups = vec![[0.0; LANES]; n.div_ceil(LANES) * m];
+        for j in 0..m {
+            let col: Vec<f64> = (0..n)
+                .map(|i| if j < c { data.contexts[(i, j)] } else { data.samples[(i, j - c)] })
+                .collect();
+            let mean = col.iter().sum::<f64>() / n as f64;
+            let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+            let scale = if var > 0.0 { 1.0 / var.sqrt() } else { 0.0 };
+            for (i, x) in col.iter().enumerate() {
+                groups[(i / LANES) * m + j][i % LANES] = (x - mean) * scale;
+            }
+        }
+        Features { n, m, groups }
+    }
+
+    fn sample(&self, i: usize) -> Vec<f64> {
+        (0..self.m).map(|j| self.groups[(i / LANES) * self.m + j][i % LANES]).collect()
+    }
+
+    /// Squared distances of group g's samples to `centre`.
+    #[inline(always)]
+    fn dist2(&self, g: usize, centre: &[f64]) -> [f64; LANES] {
+        let mut acc = [0.0; LANES];
+        for (x, c) in self.groups[g * self.m..(g + 1) * self.m].iter().zip(centre) {
+            for l in 0..LANES {
+                let d = x[l] - c;
+                acc[l] += d * d;
+            }
+        }
+        acc
+    }
+}
+
+/// Groups of LANES samples per parallel task: enough work that a task outweighs its start.
+fn min_groups(k: usize, m: usize) -> usize {
+    (16_384 / (k * m).max(1)).max(1)
 }
 
 /// k-means++ seeding followed by Lloyd iterations; returns a cluster label per sample.
 pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
-    let (f, m) = features(data);
-    let n = data.len();
-    let row = |i: usize| &f[i * m..(i + 1) * m];
-    let mut centres = vec![row(rng.random_range(0..n)).to_vec()];
-    let mut d2: Vec<f64> = f.chunks_exact(m.max(1)).map(|x| dist2(x, &centres[0])).collect();
-    d2.resize(n, 0.0); // m = 0: every distance is 0
+    let f = Features::new(data);
+    let (n, m) = (f.n, f.m);
+    let groups = n.div_ceil(LANES);
+    let mut centres = vec![f.sample(rng.random_range(0..n))];
+    let mut d2 = vec![0.0; groups * LANES];
+    d2.par_chunks_mut(LANES)
+        .with_min_len(min_groups(1, m))
+        .enumerate()
+        .for_each(|(g, d)| d.copy_from_slice(&f.dist2(g, &centres[0])));
+    d2.truncate(n);
     while centres.len() < k {
         let total: f64 = d2.iter().sum();
         let next = if total > 0.0 {
@@ -127,37 +162,48 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
             // Every sample coincides with a centre (duplicated data): any sample will do.
             rng.random_range(0..n)
         };
-        centres.push(row(next).to_vec());
+        centres.push(f.sample(next));
         let c = &centres[centres.len() - 1];
-        d2.par_iter_mut()
-            .with_min_len(1024)
-            .enumerate()
-            .for_each(|(i, d)| *d = d.min(dist2(row(i), c)));
+        d2.par_chunks_mut(LANES).with_min_len(min_groups(1, m)).enumerate().for_each(|(g, d)| {
+            for (d, e) in d.iter_mut().zip(f.dist2(g, c)) {
+                *d = d.min(e);
+            }
+        });
     }
-    let mut labels = vec![0usize; n];
+    let mut labels = vec![0usize; groups * LANES];
     // A few Lloyd rounds suffice: the clusters only seed the curricula, which ML-Cur then reshapes.
     for _ in 0..10 {
         let changed = labels
-            .par_iter_mut()
-            .with_min_len(1024)
+            .par_chunks_mut(LANES)
+            .with_min_len(min_groups(k, m))
             .enumerate()
-            .map(|(i, label)| {
-                let best = (0..k)
-                    .map(|o| (o, dist2(row(i), &centres[o])))
-                    .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
-                    .0;
-                let changed = *label != best;
-                *label = best;
+            .map(|(g, labels)| {
+                let mut best = [(0usize, f64::INFINITY); LANES];
+                for (o, centre) in centres.iter().enumerate() {
+                    let d = f.dist2(g, centre);
+                    for l in 0..LANES {
+                        if d[l] < best[l].1 {
+                            best[l] = (o, d[l]);
+                        }
+                    }
+                }
+                let mut changed = false;
+                for (l, (label, b)) in labels.iter_mut().zip(best).enumerate() {
+                    // Padding lanes past n take labels too, but do not count.
+                    changed |= *label != b.0 && g * LANES + l < n;
+                    *label = b.0;
+                }
                 changed
             })
             .reduce(|| false, |a, b| a | b);
-        // Centres: member sums in sample order, as one pass over the samples.
+        // Centres: member sums in sample order.
         let mut sums = vec![0.0; k * m];
         let mut counts = vec![0usize; k];
-        for (i, &l) in labels.iter().enumerate() {
+        for (i, &l) in labels[..n].iter().enumerate() {
             counts[l] += 1;
-            for (s, x) in sums[l * m..(l + 1) * m].iter_mut().zip(row(i)) {
-                *s += x;
+            let x = &f.groups[(i / LANES) * m..(i / LANES + 1) * m];
+            for (s, xj) in sums[l * m..(l + 1) * m].iter_mut().zip(x) {
+                *s += xj[i % LANES];
             }
         }
         for (o, centre) in centres.iter_mut().enumerate() {
@@ -172,6 +218,7 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
             break;
         }
     }
+    labels.truncate(n);
     labels
 }
 
