@@ -390,7 +390,7 @@ impl Batch {
             });
         }
         comps
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(o, wh)| {
                 let (mut e, mut cx) = (vec![0.0; self.n], vec![0.0; self.n]);

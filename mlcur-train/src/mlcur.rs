@@ -195,13 +195,17 @@ fn run(
         let log_resp: Vec<Vec<f64>> = if ablation.no_responsibilities {
             vec![vec![0.0; n]; k]
         } else {
-            let mut log_total = nu[0].clone();
-            for row in &nu[1..] {
-                for (t, v) in log_total.iter_mut().zip(row) {
-                    *t += v;
+            let mut log_total = vec![0.0; n];
+            log_total.par_chunks_mut(4096).enumerate().for_each(|(b, total)| {
+                let lo = b * 4096;
+                total.copy_from_slice(&nu[0][lo..lo + total.len()]);
+                for row in &nu[1..] {
+                    for (t, v) in total.iter_mut().zip(&row[lo..]) {
+                        *t += v;
+                    }
                 }
-            }
-            ln_in_place(&mut log_total);
+                ln_in_place(total);
+            });
             log_nu
                 .par_iter()
                 .map(|row| row.iter().zip(&log_total).map(|(l, t)| l - t).collect())
