@@ -3,9 +3,10 @@
 //!
 //! Samples sit in chunks of [`CHUNK`], feature-major inside a chunk (one contiguous run per
 //! feature of [c - c_mean; 1; w - w_mean]), so each loop runs across samples and vectorises
-//! without reordering any sum: every lane does one sample's arithmetic in a fixed order. Partial
-//! sums are combined in block order, so the bits depend neither on the thread count nor on the
-//! instruction set pulp picks at run time (fused multiply-adds are exactly rounded everywhere).
+//! without reordering any sum: every lane runs its own samples' sums in a fixed order, lanes are
+//! added in a fixed tree and blocks' partial sums in block order, so the bits depend neither on
+//! the thread count nor on the instruction set pulp picks at run time (fused multiply-adds are
+//! exactly rounded everywhere).
 
 use faer::MatRef;
 use rayon::prelude::*;
@@ -26,7 +27,7 @@ const TILE: usize = 4;
 
 type Lanes = [f64; LANES];
 
-const _: () = assert!(LANES == 8, "Wide::sum adds 8 lanes");
+const _: () = assert!(LANES == 8, "lane_sum adds 8 lanes");
 
 /// The samples, centred and chunked.
 #[derive(Debug)]
@@ -62,7 +63,8 @@ pub(crate) struct Whitening {
 
 /// LANES samples in the registers of the instruction set pulp picked: one vector with AVX-512,
 /// two with AVX2, eight scalars without SIMD (only the first `LANES / S::F64_LANES` parts are
-/// used). Lane l holds sample l's sum on every instruction set, so all give the same bits.
+/// used; pulp has no f64 vectors wider than 8). Lane l holds sample l's sums on every
+/// instruction set, so all give the same bits.
 #[derive(Clone, Copy)]
 struct Wide<S: pulp::Simd>([S::f64s; LANES]);
 

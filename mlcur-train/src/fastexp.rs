@@ -71,19 +71,26 @@ pub(crate) fn exp(x: f64) -> f64 {
     }
 }
 
-/// e^x of every element, in place.
-pub(crate) fn exp_in_place(xs: &mut [f64]) {
-    struct Task<'a>(&'a mut [f64]);
-    impl pulp::WithSimd for Task<'_> {
+/// f of every element, in place, compiled for the best instruction set pulp finds (f is
+/// inlined into the loop, so it vectorises).
+#[inline(always)]
+pub(crate) fn map_in_place<F: Fn(f64) -> f64>(xs: &mut [f64], f: F) {
+    struct Task<'a, F>(&'a mut [f64], F);
+    impl<F: Fn(f64) -> f64> pulp::WithSimd for Task<'_, F> {
         type Output = ();
         #[inline(always)]
         fn with_simd<S: pulp::Simd>(self, _: S) {
             for x in self.0.iter_mut() {
-                *x = exp(*x);
+                *x = (self.1)(*x);
             }
         }
     }
-    pulp::Arch::new().dispatch(Task(xs));
+    pulp::Arch::new().dispatch(Task(xs, f));
+}
+
+/// e^x of every element, in place.
+pub(crate) fn exp_in_place(xs: &mut [f64]) {
+    map_in_place(xs, exp);
 }
 
 /// Stable ln sum exp of a slice (-inf for an empty slice or all -inf), vectorised.
@@ -134,15 +141,17 @@ pub(crate) fn max_of(values: &[f64]) -> f64 {
     if nan { f64::NAN } else { acc.iter().copied().fold(f64::NEG_INFINITY, f64::max) }
 }
 
+/// Distance in units in the last place.
+#[cfg(test)]
+pub(crate) fn ulps(a: f64, b: f64) -> u64 {
+    (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+}
+
 #[cfg(test)]
 mod tests {
-    use super::exp;
+    use super::{exp, ulps};
     use rand::rngs::ChaCha8Rng;
     use rand::{RngExt, SeedableRng};
-
-    fn ulps(a: f64, b: f64) -> u64 {
-        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
-    }
 
     #[test]
     fn agrees_with_std_to_two_ulp() {

@@ -59,28 +59,15 @@ pub(crate) fn ln(x: f64) -> f64 {
 
 /// ln x of every element, in place.
 pub(crate) fn ln_in_place(xs: &mut [f64]) {
-    struct Task<'a>(&'a mut [f64]);
-    impl pulp::WithSimd for Task<'_> {
-        type Output = ();
-        #[inline(always)]
-        fn with_simd<S: pulp::Simd>(self, _: S) {
-            for x in self.0.iter_mut() {
-                *x = ln(*x);
-            }
-        }
-    }
-    pulp::Arch::new().dispatch(Task(xs));
+    crate::fastexp::map_in_place(xs, ln);
 }
 
 #[cfg(test)]
 mod tests {
     use super::ln;
+    use crate::fastexp::ulps;
     use rand::rngs::ChaCha8Rng;
     use rand::{RngExt, SeedableRng};
-
-    fn ulps(a: f64, b: f64) -> u64 {
-        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
-    }
 
     #[test]
     fn agrees_with_std_to_one_ulp() {
