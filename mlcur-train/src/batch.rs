@@ -200,48 +200,67 @@ fn quad_forms<S: pulp::Simd>(
     }
 }
 
-/// Adds sum_i v_ai z_bi over the samples of `z` (whole chunks) and `v` (the same chunks
-/// weighted) to the packed lower triangle `out` (b <= a < f).
+/// The moment tiles of a feature count: (a0, b0) for every TILE x TILE tile of the lower
+/// triangle, in the order the partial sums are kept.
+fn tile_pairs(f: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..f).step_by(TILE).flat_map(|a0| (0..=a0).step_by(TILE).map(move |b0| (a0, b0)))
+}
+
+/// Adds one chunk's w_i z_ai z_bi to the partial sums `acc` of every moment tile (TILE x TILE
+/// vectors of LANES partial sums per tile, lane l summing samples l, l + LANES, ... in order);
+/// `first` starts them from 0.
 ///
-/// Register tile: TILE x TILE moments, each in one vector of LANES partial sums (lane l adds
-/// samples l, l + LANES, ... in order) that runs over all the given samples before its lanes
-/// are added.
+/// Only this chunk's features are read (they stay in L1 for all tiles and components), and the
+/// weighted features w_i z_ai are formed in the registers, so the partial sums are the only
+/// data that travels to L2.
 #[inline(always)]
 fn moments<S: pulp::Simd>(
     simd: S,
     z: &[[f64; CHUNK]],
-    v: &[[f64; CHUNK]],
-    stride: usize,
+    w: &[f64; CHUNK],
     f: usize,
-    out: &mut [f64],
+    first: bool,
+    acc: &mut [Lanes],
 ) {
-    let chunks = z.len() / stride.max(1);
     let zero = Wide::splat(simd, 0.0);
-    for a0 in (0..f).step_by(TILE) {
-        for b0 in (0..=a0).step_by(TILE) {
-            let mut acc = [[zero; TILE]; TILE];
-            for ch in 0..chunks {
-                let (zc, vc) = (&z[ch * stride..], &v[ch * stride..]);
-                for i in (0..CHUNK).step_by(LANES) {
-                    let va: [Wide<S>; TILE] =
-                        core::array::from_fn(|x| Wide::load(simd, lanes(&vc[a0 + x], i)));
-                    let zb: [Wide<S>; TILE] =
-                        core::array::from_fn(|y| Wide::load(simd, lanes(&zc[b0 + y], i)));
-                    for x in 0..TILE {
-                        for y in 0..TILE {
-                            acc[x][y] = va[x].mul_add(simd, zb[y], acc[x][y]);
-                        }
-                    }
+    for ((a0, b0), mem) in tile_pairs(f).zip(acc.chunks_exact_mut(TILE * TILE)) {
+        let mut s = [[zero; TILE]; TILE];
+        if !first {
+            for (x, sx) in s.iter_mut().enumerate() {
+                for (y, sxy) in sx.iter_mut().enumerate() {
+                    *sxy = Wide::load(simd, &mem[x * TILE + y]);
                 }
             }
-            for (x, acc_x) in acc.iter().enumerate() {
-                for (y, acc_xy) in acc_x.iter().enumerate() {
-                    let (a, b) = (a0 + x, b0 + y);
-                    if b <= a && a < f {
-                        let mut l = [0.0; LANES];
-                        acc_xy.store(&mut l);
-                        out[packed(a, b)] += lane_sum(&l);
-                    }
+        }
+        for i in (0..CHUNK).step_by(LANES) {
+            let wi = Wide::load(simd, lanes(w, i));
+            let va: [Wide<S>; TILE] =
+                core::array::from_fn(|x| wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i))));
+            let zb: [Wide<S>; TILE] =
+                core::array::from_fn(|y| Wide::load(simd, lanes(&z[b0 + y], i)));
+            for x in 0..TILE {
+                for y in 0..TILE {
+                    s[x][y] = va[x].mul_add(simd, zb[y], s[x][y]);
+                }
+            }
+        }
+        for (x, sx) in s.iter().enumerate() {
+            for (y, sxy) in sx.iter().enumerate() {
+                sxy.store(&mut mem[x * TILE + y]);
+            }
+        }
+    }
+}
+
+/// Adds the lanes of every tile's partial sums (see [`moments`]) to the packed lower triangle
+/// `out` (b <= a < f).
+fn add_tiles(acc: &[Lanes], f: usize, out: &mut [f64]) {
+    for ((a0, b0), mem) in tile_pairs(f).zip(acc.chunks_exact(TILE * TILE)) {
+        for x in 0..TILE {
+            for y in 0..TILE {
+                let (a, b) = (a0 + x, b0 + y);
+                if b <= a && a < f {
+                    out[packed(a, b)] += lane_sum(&mem[x * TILE + y]);
                 }
             }
         }
@@ -304,6 +323,8 @@ struct MomentTask<'a> {
     batch: &'a Batch,
     weights: &'a [&'a [f64]],
     blk: usize,
+    /// The block's moment tiles (see [`moments`]); any contents.
+    acc: &'a mut Vec<Lanes>,
     out: &'a mut [f64],
 }
 
@@ -312,28 +333,29 @@ impl pulp::WithSimd for MomentTask<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let MomentTask { batch, weights, blk, out } = self;
-        let (f, stride) = (batch.features(), batch.stride);
-        let size = f * (f + 1) / 2;
+        let MomentTask { batch, weights, blk, acc, out } = self;
+        let f = batch.features();
+        let (size, tiles) = (f * (f + 1) / 2, tile_pairs(f).count() * TILE * TILE);
         let chunks = blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks);
-        let z = &batch.values[chunks.start * stride..chunks.end * stride];
-        // The weighted features w_i z_ai, one component at a time.
-        let mut v = vec![[0.0f64; CHUNK]; z.len()];
-        for (o, wo) in weights.iter().enumerate() {
-            for (k, ch) in chunks.clone().enumerate() {
-                let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(batch.n));
+        acc.resize(weights.len() * tiles, [0.0; LANES]);
+        for ch in chunks.clone() {
+            let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(batch.n));
+            let z = batch.chunk(ch);
+            for (wo, acc) in weights.iter().zip(acc.chunks_exact_mut(tiles)) {
                 let mut w = [0.0f64; CHUNK];
                 w[..hi - lo].copy_from_slice(&wo[lo..hi]);
-                for (va, za) in v[k * stride..(k + 1) * stride].iter_mut().zip(batch.chunk(ch)) {
-                    for i in (0..CHUNK).step_by(LANES) {
-                        let wi = Wide::load(simd, lanes(&w, i));
-                        wi.mul(simd, Wide::load(simd, lanes(za, i))).store(lanes_mut(va, i));
-                    }
-                }
+                moments(simd, z, &w, f, ch == chunks.start, acc);
             }
-            moments(simd, z, &v, stride, f, &mut out[o * size..(o + 1) * size]);
+        }
+        for (acc, out) in acc.chunks_exact(tiles).zip(out.chunks_exact_mut(size)) {
+            add_tiles(acc, f, out);
         }
     }
+}
+
+thread_local! {
+    /// Per thread, the moment tiles' partial sums of one block (reused: they are large).
+    static SCRATCH: core::cell::RefCell<Vec<Lanes>> = const { core::cell::RefCell::new(Vec::new()) };
 }
 
 impl Batch {
@@ -424,7 +446,9 @@ impl Batch {
             .into_par_iter()
             .map(|blk| {
                 let mut out = vec![0.0; k * size];
-                isa.run(MomentTask { batch: self, weights, blk, out: &mut out });
+                SCRATCH.with_borrow_mut(|acc| {
+                    isa.run(MomentTask { batch: self, weights, blk, acc, out: &mut out });
+                });
                 out
             })
             .collect();
