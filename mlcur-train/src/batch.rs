@@ -27,6 +27,17 @@ const TILE: usize = 4;
 
 type Lanes = [f64; LANES];
 
+/// One feature of a chunk's samples, aligned to a cache line so that no vector load or store
+/// splits across two lines.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+pub(crate) struct Row([f64; CHUNK]);
+
+/// A vector of partial sums in memory, aligned like [`Row`].
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Acc(Lanes);
+
 const _: () = assert!(LANES == 8, "lane_sum adds 8 lanes");
 
 /// The samples, centred and chunked.
@@ -39,7 +50,7 @@ pub(crate) struct Batch {
     stride: usize,
     chunks: usize,
     /// Chunk after chunk; in a chunk feature after feature, CHUNK samples each (0 past N).
-    values: Vec<[f64; CHUNK]>,
+    values: Vec<Row>,
     /// Mean of the contexts (the origin of the context features).
     pub context_centre: Vec<f64>,
     /// Mean of the samples (the origin of the sample features).
@@ -117,8 +128,8 @@ fn lane_sum(a: &Lanes) -> f64 {
 }
 
 #[inline(always)]
-fn lanes(row: &[f64; CHUNK], at: usize) -> &Lanes {
-    row[at..at + LANES].try_into().unwrap_or(&[0.0; LANES])
+fn lanes(row: &Row, at: usize) -> &Lanes {
+    row.0[at..at + LANES].try_into().unwrap_or(&[0.0; LANES])
 }
 
 #[inline(always)]
@@ -132,6 +143,8 @@ struct Tiles {
     /// (first index in `coef`, features the tile runs over, rows in the tile).
     tiles: Vec<(usize, usize, usize)>,
     coef: Vec<[f64; TILE]>,
+    /// The normalisers (context, expert), see [`Whitening`].
+    norms: (f64, f64),
 }
 
 impl Tiles {
@@ -148,11 +161,12 @@ impl Tiles {
                 core::array::from_fn(|t| if t < height { wh.rows[(r0 + t) * f + j] } else { 0.0 })
             }));
         }
-        Tiles { tiles, coef }
+        Tiles { tiles, coef, norms: (wh.context_norm, wh.expert_norm) }
     }
 }
 
-/// Squared norms of the whitened context (`qc`) and expert (`qe`) residuals of one chunk.
+/// Context (`qc`) and expert (`qe`) log-densities of one chunk: the normalisers minus half the
+/// squared norms of the whitened residuals.
 ///
 /// Register tile: TILE rows of the map times VECTORS x LANES samples. Every (row, sample) sum
 /// runs over the features in order from 0, and a row's coefficients past its end are 0, so a
@@ -160,13 +174,15 @@ impl Tiles {
 #[inline(always)]
 fn quad_forms<S: pulp::Simd>(
     simd: S,
-    z: &[[f64; CHUNK]],
+    z: &[Row],
     c: usize,
     wh: &Tiles,
-    qc: &mut [f64],
-    qe: &mut [f64],
+    qc: &mut Row,
+    qe: &mut Row,
 ) {
     let zero = Wide::splat(simd, 0.0);
+    let half = Wide::splat(simd, -0.5);
+    let (norm_c, norm_e) = (Wide::splat(simd, wh.norms.0), Wide::splat(simd, wh.norms.1));
     const GROUP: usize = VECTORS * LANES;
     for g in (0..CHUNK).step_by(GROUP) {
         let mut acc_c = [zero; VECTORS];
@@ -194,8 +210,9 @@ fn quad_forms<S: pulp::Simd>(
         }
         for v in 0..VECTORS {
             let at = g + v * LANES;
-            acc_c[v].store(lanes_mut(qc, at));
-            acc_e[v].store(lanes_mut(qe, at));
+            // norm - 0.5 q in one rounding, as 0.5 q is exact.
+            half.mul_add(simd, acc_c[v], norm_c).store(lanes_mut(&mut qc.0, at));
+            half.mul_add(simd, acc_e[v], norm_e).store(lanes_mut(&mut qe.0, at));
         }
     }
 }
@@ -206,61 +223,70 @@ fn tile_pairs(f: usize) -> impl Iterator<Item = (usize, usize)> {
     (0..f).step_by(TILE).flat_map(|a0| (0..=a0).step_by(TILE).map(move |b0| (a0, b0)))
 }
 
-/// Adds one chunk's w_i z_ai z_bi to the partial sums `acc` of every moment tile (TILE x TILE
-/// vectors of LANES partial sums per tile, lane l summing samples l, l + LANES, ... in order);
-/// `first` starts them from 0.
+/// Adds one chunk's w_oi z_ai z_bi, for every component o (weights `w`, one row each), to the
+/// partial sums `acc` of every moment tile: TILE x TILE vectors of LANES partial sums per
+/// (tile, component), lane l summing samples l, l + LANES, ... in order. `first` starts them
+/// from 0.
 ///
-/// Only this chunk's features are read (they stay in L1 for all tiles and components), and the
-/// weighted features w_i z_ai are formed in the registers, so the partial sums are the only
-/// data that travels to L2.
+/// A tile's 2 x TILE feature rows stay in L1 while every component's weights pass by, the
+/// weighted features w_oi z_ai are formed in the registers, and the partial sums stream
+/// through in the order they are stored.
 #[inline(always)]
 fn moments<S: pulp::Simd>(
     simd: S,
-    z: &[[f64; CHUNK]],
-    w: &[f64; CHUNK],
+    z: &[Row],
+    w: &[Row],
     f: usize,
     first: bool,
-    acc: &mut [Lanes],
+    acc: &mut [Acc],
 ) {
     let zero = Wide::splat(simd, 0.0);
-    for ((a0, b0), mem) in tile_pairs(f).zip(acc.chunks_exact_mut(TILE * TILE)) {
-        let mut s = [[zero; TILE]; TILE];
-        if !first {
-            for (x, sx) in s.iter_mut().enumerate() {
-                for (y, sxy) in sx.iter_mut().enumerate() {
-                    *sxy = Wide::load(simd, &mem[x * TILE + y]);
+    let mut mems = acc.chunks_exact_mut(TILE * TILE);
+    for (a0, b0) in tile_pairs(f) {
+        for (wo, mem) in w.iter().zip(&mut mems) {
+            let mut s = [[zero; TILE]; TILE];
+            if !first {
+                for (x, sx) in s.iter_mut().enumerate() {
+                    for (y, sxy) in sx.iter_mut().enumerate() {
+                        *sxy = Wide::load(simd, &mem[x * TILE + y].0);
+                    }
                 }
             }
-        }
-        for i in (0..CHUNK).step_by(LANES) {
-            let wi = Wide::load(simd, lanes(w, i));
-            let va: [Wide<S>; TILE] =
-                core::array::from_fn(|x| wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i))));
-            let zb: [Wide<S>; TILE] =
-                core::array::from_fn(|y| Wide::load(simd, lanes(&z[b0 + y], i)));
-            for x in 0..TILE {
-                for y in 0..TILE {
-                    s[x][y] = va[x].mul_add(simd, zb[y], s[x][y]);
+            for i in (0..CHUNK).step_by(LANES) {
+                let wi = Wide::load(simd, lanes(wo, i));
+                let va: [Wide<S>; TILE] = core::array::from_fn(|x| {
+                    wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i)))
+                });
+                let zb: [Wide<S>; TILE] =
+                    core::array::from_fn(|y| Wide::load(simd, lanes(&z[b0 + y], i)));
+                for x in 0..TILE {
+                    for y in 0..TILE {
+                        s[x][y] = va[x].mul_add(simd, zb[y], s[x][y]);
+                    }
                 }
             }
-        }
-        for (x, sx) in s.iter().enumerate() {
-            for (y, sxy) in sx.iter().enumerate() {
-                sxy.store(&mut mem[x * TILE + y]);
+            for (x, sx) in s.iter().enumerate() {
+                for (y, sxy) in sx.iter().enumerate() {
+                    sxy.store(&mut mem[x * TILE + y].0);
+                }
             }
         }
     }
 }
 
-/// Adds the lanes of every tile's partial sums (see [`moments`]) to the packed lower triangle
-/// `out` (b <= a < f).
-fn add_tiles(acc: &[Lanes], f: usize, out: &mut [f64]) {
-    for ((a0, b0), mem) in tile_pairs(f).zip(acc.chunks_exact(TILE * TILE)) {
-        for x in 0..TILE {
-            for y in 0..TILE {
-                let (a, b) = (a0 + x, b0 + y);
-                if b <= a && a < f {
-                    out[packed(a, b)] += lane_sum(&mem[x * TILE + y]);
+/// Adds the lanes of every tile's partial sums (see [`moments`]) to the packed lower
+/// triangles `out`, one of `size` per component (b <= a < f).
+fn add_tiles(acc: &[Acc], f: usize, size: usize, out: &mut [f64]) {
+    let k = out.len() / size.max(1);
+    let mut mems = acc.chunks_exact(TILE * TILE);
+    for (a0, b0) in tile_pairs(f) {
+        for (out, mem) in out.chunks_exact_mut(size).zip(&mut mems).take(k) {
+            for x in 0..TILE {
+                for y in 0..TILE {
+                    let (a, b) = (a0 + x, b0 + y);
+                    if b <= a && a < f {
+                        out[packed(a, b)] += lane_sum(&mem[x * TILE + y].0);
+                    }
                 }
             }
         }
@@ -297,7 +323,8 @@ struct DensityTask<'a> {
     batch: &'a Batch,
     comps: &'a [Tiles],
     blk: usize,
-    out: &'a mut [f64],
+    /// Per component, this block's (expert, context) log-densities.
+    out: Vec<(&'a mut [f64], &'a mut [f64])>,
 }
 
 impl pulp::WithSimd for DensityTask<'_> {
@@ -305,14 +332,17 @@ impl pulp::WithSimd for DensityTask<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let DensityTask { batch, comps, blk, out } = self;
-        let (c, span) = (batch.c, BLOCK * CHUNK);
+        let DensityTask { batch, comps, blk, mut out } = self;
+        let c = batch.c;
+        let (mut qc, mut qe) = (Row([0.0; CHUNK]), Row([0.0; CHUNK]));
         for ch in blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks) {
             let z = batch.chunk(ch);
             let at = (ch - blk * BLOCK) * CHUNK;
-            for (o, wh) in comps.iter().enumerate() {
-                let (qc, qe) = out[o * 2 * span..(o + 1) * 2 * span].split_at_mut(span);
-                quad_forms(simd, z, c, wh, &mut qc[at..at + CHUNK], &mut qe[at..at + CHUNK]);
+            for (wh, (e, cx)) in comps.iter().zip(out.iter_mut()) {
+                quad_forms(simd, z, c, wh, &mut qc, &mut qe);
+                let len = CHUNK.min(e.len() - at);
+                e[at..at + len].copy_from_slice(&qe.0[..len]);
+                cx[at..at + len].copy_from_slice(&qc.0[..len]);
             }
         }
     }
@@ -324,7 +354,7 @@ struct MomentTask<'a> {
     weights: &'a [&'a [f64]],
     blk: usize,
     /// The block's moment tiles (see [`moments`]); any contents.
-    acc: &'a mut Vec<Lanes>,
+    acc: &'a mut Vec<Acc>,
     out: &'a mut [f64],
 }
 
@@ -337,25 +367,22 @@ impl pulp::WithSimd for MomentTask<'_> {
         let f = batch.features();
         let (size, tiles) = (f * (f + 1) / 2, tile_pairs(f).count() * TILE * TILE);
         let chunks = blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks);
-        acc.resize(weights.len() * tiles, [0.0; LANES]);
+        acc.resize(weights.len() * tiles, Acc([0.0; LANES]));
+        let mut w = vec![Row([0.0; CHUNK]); weights.len()];
         for ch in chunks.clone() {
             let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(batch.n));
-            let z = batch.chunk(ch);
-            for (wo, acc) in weights.iter().zip(acc.chunks_exact_mut(tiles)) {
-                let mut w = [0.0f64; CHUNK];
-                w[..hi - lo].copy_from_slice(&wo[lo..hi]);
-                moments(simd, z, &w, f, ch == chunks.start, acc);
+            for (w, wo) in w.iter_mut().zip(weights) {
+                w.0[..hi - lo].copy_from_slice(&wo[lo..hi]);
             }
+            moments(simd, batch.chunk(ch), &w, f, ch == chunks.start, acc);
         }
-        for (acc, out) in acc.chunks_exact(tiles).zip(out.chunks_exact_mut(size)) {
-            add_tiles(acc, f, out);
-        }
+        add_tiles(acc, f, size, out);
     }
 }
 
 thread_local! {
     /// Per thread, the moment tiles' partial sums of one block (reused: they are large).
-    static SCRATCH: core::cell::RefCell<Vec<Lanes>> = const { core::cell::RefCell::new(Vec::new()) };
+    static SCRATCH: core::cell::RefCell<Vec<Acc>> = const { core::cell::RefCell::new(Vec::new()) };
 }
 
 impl Batch {
@@ -368,15 +395,15 @@ impl Batch {
         let (context_centre, sample_centre) = (mean(contexts), mean(samples));
         let stride = (c + 1 + w).next_multiple_of(TILE);
         let chunks = n.div_ceil(CHUNK);
-        let mut values = vec![[0.0; CHUNK]; chunks * stride];
+        let mut values = vec![Row([0.0; CHUNK]); chunks * stride];
         for i in 0..n {
             let (row, at) = ((i / CHUNK) * stride, i % CHUNK);
             for j in 0..c {
-                values[row + j][at] = contexts[(i, j)] - context_centre[j];
+                values[row + j].0[at] = contexts[(i, j)] - context_centre[j];
             }
-            values[row + c][at] = 1.0;
+            values[row + c].0[at] = 1.0;
             for j in 0..w {
-                values[row + c + 1 + j][at] = samples[(i, j)] - sample_centre[j];
+                values[row + c + 1 + j].0[at] = samples[(i, j)] - sample_centre[j];
             }
         }
         Batch { n, c, w, stride, chunks, values, context_centre, sample_centre }
@@ -389,7 +416,7 @@ impl Batch {
     }
 
     #[inline(always)]
-    fn chunk(&self, k: usize) -> &[[f64; CHUNK]] {
+    fn chunk(&self, k: usize) -> &[Row] {
         &self.values[k * self.stride..(k + 1) * self.stride]
     }
 
@@ -403,34 +430,22 @@ impl Batch {
     }
 
     fn log_densities_on(&self, isa: Isa, comps: &[Whitening]) -> Vec<(Vec<f64>, Vec<f64>)> {
-        let k = comps.len();
         let span = BLOCK * CHUNK;
-        // Per block: component after component, the squared norms (context, then expert).
-        let mut buf = vec![0.0; self.blocks() * k * 2 * span];
         let tiles: Vec<Tiles> = comps.iter().map(Tiles::new).collect();
-        if k > 0 {
-            buf.par_chunks_mut(k * 2 * span).enumerate().for_each(|(blk, out)| {
-                isa.run(DensityTask { batch: self, comps: &tiles, blk, out });
-            });
+        let mut out: Vec<(Vec<f64>, Vec<f64>)> =
+            comps.iter().map(|_| (vec![0.0; self.n], vec![0.0; self.n])).collect();
+        // Every block writes its range of every component's densities.
+        let mut blocks: Vec<Vec<(&mut [f64], &mut [f64])>> =
+            (0..self.blocks()).map(|_| Vec::with_capacity(comps.len())).collect();
+        for (e, cx) in &mut out {
+            for (blk, part) in blocks.iter_mut().zip(e.chunks_mut(span).zip(cx.chunks_mut(span))) {
+                blk.push(part);
+            }
         }
-        comps
-            .par_iter()
-            .enumerate()
-            .map(|(o, wh)| {
-                let (mut e, mut cx) = (vec![0.0; self.n], vec![0.0; self.n]);
-                let parts = e.chunks_mut(span).zip(cx.chunks_mut(span));
-                for ((e, cx), blk) in parts.zip(buf.chunks(k * 2 * span)) {
-                    let (qc, qe) = blk[o * 2 * span..(o + 1) * 2 * span].split_at(span);
-                    for (x, q) in cx.iter_mut().zip(qc) {
-                        *x = wh.context_norm - 0.5 * q;
-                    }
-                    for (x, q) in e.iter_mut().zip(qe) {
-                        *x = wh.expert_norm - 0.5 * q;
-                    }
-                }
-                (e, cx)
-            })
-            .collect()
+        blocks.into_par_iter().enumerate().for_each(|(blk, out)| {
+            isa.run(DensityTask { batch: self, comps: &tiles, blk, out });
+        });
+        out
     }
 
     /// For every weight vector (N weights), sum_i w_i z_i z_i^T over the feature vectors z_i,
@@ -562,5 +577,54 @@ mod tests {
             assert!((out[0].1[i] - (1.0 - 0.5 * qc)).abs() < 1e-12);
             assert!((out[0].0[i] - (2.0 - 0.5 * qe)).abs() < 1e-12);
         }
+    }
+}
+
+#[cfg(test)]
+mod kernel_timing {
+    use super::*;
+    use faer::Mat;
+
+    #[test]
+    #[ignore]
+    fn time_kernels() {
+        let (n, c, w, k) = (16000, 4, 30, 16);
+        let ctx = Mat::from_fn(n, c, |i, j| ((i * 7 + j * 3) % 11) as f64 * 0.3 - 1.0);
+        let smp = Mat::from_fn(n, w, |i, j| ((i * 5 + j * 13) % 17) as f64 * 0.2 + j as f64);
+        let b = Batch::new(ctx.as_ref(), smp.as_ref());
+        let f = b.features();
+        let wts: Vec<Vec<f64>> = (0..k).map(|o| (0..n).map(|i| 0.1 + ((i * 13 + o) % 7) as f64).collect()).collect();
+        let rows: Vec<&[f64]> = wts.iter().map(|v| v.as_slice()).collect();
+        let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { r + 2 }).collect();
+        let coef: Vec<f64> = (0..(c + w) * f)
+            .map(|q| if q % f < ends[q / f] { ((q * 5) % 9) as f64 * 0.07 - 0.3 } else { 0.0 })
+            .collect();
+        let whs: Vec<Whitening> = (0..k).map(|_| Whitening { rows: coef.clone(), ends: ends.clone(), context_norm: 0.5, expert_norm: -1.0 }).collect();
+        let reference = b.moments(&rows);
+        let bits: Vec<u64> = reference.iter().flatten().map(|x| x.to_bits()).collect();
+        let mut h = 0u64; for x in bits { h = h.wrapping_mul(1000003) ^ x; }
+        println!("moments hash {h:x}");
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        pool.install(|| {
+            for _ in 0..3 {
+                let t = std::time::Instant::now();
+                let mut best_m = f64::MAX;
+                for _ in 0..10 {
+                    let t = std::time::Instant::now();
+                    std::hint::black_box(b.moments(&rows));
+                    best_m = best_m.min(t.elapsed().as_secs_f64());
+                }
+                let mut best_d = f64::MAX;
+                for _ in 0..10 {
+                    let t = std::time::Instant::now();
+                    std::hint::black_box(b.log_densities(&whs));
+                    best_d = best_d.min(t.elapsed().as_secs_f64());
+                }
+                let tiles = Tiles::new(&whs[0]);
+                let dens: usize = tiles.tiles.iter().map(|t| t.1).sum::<usize>() * 16 * n / 32 * k;
+                let mom = tile_pairs(f).count() * 16 * n / 8 * k;
+                println!("moments {:.2} ms ({:.2} G vFMA/s), densities {:.2} ms ({:.2} G vFMA/s) [{:?}]", best_m * 1e3, mom as f64 / best_m / 1e9, best_d * 1e3, dens as f64 / best_d / 1e9, t.elapsed());
+            }
+        });
     }
 }
