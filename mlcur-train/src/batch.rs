@@ -172,14 +172,7 @@ impl Tiles {
 /// runs over the features in order from 0, and a row's coefficients past its end are 0, so a
 /// tile that runs to its last row's end adds exact zeros to the shorter rows.
 #[inline(always)]
-fn quad_forms<S: pulp::Simd>(
-    simd: S,
-    z: &[Row],
-    c: usize,
-    wh: &Tiles,
-    qc: &mut Row,
-    qe: &mut Row,
-) {
+fn quad_forms<S: pulp::Simd>(simd: S, z: &[Row], c: usize, wh: &Tiles, qc: &mut Row, qe: &mut Row) {
     let zero = Wide::splat(simd, 0.0);
     let half = Wide::splat(simd, -0.5);
     let (norm_c, norm_e) = (Wide::splat(simd, wh.norms.0), Wide::splat(simd, wh.norms.1));
@@ -232,14 +225,7 @@ fn tile_pairs(f: usize) -> impl Iterator<Item = (usize, usize)> {
 /// weighted features w_oi z_ai are formed in the registers, and the partial sums stream
 /// through in the order they are stored.
 #[inline(always)]
-fn moments<S: pulp::Simd>(
-    simd: S,
-    z: &[Row],
-    w: &[Row],
-    f: usize,
-    first: bool,
-    acc: &mut [Acc],
-) {
+fn moments<S: pulp::Simd>(simd: S, z: &[Row], w: &[Row], f: usize, first: bool, acc: &mut [Acc]) {
     let zero = Wide::splat(simd, 0.0);
     let mut mems = acc.chunks_exact_mut(TILE * TILE);
     for (a0, b0) in tile_pairs(f) {
@@ -254,9 +240,8 @@ fn moments<S: pulp::Simd>(
             }
             for i in (0..CHUNK).step_by(LANES) {
                 let wi = Wide::load(simd, lanes(wo, i));
-                let va: [Wide<S>; TILE] = core::array::from_fn(|x| {
-                    wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i)))
-                });
+                let va: [Wide<S>; TILE] =
+                    core::array::from_fn(|x| wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i))));
                 let zb: [Wide<S>; TILE] =
                     core::array::from_fn(|y| Wide::load(simd, lanes(&z[b0 + y], i)));
                 for x in 0..TILE {
@@ -593,16 +578,27 @@ mod kernel_timing {
         let smp = Mat::from_fn(n, w, |i, j| ((i * 5 + j * 13) % 17) as f64 * 0.2 + j as f64);
         let b = Batch::new(ctx.as_ref(), smp.as_ref());
         let f = b.features();
-        let wts: Vec<Vec<f64>> = (0..k).map(|o| (0..n).map(|i| 0.1 + ((i * 13 + o) % 7) as f64).collect()).collect();
+        let wts: Vec<Vec<f64>> =
+            (0..k).map(|o| (0..n).map(|i| 0.1 + ((i * 13 + o) % 7) as f64).collect()).collect();
         let rows: Vec<&[f64]> = wts.iter().map(|v| v.as_slice()).collect();
         let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { r + 2 }).collect();
         let coef: Vec<f64> = (0..(c + w) * f)
             .map(|q| if q % f < ends[q / f] { ((q * 5) % 9) as f64 * 0.07 - 0.3 } else { 0.0 })
             .collect();
-        let whs: Vec<Whitening> = (0..k).map(|_| Whitening { rows: coef.clone(), ends: ends.clone(), context_norm: 0.5, expert_norm: -1.0 }).collect();
+        let whs: Vec<Whitening> = (0..k)
+            .map(|_| Whitening {
+                rows: coef.clone(),
+                ends: ends.clone(),
+                context_norm: 0.5,
+                expert_norm: -1.0,
+            })
+            .collect();
         let reference = b.moments(&rows);
         let bits: Vec<u64> = reference.iter().flatten().map(|x| x.to_bits()).collect();
-        let mut h = 0u64; for x in bits { h = h.wrapping_mul(1000003) ^ x; }
+        let mut h = 0u64;
+        for x in bits {
+            h = h.wrapping_mul(1000003) ^ x;
+        }
         println!("moments hash {h:x}");
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         pool.install(|| {
@@ -623,7 +619,14 @@ mod kernel_timing {
                 let tiles = Tiles::new(&whs[0]);
                 let dens: usize = tiles.tiles.iter().map(|t| t.1).sum::<usize>() * 16 * n / 32 * k;
                 let mom = tile_pairs(f).count() * 16 * n / 8 * k;
-                println!("moments {:.2} ms ({:.2} G vFMA/s), densities {:.2} ms ({:.2} G vFMA/s) [{:?}]", best_m * 1e3, mom as f64 / best_m / 1e9, best_d * 1e3, dens as f64 / best_d / 1e9, t.elapsed());
+                println!(
+                    "moments {:.2} ms ({:.2} G vFMA/s), densities {:.2} ms ({:.2} G vFMA/s) [{:?}]",
+                    best_m * 1e3,
+                    mom as f64 / best_m / 1e9,
+                    best_d * 1e3,
+                    dens as f64 / best_d / 1e9,
+                    t.elapsed()
+                );
             }
         });
     }
