@@ -37,9 +37,9 @@ pub(crate) struct DualValue {
 /// Z = sum exp(u_i - u_max), sum e_i r'_i and sum e_i r'_i^2 with r' = r - r_max and
 /// u = r' / alpha + ln nu~, over 8 fixed lanes (vectorised, same bits on every instruction set).
 struct Sums<'a> {
-    r: &'a [f64],
+    /// r', computed once per solve.
+    shifted: &'a [f64],
     log_resp: &'a [f64],
-    r_max: f64,
     inv_alpha: f64,
     /// The exponents, then the exponentials (reused across evaluations).
     scratch: &'a mut Vec<f64>,
@@ -52,9 +52,9 @@ impl pulp::WithSimd for Sums<'_> {
     fn with_simd<S: pulp::Simd>(self, _: S) -> (f64, [f64; 3]) {
         // Simple loops over buffers: the form the loop vectoriser handles (lanes of a fused
         // loop with a max and three sums did not vectorise).
-        let Sums { r, log_resp, r_max, inv_alpha, scratch: e } = self;
+        let Sums { shifted: r, log_resp, inv_alpha, scratch: e } = self;
         e.clear();
-        e.extend(r.iter().zip(log_resp).map(|(ri, li)| (ri - r_max) * inv_alpha + li));
+        e.extend(r.iter().zip(log_resp).map(|(ri, li)| ri * inv_alpha + li));
         let u_max = max_of(e);
         for x in e.iter_mut() {
             *x = exp(*x - u_max);
@@ -63,14 +63,14 @@ impl pulp::WithSimd for Sums<'_> {
         let n8 = e.len() / 8 * 8;
         for (ec, rc) in e[..n8].chunks_exact(8).zip(r[..n8].chunks_exact(8)) {
             for l in 0..8 {
-                let rp = rc[l] - r_max;
+                let rp = rc[l];
                 acc[0][l] += ec[l];
                 acc[1][l] += ec[l] * rp;
                 acc[2][l] += ec[l] * rp * rp;
             }
         }
         for i in n8..e.len() {
-            let rp = r[i] - r_max;
+            let rp = r[i];
             acc[0][i - n8] += e[i];
             acc[1][i - n8] += e[i] * rp;
             acc[2][i - n8] += e[i] * rp * rp;
@@ -80,32 +80,56 @@ impl pulp::WithSimd for Sums<'_> {
     }
 }
 
-/// Evaluates the dual in one pass over the samples (and one for the largest exponent).
+/// One component's dual data: r' = r - r_max (shared by every evaluation of a solve), r_max
+/// and ln nu~.
+struct Problem<'a> {
+    shifted: Vec<f64>,
+    r_max: f64,
+    log_resp: &'a [f64],
+    h_min: f64,
+}
+
+impl<'a> Problem<'a> {
+    fn new(r: &[f64], log_resp: &'a [f64], h_min: f64) -> Self {
+        let r_max = max_of(r);
+        Problem { shifted: r.iter().map(|x| x - r_max).collect(), r_max, log_resp, h_min }
+    }
+
+    /// The dual in one pass over the samples (and one for the largest exponent).
+    fn evaluate(&self, alpha: f64) -> DualValue {
+        thread_local! {
+            static SCRATCH: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+        }
+        let (u_max, [z, m1, m2]) = SCRATCH.with_borrow_mut(|scratch| {
+            pulp::Arch::new().dispatch(Sums {
+                shifted: &self.shifted,
+                log_resp: self.log_resp,
+                inv_alpha: 1.0 / alpha,
+                scratch,
+            })
+        });
+        let log_z = u_max + z.ln();
+        let (mean, second) = (m1 / z, m2 / z);
+        let var = (second - mean * mean).max(0.0);
+        let entropy = log_z - mean / alpha;
+        DualValue {
+            value: alpha * log_z + self.r_max - alpha * self.h_min,
+            slope: entropy - self.h_min,
+            curvature: var / (alpha * alpha * alpha),
+            entropy,
+        }
+    }
+}
+
+/// Evaluates the dual at `alpha`.
+#[cfg(test)]
 pub(crate) fn evaluate(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> DualValue {
-    thread_local! {
-        static SCRATCH: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
-    }
-    let r_max = max_of(r);
-    let (u_max, [z, m1, m2]) = SCRATCH.with_borrow_mut(|scratch| {
-        pulp::Arch::new().dispatch(Sums { r, log_resp, r_max, inv_alpha: 1.0 / alpha, scratch })
-    });
-    let log_z = u_max + z.ln();
-    let (mean, second) = (m1 / z, m2 / z);
-    let var = (second - mean * mean).max(0.0);
-    let entropy = log_z - mean / alpha;
-    DualValue {
-        value: alpha * log_z + r_max - alpha * h_min,
-        slope: entropy - h_min,
-        curvature: var / (alpha * alpha * alpha),
-        entropy,
-    }
+    Problem::new(r, log_resp, h_min).evaluate(alpha)
 }
 
 /// The dual over theta = ln alpha, for argmin. Cost and gradient share one evaluation.
 struct Dual<'a> {
-    r: &'a [f64],
-    log_resp: &'a [f64],
-    h_min: f64,
+    problem: &'a Problem<'a>,
     cache: RefCell<Option<(f64, DualValue)>>,
 }
 
@@ -123,7 +147,7 @@ impl Dual<'_> {
         if !(alpha.is_finite() && (ALPHA_MIN..=ALPHA_MAX).contains(&alpha)) {
             return Err(argmin::core::Error::msg("alpha left its bounds"));
         }
-        let v = evaluate(self.r, self.log_resp, self.h_min, alpha);
+        let v = self.problem.evaluate(alpha);
         *self.cache.borrow_mut() = Some((theta, v));
         Ok(v)
     }
@@ -160,7 +184,8 @@ pub struct AlphaSolution {
 
 /// Minimises the dual starting from `alpha0` (the previous iteration's alpha).
 pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> AlphaSolution {
-    let problem = Dual { r, log_resp, h_min, cache: RefCell::new(None) };
+    let data = Problem::new(r, log_resp, h_min);
+    let problem = Dual { problem: &data, cache: RefCell::new(None) };
     let theta0 = alpha0.clamp(ALPHA_MIN, ALPHA_MAX).ln();
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 5)
         .with_tolerance_grad(1e-3)
@@ -182,20 +207,14 @@ pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> Alp
     let alpha = theta.exp().clamp(ALPHA_MIN, ALPHA_MAX);
     // L-BFGS usually ends on its best point: its evaluation there starts the polish.
     let known = last.filter(|(t, _)| *t == theta && theta.exp() == alpha).map(|(_, v)| v);
-    polish(r, log_resp, h_min, alpha, known)
+    polish(&data, alpha, known)
 }
 
 /// Safeguarded Newton on g'(alpha) = 0 (g' is increasing): keeps a bracket, falls back to
 /// bisection in log alpha when a Newton step leaves it.
-fn polish(
-    r: &[f64],
-    log_resp: &[f64],
-    h_min: f64,
-    alpha: f64,
-    known: Option<DualValue>,
-) -> AlphaSolution {
+fn polish(problem: &Problem<'_>, alpha: f64, known: Option<DualValue>) -> AlphaSolution {
     const TOL: f64 = 1e-10;
-    let eval = |a: f64| evaluate(r, log_resp, h_min, a);
+    let eval = |a: f64| problem.evaluate(a);
     let mut a = alpha.clamp(ALPHA_MIN, ALPHA_MAX);
     let mut v = known.unwrap_or_else(|| eval(a));
     if v.slope.abs() <= TOL {
