@@ -199,11 +199,13 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
         // Centres: member sums in sample order.
         let mut sums = vec![0.0; k * m];
         let mut counts = vec![0usize; k];
-        for (i, &l) in labels[..n].iter().enumerate() {
-            counts[l] += 1;
-            let x = &f.groups[(i / LANES) * m..(i / LANES + 1) * m];
-            for (s, xj) in sums[l * m..(l + 1) * m].iter_mut().zip(x) {
-                *s += xj[i % LANES];
+        for (g, (x, group)) in f.groups.chunks_exact(m.max(1)).zip(labels.chunks(LANES)).enumerate()
+        {
+            for (lane, &l) in group.iter().enumerate().take(n - g * LANES) {
+                counts[l] += 1;
+                for (s, xj) in sums[l * m..(l + 1) * m].iter_mut().zip(x) {
+                    *s += xj[lane];
+                }
             }
         }
         for (o, centre) in centres.iter_mut().enumerate() {

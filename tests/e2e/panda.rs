@@ -106,4 +106,51 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     );
     assert!(covered >= 100 && covered_free * 10 >= covered * 7, "{covered_free} of {covered}");
     assert!(safe_at_means >= 6, "only {safe_at_means} of 12 component means are safe");
+
+    // The core's ProMP trajectory path on the demonstrations' own weights: f32 through the
+    // firmware's code, played back in MuJoCo, reproduces the (collision-free) demonstrations
+    // where they are; measured 58 of 60 (the other 2 graze an obstacle through the projection's
+    // error with 20 basis functions).
+    let mut reproduced = 0;
+    for (i, d) in demos.iter().enumerate().take(60) {
+        let w32: [f32; WEIGHTS] = core::array::from_fn(|j| p.samples.samples[(i, j)] as f32);
+        let r = play(&scene, &d.context, &core_trajectory(&fw, &w32, cfg.rate), cfg.rate);
+        assert!(!r.out_of_range && r.peak_speed <= 1.0, "limits at {:?}", d.context);
+        if !r.obstacle_contact && r.distance < 0.02 {
+            reproduced += 1;
+        }
+    }
+    eprintln!("{reproduced} of 60 demonstrations reproduced by the core from their own weights");
+    assert!(
+        reproduced >= 56,
+        "only {reproduced} of 60 demonstrations reproduced from their weights"
+    );
+
+    // Where the collisions come from: a component whose curriculum holds one way around the
+    // obstacles (at least 90 % of its weight) answers safely (measured 33 of 34 training
+    // contexts); the components that mix ways (forced where a way has fewer demonstrations than
+    // n_eff) average them into the obstacles (measured 7 of 26 safe).
+    let purity: Vec<f64> = trained
+        .curricula
+        .iter()
+        .map(|nu| {
+            let mut mass = std::collections::BTreeMap::<[i8; 3], f64>::new();
+            for (d, w) in demos.iter().zip(nu) {
+                *mass.entry(d.sides).or_default() += w;
+            }
+            mass.values().copied().fold(0.0, f64::max)
+        })
+        .collect();
+    let (mut single, mut single_free) = (0, 0);
+    for d in demos.iter().take(60) {
+        let mut w = [0.0f32; WEIGHTS];
+        let o = fw.weights(&d.context.map(|v| v as f32), &mut w).unwrap();
+        if purity[o] >= 0.9 {
+            single += 1;
+            let r = play(&scene, &d.context, &core_trajectory(&fw, &w, cfg.rate), cfg.rate);
+            single_free += usize::from(!r.obstacle_contact);
+        }
+    }
+    eprintln!("single-way components answer {single} of 60 contexts, {single_free} collision-free");
+    assert!(single >= 25 && single_free * 10 >= single * 9, "{single_free} of {single}");
 }
