@@ -175,27 +175,17 @@ fn run(
     let mut converged = false;
     let mut previous = f64::NAN;
     let mut times = StepTimes::default();
+    // ln nu~ (all 0 without responsibilities), refilled every iteration.
+    let mut log_resp = vec![vec![0.0; n]; k];
     for iteration in 1..=prm.common.max_iter {
         // Log-densities of the current parameters.
         let t0 = std::time::Instant::now();
-        let terms = p.log_densities(&components);
-        let r: Vec<Vec<f64>> = terms
-            .par_iter()
-            .map(|(e, c)| {
-                (0..n)
-                    .map(|i| {
-                        e[i] + if ablation.no_context_components { 0.0 } else { c[i] } + log_prior
-                    })
-                    .collect()
-            })
-            .collect();
+        let mut terms = p.log_densities(&components);
         let avg_log_likelihood = conditional_log_likelihood(&terms);
         // ln nu~_{o|i}: the previous weights normalised over components (nu >= e^-690 > 0,
         // so the sum's logarithm is finite).
-        let log_resp: Vec<Vec<f64>> = if ablation.no_responsibilities {
-            vec![vec![0.0; n]; k]
-        } else {
-            let mut log_total = vec![0.0; n];
+        let mut log_total = vec![0.0; n];
+        if !ablation.no_responsibilities {
             log_total.par_chunks_mut(4096).enumerate().for_each(|(b, total)| {
                 let lo = b * 4096;
                 total.copy_from_slice(&nu[0][lo..lo + total.len()]);
@@ -206,11 +196,23 @@ fn run(
                 }
                 ln_in_place(total);
             });
-            log_nu
-                .par_iter()
-                .map(|row| row.iter().zip(&log_total).map(|(l, t)| l - t).collect())
-                .collect()
-        };
+        }
+        // Per component in one pass: r_oi (in place of the expert term) and ln nu~_{o|i}.
+        terms.par_iter_mut().zip(log_resp.par_iter_mut()).zip(log_nu.par_iter()).for_each(
+            |(((e, c), lr), ln)| {
+                let context = !ablation.no_context_components;
+                for i in 0..n {
+                    let x = if context { c[i] } else { 0.0 };
+                    e[i] = e[i] + x + log_prior;
+                }
+                if !ablation.no_responsibilities {
+                    for i in 0..n {
+                        lr[i] = ln[i] - log_total[i];
+                    }
+                }
+            },
+        );
+        let r: Vec<Vec<f64>> = terms.into_iter().map(|(e, _)| e).collect();
         let t1 = std::time::Instant::now();
         times.densities += t1 - t0;
         // Alpha step.
