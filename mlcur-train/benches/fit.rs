@@ -55,6 +55,32 @@ fn fit_time(set: &SampleSet, k: usize, runs: usize) -> (Duration, StepTimes, usi
     (times[times.len() / 2], steps, iters)
 }
 
+/// The machine's speed now: vector f64 multiply-adds per second on this thread, from 16
+/// independent chains (the most the core can issue). The host is shared, so this moves with
+/// its load; printed beside the figures so that runs can be compared.
+fn fma_probe() -> (f64, usize) {
+    struct Probe;
+    impl pulp::WithSimd for Probe {
+        type Output = (f64, usize);
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, simd: S) -> (f64, usize) {
+            let (b, c) = (simd.splat_f64s(1.000_000_1), simd.splat_f64s(1e-9));
+            let mut acc = [simd.splat_f64s(1.0); 16];
+            let rounds = 20_000_000;
+            let t = Instant::now();
+            for _ in 0..rounds {
+                for a in &mut acc {
+                    *a = simd.mul_add_f64s(*a, b, c);
+                }
+            }
+            let secs = t.elapsed().as_secs_f64();
+            std::hint::black_box(&acc);
+            (rounds as f64 * 16.0 / secs, S::F64_LANES)
+        }
+    }
+    pulp::Arch::new().dispatch(Probe)
+}
+
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
@@ -76,6 +102,11 @@ fn main() {
         return;
     }
     println!("threads: {} (rayon)", rayon::current_num_threads());
+    let (rate, lanes) = fma_probe();
+    println!(
+        "machine probe: {:.2} G vector multiply-adds/s on one core ({lanes} f64 lanes)",
+        rate / 1e9
+    );
     let set = data(1780, 2, 10, 7);
     let (t, s, it) = fit_time(&set, 2, 31);
     println!(
