@@ -8,6 +8,7 @@
 use faer::Mat;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 
 use crate::batch::{Batch, Whitening, packed};
 use crate::data::SampleSet;
@@ -60,7 +61,7 @@ impl<'a> Prepared<'a> {
 
     /// (expert, context) log-densities of every sample under each component.
     pub fn log_densities(&self, comps: &[Component]) -> Vec<(Vec<f64>, Vec<f64>)> {
-        let maps: Vec<Whitening> = comps.iter().map(|c| c.whitening(&self.batch)).collect();
+        let maps: Vec<Whitening> = comps.par_iter().map(|c| c.whitening(&self.batch)).collect();
         self.batch.log_densities(&maps)
     }
 
@@ -68,7 +69,7 @@ impl<'a> Prepared<'a> {
     pub fn fit(&self, weights: &[&[f64]], reg_covar: f64) -> Result<Vec<Component>, TrainError> {
         self.batch
             .moments(weights)
-            .iter()
+            .par_iter()
             .map(|m| Component::from_moments(&self.batch, m, reg_covar))
             .collect()
     }

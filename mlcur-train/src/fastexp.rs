@@ -125,20 +125,27 @@ pub fn log_sum_exp(values: &[f64]) -> f64 {
 /// The largest element (-inf for an empty slice; NaN if any element is NaN).
 #[inline(always)]
 pub(crate) fn max_of(values: &[f64]) -> f64 {
-    let mut acc = [f64::NEG_INFINITY; 8];
+    // 8 lanes of maxima (a NaN never wins a comparison) and of sums of 0 x, which is 0 for
+    // finite x and NaN otherwise: both vectorise. Only a non-finite element (rare) costs a second look,
+    // to tell NaN from infinity.
+    let (mut acc, mut finite) = ([f64::NEG_INFINITY; 8], [0.0f64; 8]);
     let mut chunks = values.chunks_exact(8);
-    let mut nan = false;
     for c in &mut chunks {
         for l in 0..8 {
-            nan |= c[l].is_nan();
             acc[l] = if c[l] > acc[l] { c[l] } else { acc[l] };
+            finite[l] += c[l] * 0.0;
         }
     }
+    let mut tail_finite = 0.0;
     for &x in chunks.remainder() {
-        nan |= x.is_nan();
         acc[0] = if x > acc[0] { x } else { acc[0] };
+        tail_finite += x * 0.0;
     }
-    if nan { f64::NAN } else { acc.iter().copied().fold(f64::NEG_INFINITY, f64::max) }
+    let suspect = finite.iter().any(|f| f.is_nan()) || tail_finite.is_nan();
+    if suspect && values.iter().any(|x| x.is_nan()) {
+        return f64::NAN;
+    }
+    acc.iter().copied().fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// Distance in units in the last place.
@@ -176,6 +183,25 @@ mod tests {
         let direct = v.iter().map(|x| x.exp()).sum::<f64>().ln();
         assert!((super::log_sum_exp(&v) - direct).abs() < 1e-14);
         assert!(super::log_sum_exp(&[1.0, f64::NAN]).is_nan());
+    }
+
+    #[test]
+    fn max_of_tells_nan_from_infinity() {
+        use super::max_of;
+        let mut v: Vec<f64> = (0..21).map(|i| (i * 7 % 11) as f64).collect();
+        assert_eq!(max_of(&v), 10.0);
+        assert_eq!(max_of(&[]), f64::NEG_INFINITY);
+        v[3] = f64::INFINITY;
+        assert_eq!(max_of(&v), f64::INFINITY);
+        v[3] = f64::NEG_INFINITY;
+        assert_eq!(max_of(&v), 10.0);
+        for at in [2, 19] {
+            // In a full group of 8 and in the tail.
+            let mut w = v.clone();
+            w[at] = f64::NAN;
+            assert!(max_of(&w).is_nan());
+        }
+        assert_eq!(max_of(&[f64::NEG_INFINITY; 9]), f64::NEG_INFINITY);
     }
 
     #[test]
