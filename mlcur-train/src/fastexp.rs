@@ -95,31 +95,43 @@ pub(crate) fn exp_in_place(xs: &mut [f64]) {
 
 /// Stable ln sum exp of a slice (-inf for an empty slice or all -inf), vectorised.
 pub fn log_sum_exp(values: &[f64]) -> f64 {
-    struct Task<'a>(&'a [f64], f64);
+    struct Task<'a>(&'a [f64], f64, &'a mut Vec<f64>);
     impl pulp::WithSimd for Task<'_> {
         type Output = f64;
         #[inline(always)]
         fn with_simd<S: pulp::Simd>(self, _: S) -> f64 {
-            let (v, max) = (self.0, self.1);
+            let (v, max, e) = (self.0, self.1, self.2);
+            // The exponentials in a plain loop of their own, then the sums: with exp inside
+            // the 8-lane sum loop it did not vectorise, and inside a closure it lost the
+            // dispatch's FMA (6x slower, measured).
+            e.clear();
+            e.extend_from_slice(v);
+            for x in e.iter_mut() {
+                *x = exp(*x - max);
+            }
             let mut acc = [0.0f64; 8];
-            let mut chunks = v.chunks_exact(8);
+            let mut chunks = e.chunks_exact(8);
             for c in &mut chunks {
                 for l in 0..8 {
-                    acc[l] += exp(c[l] - max);
+                    acc[l] += c[l];
                 }
             }
             let mut tail = 0.0;
             for x in chunks.remainder() {
-                tail += exp(x - max);
+                tail += x;
             }
             ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
         }
+    }
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
     }
     let max = max_of(values);
     if !max.is_finite() {
         return max;
     }
-    max + pulp::Arch::new().dispatch(Task(values, max)).ln()
+    let sum = SCRATCH.with_borrow_mut(|e| pulp::Arch::new().dispatch(Task(values, max, e)));
+    max + sum.ln()
 }
 
 /// The largest element (-inf for an empty slice; NaN if any element is NaN).
