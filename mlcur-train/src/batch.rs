@@ -473,6 +473,15 @@ mod tests {
         (ctx, smp)
     }
 
+    /// A whitening map shaped as the real ones (context rows end at c + 1, expert rows grow by
+    /// one, coefficients past a row's end 0) with coefficients `coef(k)` at flat index k.
+    fn map(c: usize, w: usize, f: usize, coef: impl Fn(usize) -> f64) -> (Vec<usize>, Vec<f64>) {
+        let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { r + 2 }).collect();
+        let rows = (0..(c + w) * f).map(|k| if k % f < ends[k / f] { coef(k) } else { 0.0 });
+        let rows = rows.collect();
+        (ends, rows)
+    }
+
     fn features(b: &Batch, ctx: &Mat<f64>, smp: &Mat<f64>, i: usize) -> Vec<f64> {
         let mut z: Vec<f64> = (0..b.c).map(|j| ctx[(i, j)] - b.context_centre[j]).collect();
         z.push(1.0);
@@ -518,10 +527,7 @@ mod tests {
             bits(&b.moments_on(Isa::Best, &[&wts])),
             bits(&b.moments_on(Isa::Scalar, &[&wts]))
         );
-        let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { r + 2 }).collect();
-        let rows: Vec<f64> = (0..(c + w) * f)
-            .map(|k| if k % f < ends[k / f] { ((k * 5) % 9) as f64 * 0.07 - 0.3 } else { 0.0 })
-            .collect();
+        let (ends, rows) = map(c, w, f, |k| ((k * 5) % 9) as f64 * 0.07 - 0.3);
         let wh = || Whitening {
             rows: rows.clone(),
             ends: ends.clone(),
@@ -541,12 +547,7 @@ mod tests {
         let (ctx, smp) = data(n, c, w);
         let b = Batch::new(ctx.as_ref(), smp.as_ref());
         let f = b.features();
-        // Ends as a whitening map has them (context rows c + 1, expert rows growing by one),
-        // coefficients past a row's end 0.
-        let ends: Vec<usize> = (0..c + w).map(|r| if r < c { c + 1 } else { r + 2 }).collect();
-        let rows: Vec<f64> = (0..(c + w) * f)
-            .map(|k| if k % f < ends[k / f] { ((k * 7) % 5) as f64 * 0.1 - 0.2 } else { 0.0 })
-            .collect();
+        let (ends, rows) = map(c, w, f, |k| ((k * 7) % 5) as f64 * 0.1 - 0.2);
         let wh = Whitening {
             rows: rows.clone(),
             ends: ends.clone(),
