@@ -92,8 +92,9 @@ fn main() {
         let v: Vec<usize> = cell.split(',').map(|x| x.parse().expect("--cell N,C,W,K")).collect();
         let (t, s, _) = fit_time(&data(v[0], v[1], v[2], 11), v[3], 3);
         println!(
-            "{cell}: median {:.1} ms (densities {:.1}, alpha {:.1}, weights {:.1}, M-step {:.1})",
+            "{cell}: median {:.1} ms (init {:.1}, densities {:.1}, alpha {:.1}, weights {:.1}, M-step {:.1})",
             ms(t),
+            ms(s.init),
             ms(s.densities),
             ms(s.alpha),
             ms(s.weights),
@@ -111,8 +112,9 @@ fn main() {
     let (t, s, it) = fit_time(&set, 2, 31);
     println!(
         "planar size N=1780 C=2 W=10 K=2, {it} iterations, n_eff 10%: median {:.2} ms \
-         (last run: densities {:.2}, alpha {:.2}, weights {:.2}, M-step {:.2} ms)",
+         (last run: init {:.2}, densities {:.2}, alpha {:.2}, weights {:.2}, M-step {:.2} ms)",
         ms(t),
+        ms(s.init),
         ms(s.densities),
         ms(s.alpha),
         ms(s.weights),
@@ -122,8 +124,8 @@ fn main() {
         return;
     }
     println!();
-    println!("| N | C | W | K | median fit (ms) | densities | alpha | weights | M-step |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| N | C | W | K | median fit (ms) | init | densities | alpha | weights | M-step |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for &n in &[1000usize, 4000, 16000] {
         for &c in &[2usize, 4] {
             for &w in &[10usize, 30] {
@@ -132,8 +134,9 @@ fn main() {
                     let runs = if n >= 16000 { 3 } else { 5 };
                     let (t, s, _) = fit_time(&set, k, runs);
                     println!(
-                        "| {n} | {c} | {w} | {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+                        "| {n} | {c} | {w} | {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
                         ms(t),
+                        ms(s.init),
                         ms(s.densities),
                         ms(s.alpha),
                         ms(s.weights),

@@ -114,6 +114,23 @@ impl Features {
         (0..self.m).map(|j| self.groups[(i / LANES) * self.m + j][i % LANES]).collect()
     }
 
+    /// Squared distances of group g's samples to four centres, each summed as [`Self::dist2`]
+    /// sums.
+    #[inline(always)]
+    fn dist2_4(&self, g: usize, centres: [&[f64]; 4]) -> [[f64; LANES]; 4] {
+        let mut acc = [[0.0; LANES]; 4];
+        for (j, x) in self.groups[g * self.m..(g + 1) * self.m].iter().enumerate() {
+            for (a, c) in acc.iter_mut().zip(&centres) {
+                let c = c[j];
+                for l in 0..LANES {
+                    let d = x[l] - c;
+                    a[l] += d * d;
+                }
+            }
+        }
+        acc
+    }
+
     /// Squared distances of group g's samples to `centre`.
     #[inline(always)]
     fn dist2(&self, g: usize, centre: &[f64]) -> [f64; LANES] {
@@ -125,6 +142,59 @@ impl Features {
             }
         }
         acc
+    }
+}
+
+/// Squared distances of group g's samples to `centre`, compiled for the best instruction set
+/// pulp finds: one 8-lane distance is one AVX-512 operation instead of four of the baseline's
+/// SSE2 (the same operations in the same order, so the same bits).
+struct Dist2<'a> {
+    f: &'a Features,
+    g: usize,
+    centre: &'a [f64],
+}
+
+impl pulp::WithSimd for Dist2<'_> {
+    type Output = [f64; LANES];
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> [f64; LANES] {
+        self.f.dist2(self.g, self.centre)
+    }
+}
+
+/// The nearest centre of each of group g's samples (the first on ties), best instruction set.
+struct Nearest<'a> {
+    f: &'a Features,
+    g: usize,
+    centres: &'a [Vec<f64>],
+}
+
+impl pulp::WithSimd for Nearest<'_> {
+    type Output = [(usize, f64); LANES];
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> [(usize, f64); LANES] {
+        let mut best = [(0usize, f64::INFINITY); LANES];
+        let mut update = |o: usize, d: &[f64; LANES]| {
+            for l in 0..LANES {
+                if d[l] < best[l].1 {
+                    best[l] = (o, d[l]);
+                }
+            }
+        };
+        // Four centres at a time: four independent chains of additions (one alone waits on
+        // the adder's latency), each in feature order, taken in centre order.
+        let mut quads = self.centres.chunks_exact(4);
+        for (q, cs) in quads.by_ref().enumerate() {
+            let d = self.f.dist2_4(self.g, [&cs[0], &cs[1], &cs[2], &cs[3]]);
+            for (i, d) in d.iter().enumerate() {
+                update(4 * q + i, d);
+            }
+        }
+        let done = self.centres.len() - quads.remainder().len();
+        for (i, centre) in quads.remainder().iter().enumerate() {
+            update(done + i, &self.f.dist2(self.g, centre));
+        }
+        best
     }
 }
 
@@ -140,10 +210,9 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
     let groups = n.div_ceil(LANES);
     let mut centres = vec![f.sample(rng.random_range(0..n))];
     let mut d2 = vec![0.0; groups * LANES];
-    d2.par_chunks_mut(LANES)
-        .with_min_len(min_groups(1, m))
-        .enumerate()
-        .for_each(|(g, d)| d.copy_from_slice(&f.dist2(g, &centres[0])));
+    d2.par_chunks_mut(LANES).with_min_len(min_groups(1, m)).enumerate().for_each(|(g, d)| {
+        d.copy_from_slice(&pulp::Arch::new().dispatch(Dist2 { f: &f, g, centre: &centres[0] }))
+    });
     d2.truncate(n);
     while centres.len() < k {
         let total: f64 = d2.iter().sum();
@@ -165,7 +234,9 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
         centres.push(f.sample(next));
         let c = &centres[centres.len() - 1];
         d2.par_chunks_mut(LANES).with_min_len(min_groups(1, m)).enumerate().for_each(|(g, d)| {
-            for (d, e) in d.iter_mut().zip(f.dist2(g, c)) {
+            for (d, e) in
+                d.iter_mut().zip(pulp::Arch::new().dispatch(Dist2 { f: &f, g, centre: c }))
+            {
                 *d = d.min(e);
             }
         });
@@ -178,15 +249,7 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
             .with_min_len(min_groups(k, m))
             .enumerate()
             .map(|(g, labels)| {
-                let mut best = [(0usize, f64::INFINITY); LANES];
-                for (o, centre) in centres.iter().enumerate() {
-                    let d = f.dist2(g, centre);
-                    for l in 0..LANES {
-                        if d[l] < best[l].1 {
-                            best[l] = (o, d[l]);
-                        }
-                    }
-                }
+                let best = pulp::Arch::new().dispatch(Nearest { f: &f, g, centres: &centres });
                 let mut changed = false;
                 for (l, (label, b)) in labels.iter_mut().zip(best).enumerate() {
                     // Padding lanes past n take labels too, but do not count.
@@ -233,4 +296,42 @@ pub(crate) fn distinct_indices(n: usize, k: usize, rng: &mut ChaCha8Rng) -> Vec<
     }
     idx.truncate(k.min(n));
     idx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn nearest_centres_match_a_direct_search_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (n, c, w) = (37, 2, 5);
+        let ctx = faer::Mat::from_fn(n, c, |_, _| rng.random_range(-1.0..1.0));
+        let smp = faer::Mat::from_fn(n, w, |_, _| rng.random_range(-3.0..3.0));
+        let set = SampleSet::new(ctx, smp, "t".as_ref()).unwrap();
+        let f = Features::new(&set);
+        // 7 centres: one block of four and a remainder of three; centre 5 repeats centre 1,
+        // so ties must go to the first.
+        let mut centres: Vec<Vec<f64>> = (0..7).map(|i| f.sample(5 * i)).collect();
+        centres[5] = centres[1].clone();
+        for i in 0..n {
+            let x = f.sample(i);
+            let direct: Vec<f64> = centres
+                .iter()
+                .map(|c| x.iter().zip(c).fold(0.0, |s, (a, b)| s + (a - b) * (a - b)))
+                .collect();
+            let mut want = (0, f64::INFINITY);
+            for (o, &d) in direct.iter().enumerate() {
+                if d < want.1 {
+                    want = (o, d);
+                }
+            }
+            let got =
+                pulp::Arch::new().dispatch(Nearest { f: &f, g: i / LANES, centres: &centres });
+            let got = got[i % LANES];
+            assert_eq!((got.0, got.1.to_bits()), (want.0, want.1.to_bits()), "sample {i}");
+            assert_ne!(got.0, 5, "a tie went to the later centre");
+        }
+    }
 }

@@ -103,6 +103,7 @@ fn fit_on_worker(
     }
     let mut runs_times = StepTimes::default();
     for r in &runs {
+        runs_times.init += r.times.init;
         runs_times.densities += r.times.densities;
         runs_times.alpha += r.times.alpha;
         runs_times.weights += r.times.weights;
@@ -159,7 +160,9 @@ fn run(
     let reg = prm.common.reg_covar;
     let ablation = prm.ablation;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let started = std::time::Instant::now();
     let begin = start(p, prm.common.init, k, reg, &mut rng)?;
+    let init_time = started.elapsed();
     let mut components = begin.components;
     let mut log_nu: Vec<Vec<f64>> =
         begin.weights.iter().map(|row| row.iter().map(|x| x.ln()).collect()).collect();
@@ -174,7 +177,7 @@ fn run(
     let mut trace = Vec::new();
     let mut converged = false;
     let mut previous = f64::NAN;
-    let mut times = StepTimes::default();
+    let mut times = StepTimes { init: init_time, ..StepTimes::default() };
     // ln nu~ (all 0 without responsibilities), refilled every iteration.
     let mut log_resp = vec![vec![0.0; n]; k];
     for iteration in 1..=prm.common.max_iter {

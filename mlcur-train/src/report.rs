@@ -20,6 +20,8 @@ pub struct Iteration {
 /// Where a fit spent its time (summed over iterations and restarts).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepTimes {
+    /// The start: k-means++ (or the random draw) and the first fit of the components.
+    pub init: std::time::Duration,
     /// Log-densities of every sample under every component (the r_oi).
     pub densities: std::time::Duration,
     /// The alpha step (the dual, per component).
