@@ -61,8 +61,17 @@ impl<'a> Prepared<'a> {
 
     /// (expert, context) log-densities of every sample under each component.
     pub fn log_densities(&self, comps: &[Component]) -> Vec<(Vec<f64>, Vec<f64>)> {
-        let maps: Vec<Whitening> = comps.par_iter().map(|c| c.whitening(&self.batch)).collect();
-        self.batch.log_densities(&maps)
+        self.batch.log_densities(&self.maps(comps))
+    }
+
+    /// The linear maps [`Self::log_densities_of`] applies, one per component.
+    pub fn maps(&self, comps: &[Component]) -> Vec<Whitening> {
+        comps.par_iter().map(|c| c.whitening(&self.batch)).collect()
+    }
+
+    /// [`Self::log_densities`] from the components' maps.
+    pub fn log_densities_of(&self, maps: &[Whitening]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        self.batch.log_densities(maps)
     }
 
     /// The weighted fit of one component per weight vector (each summing to 1).
@@ -72,6 +81,26 @@ impl<'a> Prepared<'a> {
             .par_iter()
             .map(|m| Component::from_moments(&self.batch, m, reg_covar))
             .collect()
+    }
+
+    /// [`Self::fit`], with each component's map for the next log-densities made in the same
+    /// parallel task (one parallel region fewer per iteration).
+    pub fn fit_with_maps(
+        &self,
+        weights: &[&[f64]],
+        reg_covar: f64,
+    ) -> Result<(Vec<Component>, Vec<Whitening>), TrainError> {
+        let fitted: Vec<(Component, Whitening)> = self
+            .batch
+            .moments(weights)
+            .par_iter()
+            .map(|m| {
+                let c = Component::from_moments(&self.batch, m, reg_covar)?;
+                let map = c.whitening(&self.batch);
+                Ok((c, map))
+            })
+            .collect::<Result<_, TrainError>>()?;
+        Ok(fitted.into_iter().unzip())
     }
 }
 

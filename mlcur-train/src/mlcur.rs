@@ -42,6 +42,18 @@ struct Run {
     converged: bool,
 }
 
+/// What one component's task of an iteration returns.
+struct ComponentStep {
+    /// The new alpha_o.
+    alpha: f64,
+    /// sum_i nu_oi r_oi.
+    lik: f64,
+    /// The constraint entropy's share, -sum_i nu_oi (ln nu_oi - ln nu~_oi).
+    ent: f64,
+    /// Time of the r pass, the alpha step and the weight step.
+    spent: [std::time::Duration; 3],
+}
+
 /// Fits ML-Cur to `data`.
 pub fn fit(data: &SampleSet, params: &MlCurValidParams) -> Result<MlCurFit, TrainError> {
     fit_observed(data, params, &mut |_, _| {})
@@ -164,6 +176,7 @@ fn run(
     let begin = start(p, prm.common.init, k, reg, &mut rng)?;
     let init_time = started.elapsed();
     let mut components = begin.components;
+    let mut maps = p.maps(&components);
     let mut log_nu: Vec<Vec<f64>> =
         begin.weights.iter().map(|row| row.iter().map(|x| x.ln()).collect()).collect();
     if ablation.no_data_weights {
@@ -183,7 +196,7 @@ fn run(
     for iteration in 1..=prm.common.max_iter {
         // Log-densities of the current parameters.
         let t0 = std::time::Instant::now();
-        let mut terms = p.log_densities(&components);
+        let mut terms = p.log_densities_of(&maps);
         let avg_log_likelihood = conditional_log_likelihood(&terms);
         // ln nu~_{o|i}: the previous weights normalised over components (nu >= e^-690 > 0,
         // so the sum's logarithm is finite).
@@ -200,56 +213,44 @@ fn run(
                 ln_in_place(total);
             });
         }
-        // Per component in one pass: r_oi (in place of the expert term) and ln nu~_{o|i}.
-        terms.par_iter_mut().zip(log_resp.par_iter_mut()).zip(log_nu.par_iter()).for_each(
-            |(((e, c), lr), ln)| {
-                let context = !ablation.no_context_components;
+        let t1 = std::time::Instant::now();
+        times.densities += t1 - t0;
+        // Per component, in one parallel task each (one parallel region instead of three, which
+        // counts at small sizes): r_oi (in place of the expert term) and ln nu~_{o|i}; the alpha
+        // step (the dual); the weight step, then the component's shares of the objective (the
+        // Lagrangian at the new weights) and of the constraint entropy (each sum in sample order).
+        let context = !ablation.no_context_components;
+        let steps: Vec<ComponentStep> = terms
+            .par_iter_mut()
+            .zip(log_resp.par_iter_mut())
+            .zip(log_nu.par_iter_mut())
+            .zip(nu.par_iter_mut())
+            .zip(alpha.par_iter())
+            .map(|((((terms, lr), log_nu), nu), &alpha_o)| {
+                let start = std::time::Instant::now();
+                let (r, c) = (&mut terms.0, &terms.1);
                 for i in 0..n {
                     let x = if context { c[i] } else { 0.0 };
-                    e[i] = e[i] + x + log_prior;
+                    r[i] = r[i] + x + log_prior;
                 }
                 if !ablation.no_responsibilities {
                     for i in 0..n {
-                        lr[i] = ln[i] - log_total[i];
+                        lr[i] = log_nu[i] - log_total[i];
                     }
                 }
-            },
-        );
-        let r: Vec<Vec<f64>> = terms.into_iter().map(|(e, _)| e).collect();
-        let t1 = std::time::Instant::now();
-        times.densities += t1 - t0;
-        // Alpha step.
-        let scale: Vec<f64> = match prm.alpha {
-            Alpha::Auto(_) => {
-                let h = h_min.unwrap_or(0.0);
-                let solutions: Vec<dual::AlphaSolution> = (0..k)
-                    .into_par_iter()
-                    .map(|o| dual::solve(&r[o], &log_resp[o], h, alpha[o]))
-                    .collect();
-                for (a, s) in alpha.iter_mut().zip(&solutions) {
-                    *a = s.alpha;
-                }
-                alpha.iter().map(|a| 1.0 / a).collect()
-            }
-            // nu ~ p^(K / alpha): per component that is alpha_o = alpha / K.
-            Alpha::Static(a) => {
-                alpha = vec![a / k as f64; k];
-                vec![k as f64 / a; k]
-            }
-        };
-        let t2 = std::time::Instant::now();
-        times.alpha += t2 - t1;
-        // Weight step, then the objective (the Lagrangian at the new weights) and the constraint
-        // entropies, component by component in parallel (each sum in sample order).
-        let parts: Vec<(f64, f64)> = log_nu
-            .par_iter_mut()
-            .zip(nu.par_iter_mut())
-            .enumerate()
-            .map(|(o, (log_nu, nu))| {
-                let (r, log_resp) = (&r[o], &log_resp[o]);
+                let terms_done = std::time::Instant::now();
+                let (alpha_o, scale) = match prm.alpha {
+                    Alpha::Auto(_) => {
+                        let a = dual::solve(r, lr, h_min.unwrap_or(0.0), alpha_o).alpha;
+                        (a, 1.0 / a)
+                    }
+                    // nu ~ p^(K / alpha): per component that is alpha_o = alpha / K.
+                    Alpha::Static(a) => (a / k as f64, k as f64 / a),
+                };
+                let alpha_done = std::time::Instant::now();
                 if !ablation.no_data_weights {
                     for i in 0..n {
-                        log_nu[i] = r[i] * scale[o] + log_resp[i];
+                        log_nu[i] = r[i] * scale + lr[i];
                     }
                     normalise(log_nu);
                     nu.copy_from_slice(log_nu);
@@ -258,11 +259,31 @@ fn run(
                 let (mut lik, mut ent) = (0.0, 0.0);
                 for i in 0..n {
                     lik += nu[i] * r[i];
-                    ent -= nu[i] * (log_nu[i] - log_resp[i]);
+                    ent -= nu[i] * (log_nu[i] - lr[i]);
                 }
-                (lik, ent)
+                ComponentStep {
+                    alpha: alpha_o,
+                    lik,
+                    ent,
+                    spent: [terms_done - start, alpha_done - terms_done, alpha_done.elapsed()],
+                }
             })
             .collect();
+        // The region's time, split between the steps as their summed task times are.
+        let region = t1.elapsed();
+        let spent: [f64; 3] =
+            std::array::from_fn(|s| steps.iter().map(|st| st.spent[s].as_secs_f64()).sum::<f64>());
+        let total: f64 = spent.iter().sum();
+        let share = |s: usize| {
+            if total > 0.0 { region.mul_f64(spent[s] / total) } else { region / 3 }
+        };
+        times.densities += share(0);
+        times.alpha += share(1);
+        times.weights += share(2);
+        for (a, st) in alpha.iter_mut().zip(&steps) {
+            *a = st.alpha;
+        }
+        let parts: Vec<(f64, f64)> = steps.iter().map(|st| (st.lik, st.ent)).collect();
         let mut objective = 0.0;
         let mut effective = Vec::with_capacity(k);
         for (o, (lik, ent)) in parts.iter().enumerate() {
@@ -270,10 +291,9 @@ fn run(
             effective.push(ent.exp());
         }
         let t3 = std::time::Instant::now();
-        times.weights += t3 - t2;
         // M-step.
         let rows: Vec<&[f64]> = nu.iter().map(Vec::as_slice).collect();
-        components = p.fit(&rows, reg)?;
+        (components, maps) = p.fit_with_maps(&rows, reg)?;
         times.m_step += t3.elapsed();
         trace.push(Iteration {
             iteration,
