@@ -11,6 +11,11 @@ use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
+/// mimalloc (the `mimalloc` feature, on by default): see mlcur-train's Cargo.toml.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// N samples from 3 linear-Gaussian modes over C-dimensional contexts, W outputs.
 fn data(n: usize, c: usize, w: usize, seed: u64) -> SampleSet {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
