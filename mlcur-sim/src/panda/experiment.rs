@@ -196,7 +196,8 @@ pub enum Execution {
     /// Joint positions set directly, step by step (kinematic playback).
     Kinematic,
     /// The physics: the Panda's position actuators track the trajectory (PD with the
-    /// Menagerie gains, gravity on), then hold the last point for half a second.
+    /// Menagerie gains; gravity compensated, as the Franka controller does), then hold the last
+    /// point for half a second.
     Tracked,
 }
 
