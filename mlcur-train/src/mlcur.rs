@@ -280,15 +280,12 @@ fn run(
         times.densities += share(0);
         times.alpha += share(1);
         times.weights += share(2);
-        for (a, st) in alpha.iter_mut().zip(&steps) {
-            *a = st.alpha;
-        }
-        let parts: Vec<(f64, f64)> = steps.iter().map(|st| (st.lik, st.ent)).collect();
         let mut objective = 0.0;
         let mut effective = Vec::with_capacity(k);
-        for (o, (lik, ent)) in parts.iter().enumerate() {
-            objective += (lik + alpha[o] * ent) / k as f64;
-            effective.push(ent.exp());
+        for (a, st) in alpha.iter_mut().zip(&steps) {
+            *a = st.alpha;
+            objective += (st.lik + st.alpha * st.ent) / k as f64;
+            effective.push(st.ent.exp());
         }
         let t3 = std::time::Instant::now();
         // M-step.
