@@ -13,6 +13,8 @@ use rayon::prelude::*;
 
 /// Samples per chunk.
 const CHUNK: usize = 128;
+/// Values in a [`Row`]: CHUNK and one cache line of padding.
+const ROW: usize = CHUNK + 8;
 /// Chunks per parallel task.
 const BLOCK: usize = 4;
 /// Samples per vector: every kernel works on `[f64; LANES]`, which is one AVX-512 register
@@ -31,7 +33,7 @@ type Lanes = [f64; LANES];
 /// splits across two lines.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
-pub(crate) struct Row([f64; CHUNK]);
+pub(crate) struct Row([f64; ROW]);
 
 /// A vector of partial sums in memory, aligned like [`Row`].
 #[derive(Debug, Clone, Copy)]
@@ -210,67 +212,76 @@ fn quad_forms<S: pulp::Simd>(simd: S, z: &[Row], c: usize, wh: &Tiles, qc: &mut 
     }
 }
 
-/// The moment tiles of a feature count: (a0, b0) for every TILE x TILE tile of the lower
-/// triangle, in the order the partial sums are kept.
-fn tile_pairs(f: usize) -> impl Iterator<Item = (usize, usize)> {
-    (0..f).step_by(TILE).flat_map(|a0| (0..=a0).step_by(TILE).map(move |b0| (a0, b0)))
+/// First features of the moment tiles' rows: tile (a0, b0) for every b0 <= a0 in the same
+/// steps covers the lower triangle.
+fn tile_rows(f: usize) -> impl Iterator<Item = usize> {
+    (0..f).step_by(TILE)
 }
 
 /// Adds one chunk's w_oi z_ai z_bi, for every component o (weights `w`, one row each), to the
 /// partial sums `acc` of every moment tile: TILE x TILE vectors of LANES partial sums per
 /// (tile, component), lane l summing samples l, l + LANES, ... in order. `first` starts them
-/// from 0.
+/// from 0. The partial sums are kept in the loops' order: tile row a0, component, tile b0.
 ///
-/// A tile's 2 x TILE feature rows stay in L1 while every component's weights pass by, the
-/// weighted features w_oi z_ai are formed in the registers, and the partial sums stream
-/// through in the order they are stored.
+/// Per tile row and component the weighted features w_oi z_ai are formed once (TILE rows, in
+/// L1) and then serve every tile of the row; the partial sums stream through in order.
 #[inline(always)]
 fn moments<S: pulp::Simd>(simd: S, z: &[Row], w: &[Row], f: usize, first: bool, acc: &mut [Acc]) {
     let zero = Wide::splat(simd, 0.0);
     let mut mems = acc.chunks_exact_mut(TILE * TILE);
-    for (a0, b0) in tile_pairs(f) {
-        for (wo, mem) in w.iter().zip(&mut mems) {
-            let mut s = [[zero; TILE]; TILE];
-            if !first {
-                for (x, sx) in s.iter_mut().enumerate() {
-                    for (y, sxy) in sx.iter_mut().enumerate() {
-                        *sxy = Wide::load(simd, &mem[x * TILE + y].0);
-                    }
+    let mut wz = [Row([0.0; ROW]); TILE];
+    for a0 in tile_rows(f) {
+        for wo in w {
+            for (x, wzx) in wz.iter_mut().enumerate() {
+                for i in (0..CHUNK).step_by(LANES) {
+                    let wi = Wide::load(simd, lanes(wo, i));
+                    wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i)))
+                        .store(lanes_mut(&mut wzx.0, i));
                 }
             }
-            for i in (0..CHUNK).step_by(LANES) {
-                let wi = Wide::load(simd, lanes(wo, i));
-                let va: [Wide<S>; TILE] =
-                    core::array::from_fn(|x| wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i))));
-                let zb: [Wide<S>; TILE] =
-                    core::array::from_fn(|y| Wide::load(simd, lanes(&z[b0 + y], i)));
-                for x in 0..TILE {
-                    for y in 0..TILE {
-                        s[x][y] = va[x].mul_add(simd, zb[y], s[x][y]);
+            for (b0, mem) in (0..=a0).step_by(TILE).zip(&mut mems) {
+                let mut s = [[zero; TILE]; TILE];
+                if !first {
+                    for (x, sx) in s.iter_mut().enumerate() {
+                        for (y, sxy) in sx.iter_mut().enumerate() {
+                            *sxy = Wide::load(simd, &mem[x * TILE + y].0);
+                        }
                     }
                 }
-            }
-            for (x, sx) in s.iter().enumerate() {
-                for (y, sxy) in sx.iter().enumerate() {
-                    sxy.store(&mut mem[x * TILE + y].0);
+                for i in (0..CHUNK).step_by(LANES) {
+                    let va: [Wide<S>; TILE] =
+                        core::array::from_fn(|x| Wide::load(simd, lanes(&wz[x], i)));
+                    let zb: [Wide<S>; TILE] =
+                        core::array::from_fn(|y| Wide::load(simd, lanes(&z[b0 + y], i)));
+                    for x in 0..TILE {
+                        for y in 0..TILE {
+                            s[x][y] = va[x].mul_add(simd, zb[y], s[x][y]);
+                        }
+                    }
+                }
+                for (x, sx) in s.iter().enumerate() {
+                    for (y, sxy) in sx.iter().enumerate() {
+                        sxy.store(&mut mem[x * TILE + y].0);
+                    }
                 }
             }
         }
     }
 }
 
-/// Adds the lanes of every tile's partial sums (see [`moments`]) to the packed lower
-/// triangles `out`, one of `size` per component (b <= a < f).
+/// Adds the lanes of every tile's partial sums (see [`moments`], same order) to the packed
+/// lower triangles `out`, one of `size` per component (b <= a < f).
 fn add_tiles(acc: &[Acc], f: usize, size: usize, out: &mut [f64]) {
-    let k = out.len() / size.max(1);
     let mut mems = acc.chunks_exact(TILE * TILE);
-    for (a0, b0) in tile_pairs(f) {
-        for (out, mem) in out.chunks_exact_mut(size).zip(&mut mems).take(k) {
-            for x in 0..TILE {
-                for y in 0..TILE {
-                    let (a, b) = (a0 + x, b0 + y);
-                    if b <= a && a < f {
-                        out[packed(a, b)] += lane_sum(&mem[x * TILE + y].0);
+    for a0 in tile_rows(f) {
+        for out in out.chunks_exact_mut(size) {
+            for (b0, mem) in (0..=a0).step_by(TILE).zip(&mut mems) {
+                for x in 0..TILE {
+                    for y in 0..TILE {
+                        let (a, b) = (a0 + x, b0 + y);
+                        if b <= a && a < f {
+                            out[packed(a, b)] += lane_sum(&mem[x * TILE + y].0);
+                        }
                     }
                 }
             }
@@ -319,7 +330,7 @@ impl pulp::WithSimd for DensityTask<'_> {
     fn with_simd<S: pulp::Simd>(self, simd: S) {
         let DensityTask { batch, comps, blk, mut out } = self;
         let c = batch.c;
-        let (mut qc, mut qe) = (Row([0.0; CHUNK]), Row([0.0; CHUNK]));
+        let (mut qc, mut qe) = (Row([0.0; ROW]), Row([0.0; ROW]));
         for ch in blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks) {
             let z = batch.chunk(ch);
             let at = (ch - blk * BLOCK) * CHUNK;
@@ -350,10 +361,11 @@ impl pulp::WithSimd for MomentTask<'_> {
     fn with_simd<S: pulp::Simd>(self, simd: S) {
         let MomentTask { batch, weights, blk, acc, out } = self;
         let f = batch.features();
-        let (size, tiles) = (f * (f + 1) / 2, tile_pairs(f).count() * TILE * TILE);
+        let (size, tiles) =
+            (f * (f + 1) / 2, tile_rows(f).map(|a0| a0 / TILE + 1).sum::<usize>() * TILE * TILE);
         let chunks = blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks);
         acc.resize(weights.len() * tiles, Acc([0.0; LANES]));
-        let mut w = vec![Row([0.0; CHUNK]); weights.len()];
+        let mut w = vec![Row([0.0; ROW]); weights.len()];
         for ch in chunks.clone() {
             let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(batch.n));
             for (w, wo) in w.iter_mut().zip(weights) {
@@ -380,7 +392,7 @@ impl Batch {
         let (context_centre, sample_centre) = (mean(contexts), mean(samples));
         let stride = (c + 1 + w).next_multiple_of(TILE);
         let chunks = n.div_ceil(CHUNK);
-        let mut values = vec![Row([0.0; CHUNK]); chunks * stride];
+        let mut values = vec![Row([0.0; ROW]); chunks * stride];
         for i in 0..n {
             let (row, at) = ((i / CHUNK) * stride, i % CHUNK);
             for j in 0..c {
