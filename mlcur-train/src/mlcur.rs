@@ -330,9 +330,12 @@ fn conditional_log_likelihood(terms: &[(Vec<f64>, Vec<f64>)]) -> f64 {
         let (mut mj, mut mm) = (vec![f64::NEG_INFINITY; m], vec![f64::NEG_INFINITY; m]);
         for (e, c) in terms {
             let (e, c) = (&e[lo..hi], &c[lo..hi]);
+            // Comparisons rather than f64::max, which did not vectorise (same values: the
+            // maxima start at -inf and a NaN never wins).
             for i in 0..m {
-                mj[i] = mj[i].max(c[i] + e[i]);
-                mm[i] = mm[i].max(c[i]);
+                let j = c[i] + e[i];
+                mj[i] = if j > mj[i] { j } else { mj[i] };
+                mm[i] = if c[i] > mm[i] { c[i] } else { mm[i] };
             }
         }
         let (mut sj, mut sm, mut buf) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
