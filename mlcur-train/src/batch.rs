@@ -154,8 +154,12 @@ impl Tiles {
         let rows = wh.ends.len();
         let f = wh.rows.len() / rows.max(1);
         let (mut tiles, mut coef) = (Vec::new(), Vec::new());
-        for r0 in (0..rows).step_by(TILE) {
-            let height = TILE.min(rows - r0);
+        // A partial tile first, where the rows are shortest (the padding rows cost least
+        // there), then full ones.
+        let first = rows % TILE;
+        let starts = (first > 0).then_some(0).into_iter().chain((first..rows).step_by(TILE));
+        for r0 in starts {
+            let height = if r0 == 0 && first > 0 { first } else { TILE };
             // Ends do not decrease, so the last row's end covers the tile.
             let end = wh.ends[r0 + height - 1];
             tiles.push((coef.len(), end, height));
@@ -201,7 +205,7 @@ fn quad_forms<S: pulp::Simd>(simd: S, z: &[Row], c: usize, wh: &Tiles, qc: &mut 
                     acc[v] = st[v].mul_add(simd, st[v], acc[v]);
                 }
             }
-            r0 += TILE;
+            r0 += height;
         }
         for v in 0..VECTORS {
             let at = g + v * LANES;
@@ -554,26 +558,37 @@ mod tests {
     }
 
     #[test]
-    fn quadratic_forms_match_a_direct_product() {
-        let (n, c, w) = (260, 2, 4);
-        let (ctx, smp) = data(n, c, w);
-        let b = Batch::new(ctx.as_ref(), smp.as_ref());
-        let f = b.features();
-        let (ends, rows) = map(c, w, f, |k| ((k * 7) % 5) as f64 * 0.1 - 0.2);
-        let wh = Whitening {
-            rows: rows.clone(),
-            ends: ends.clone(),
-            context_norm: 1.0,
-            expert_norm: 2.0,
-        };
-        let out = b.log_densities(&[wh]);
-        for i in [0, 127, 128, 259] {
-            let z = features(&b, &ctx, &smp, i);
-            let q = |r: usize| -> f64 { (0..ends[r]).map(|j| rows[r * f + j] * z[j]).sum() };
-            let qc: f64 = (0..c).map(|r| q(r).powi(2)).sum();
-            let qe: f64 = (c..c + w).map(|r| q(r).powi(2)).sum();
-            assert!((out[0].1[i] - (1.0 - 0.5 * qc)).abs() < 1e-12);
-            assert!((out[0].0[i] - (2.0 - 0.5 * qe)).abs() < 1e-12);
+    fn quadratic_forms_match_a_direct_product_bit_for_bit() {
+        // Row counts with and without a partial tile; every sum in the kernel's order: over the
+        // features from 0 (fused), then the rows' squares in row order (fused).
+        for (n, c, w) in [(260, 2, 4), (130, 4, 30), (40, 3, 9), (20, 0, 3)] {
+            let (ctx, smp) = data(n, c, w);
+            let b = Batch::new(ctx.as_ref(), smp.as_ref());
+            let f = b.features();
+            let (ends, rows) = map(c, w, f, |k| ((k * 7) % 5) as f64 * 0.1 - 0.2);
+            let wh = Whitening {
+                rows: rows.clone(),
+                ends: ends.clone(),
+                context_norm: 1.0,
+                expert_norm: 2.0,
+            };
+            let out = b.log_densities(&[wh]);
+            for i in [0, 19, n / 2, n - 1] {
+                let z = features(&b, &ctx, &smp, i);
+                let q = |r: usize| (0..ends[r]).fold(0.0, |q, j| rows[r * f + j].mul_add(z[j], q));
+                let qc = (0..c).fold(0.0, |a, r| q(r).mul_add(q(r), a));
+                let qe = (c..c + w).fold(0.0, |a, r| q(r).mul_add(q(r), a));
+                assert_eq!(
+                    out[0].1[i].to_bits(),
+                    (-0.5f64).mul_add(qc, 1.0).to_bits(),
+                    "{c} {w} {i}"
+                );
+                assert_eq!(
+                    out[0].0[i].to_bits(),
+                    (-0.5f64).mul_add(qe, 2.0).to_bits(),
+                    "{c} {w} {i}"
+                );
+            }
         }
     }
 }
