@@ -11,8 +11,8 @@ use crate::data::SampleSet;
 use crate::dual;
 use crate::error::TrainError;
 use crate::export::to_model;
-use crate::fastexp::{exp_in_place, log_sum_exp};
-use crate::fastln::ln_in_place;
+use crate::fastexp::{exp, exp_in_place, log_sum_exp};
+use crate::fastln::{ln, ln_in_place};
 use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
 use crate::params::{Alpha, MlCurValidParams, Overcommit};
@@ -229,13 +229,18 @@ fn run(
             .map(|((((terms, lr), log_nu), nu), &alpha_o)| {
                 let start = std::time::Instant::now();
                 let (r, c) = (&mut terms.0, &terms.1);
-                for i in 0..n {
-                    let x = if context { c[i] } else { 0.0 };
-                    r[i] = r[i] + x + log_prior;
+                if context {
+                    for (r, &c) in r.iter_mut().zip(c) {
+                        *r = *r + c + log_prior;
+                    }
+                } else {
+                    for r in r.iter_mut() {
+                        *r = *r + 0.0 + log_prior;
+                    }
                 }
                 if !ablation.no_responsibilities {
-                    for i in 0..n {
-                        lr[i] = log_nu[i] - log_total[i];
+                    for ((lr, &nu), &total) in lr.iter_mut().zip(&*log_nu).zip(&log_total) {
+                        *lr = nu - total;
                     }
                 }
                 let terms_done = std::time::Instant::now();
@@ -325,42 +330,100 @@ fn conditional_log_likelihood(terms: &[(Vec<f64>, Vec<f64>)]) -> f64 {
     const RANGE: usize = 2048;
     let n = terms.first().map_or(0, |t| t.0.len());
     let partial = |lo: usize| -> f64 {
-        let hi = (lo + RANGE).min(n);
+        pulp::Arch::new().dispatch(RangeLikelihood { terms, lo, hi: (lo + RANGE).min(n) })
+    };
+    let partials: Vec<f64> =
+        (0..n).step_by(RANGE).collect::<Vec<_>>().into_par_iter().map(partial).collect();
+    partials.iter().sum::<f64>() / n.max(1) as f64
+}
+
+/// One range of samples of [`conditional_log_likelihood`], compiled for the best instruction set
+/// pulp finds: every loop is a plain loop over the range's buffers (the form that vectorises,
+/// with the exponentials and logarithms inlined).
+struct RangeLikelihood<'a> {
+    terms: &'a [(Vec<f64>, Vec<f64>)],
+    lo: usize,
+    hi: usize,
+}
+
+impl pulp::WithSimd for RangeLikelihood<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> f64 {
+        let RangeLikelihood { terms, lo, hi } = self;
         let m = hi - lo;
         let (mut mj, mut mm) = (vec![f64::NEG_INFINITY; m], vec![f64::NEG_INFINITY; m]);
         for (e, c) in terms {
-            let (e, c) = (&e[lo..hi], &c[lo..hi]);
-            // Comparisons rather than f64::max, which did not vectorise (same values: the
+            // Comparisons rather than f64::max, which does not vectorise (same values: the
             // maxima start at -inf and a NaN never wins).
-            for i in 0..m {
-                let j = c[i] + e[i];
-                mj[i] = if j > mj[i] { j } else { mj[i] };
-                mm[i] = if c[i] > mm[i] { c[i] } else { mm[i] };
+            for (((mj, mm), &e), &c) in mj.iter_mut().zip(&mut mm).zip(&e[lo..hi]).zip(&c[lo..hi]) {
+                let j = c + e;
+                *mj = if j > *mj { j } else { *mj };
+                *mm = if c > *mm { c } else { *mm };
             }
         }
         let (mut sj, mut sm, mut buf) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
         for (e, c) in terms {
             let (e, c) = (&e[lo..hi], &c[lo..hi]);
-            for i in 0..m {
-                buf[i] = c[i] + e[i] - mj[i];
+            for (((b, &c), &e), &mj) in buf.iter_mut().zip(c).zip(e).zip(&mj) {
+                *b = c + e - mj;
             }
-            exp_in_place(&mut buf);
-            for i in 0..m {
-                sj[i] += buf[i];
-                buf[i] = c[i] - mm[i];
+            for b in buf.iter_mut() {
+                *b = exp(*b);
             }
-            exp_in_place(&mut buf);
-            for i in 0..m {
-                sm[i] += buf[i];
+            for (((s, b), &c), &mm) in sj.iter_mut().zip(&mut buf).zip(c).zip(&mm) {
+                *s += *b;
+                *b = c - mm;
+            }
+            for b in buf.iter_mut() {
+                *b = exp(*b);
+            }
+            for (s, &b) in sm.iter_mut().zip(&buf) {
+                *s += b;
             }
         }
-        for i in 0..m {
-            buf[i] = sj[i] / sm[i];
+        for ((b, &sj), &sm) in buf.iter_mut().zip(&sj).zip(&sm) {
+            *b = ln(sj / sm);
         }
-        ln_in_place(&mut buf);
         (0..m).map(|i| mj[i] - mm[i] + buf[i]).sum()
-    };
-    let partials: Vec<f64> =
-        (0..n).step_by(RANGE).collect::<Vec<_>>().into_par_iter().map(partial).collect();
-    partials.iter().sum::<f64>() / n.max(1) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ln p(w_i | c_i) sample by sample, in the same operation order as the vectorised ranges.
+    fn direct(terms: &[(Vec<f64>, Vec<f64>)]) -> f64 {
+        let n = terms[0].0.len();
+        let per_sample = |i: usize| {
+            let mj = terms.iter().map(|(e, c)| c[i] + e[i]).fold(f64::NEG_INFINITY, f64::max);
+            let mm = terms.iter().map(|(_, c)| c[i]).fold(f64::NEG_INFINITY, f64::max);
+            let (mut sj, mut sm) = (0.0, 0.0);
+            for (e, c) in terms {
+                sj += exp(c[i] + e[i] - mj);
+                sm += exp(c[i] - mm);
+            }
+            mj - mm + ln(sj / sm)
+        };
+        let ranges: Vec<f64> =
+            (0..n).step_by(2048).map(|lo| (lo..(lo + 2048).min(n)).map(per_sample).sum()).collect();
+        ranges.iter().sum::<f64>() / n as f64
+    }
+
+    #[test]
+    fn conditional_log_likelihood_matches_a_direct_sum_bit_for_bit() {
+        // One range and several (the last one partial); 3 components with spread terms.
+        for n in [100, 5000] {
+            let terms: Vec<(Vec<f64>, Vec<f64>)> = (0..3)
+                .map(|o| {
+                    let e = (0..n).map(|i| -((i * 7 + o * 13) % 29) as f64 * 0.9 - 3.0).collect();
+                    let c = (0..n).map(|i| -((i * 5 + o * 3) % 17) as f64 * 1.3 + 0.5).collect();
+                    (e, c)
+                })
+                .collect();
+            assert_eq!(conditional_log_likelihood(&terms).to_bits(), direct(&terms).to_bits());
+        }
+    }
 }
