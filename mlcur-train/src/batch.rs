@@ -228,15 +228,17 @@ fn tile_rows(f: usize) -> impl Iterator<Item = usize> {
 /// from 0. The partial sums are kept in the loops' order: tile row a0, component, tile b0.
 ///
 /// Per tile row and component the weighted features w_oi z_ai are formed once (TILE rows, in
-/// L1) and then serve every tile of the row; the partial sums stream through in order.
+/// L1) and then serve every tile of the row; the partial sums stream through in order. Only
+/// the sums that are kept are computed: the last tile row has only the rows left before F, and
+/// a diagonal tile only its lower triangle.
 #[inline(always)]
 fn moments<S: pulp::Simd>(simd: S, z: &[Row], w: &[Row], f: usize, first: bool, acc: &mut [Acc]) {
-    let zero = Wide::splat(simd, 0.0);
     let mut mems = acc.chunks_exact_mut(TILE * TILE);
     let mut wz = [Row([0.0; ROW]); TILE];
     for a0 in tile_rows(f) {
+        let height = TILE.min(f - a0);
         for wo in w {
-            for (x, wzx) in wz.iter_mut().enumerate() {
+            for (x, wzx) in wz.iter_mut().enumerate().take(height) {
                 for i in (0..CHUNK).step_by(LANES) {
                     let wi = Wide::load(simd, lanes(wo, i));
                     wi.mul(simd, Wide::load(simd, lanes(&z[a0 + x], i)))
@@ -244,30 +246,61 @@ fn moments<S: pulp::Simd>(simd: S, z: &[Row], w: &[Row], f: usize, first: bool, 
                 }
             }
             for (b0, mem) in (0..=a0).step_by(TILE).zip(&mut mems) {
-                let mut s = [[zero; TILE]; TILE];
-                if !first {
-                    for (x, sx) in s.iter_mut().enumerate() {
-                        for (y, sxy) in sx.iter_mut().enumerate() {
-                            *sxy = Wide::load(simd, &mem[x * TILE + y].0);
-                        }
-                    }
+                let zb = &z[b0..b0 + TILE];
+                match (height, b0 == a0) {
+                    (4, false) => moment_tile::<S, 4, false>(simd, &wz, zb, first, mem),
+                    (4, true) => moment_tile::<S, 4, true>(simd, &wz, zb, first, mem),
+                    (3, false) => moment_tile::<S, 3, false>(simd, &wz, zb, first, mem),
+                    (3, true) => moment_tile::<S, 3, true>(simd, &wz, zb, first, mem),
+                    (2, false) => moment_tile::<S, 2, false>(simd, &wz, zb, first, mem),
+                    (2, true) => moment_tile::<S, 2, true>(simd, &wz, zb, first, mem),
+                    (_, false) => moment_tile::<S, 1, false>(simd, &wz, zb, first, mem),
+                    (_, true) => moment_tile::<S, 1, true>(simd, &wz, zb, first, mem),
                 }
-                for i in (0..CHUNK).step_by(LANES) {
-                    let va: [Wide<S>; TILE] =
-                        core::array::from_fn(|x| Wide::load(simd, lanes(&wz[x], i)));
-                    let zb: [Wide<S>; TILE] =
-                        core::array::from_fn(|y| Wide::load(simd, lanes(&z[b0 + y], i)));
-                    for x in 0..TILE {
-                        for y in 0..TILE {
-                            s[x][y] = va[x].mul_add(simd, zb[y], s[x][y]);
-                        }
-                    }
+            }
+        }
+    }
+}
+
+const _: () = assert!(TILE == 4, "moments dispatches tile heights 1 to 4");
+
+/// One moment tile of [`moments`]: the first `H` rows of the weighted features `wz` times the
+/// TILE feature rows `zb`, and of those only x >= y on a diagonal tile (`DIAG`).
+#[inline(always)]
+fn moment_tile<S: pulp::Simd, const H: usize, const DIAG: bool>(
+    simd: S,
+    wz: &[Row; TILE],
+    zb: &[Row],
+    first: bool,
+    mem: &mut [Acc],
+) {
+    let zero = Wide::splat(simd, 0.0);
+    let kept = |x: usize, y: usize| !DIAG || y <= x;
+    let mut s = [[zero; TILE]; H];
+    if !first {
+        for (x, sx) in s.iter_mut().enumerate() {
+            for (y, sxy) in sx.iter_mut().enumerate() {
+                if kept(x, y) {
+                    *sxy = Wide::load(simd, &mem[x * TILE + y].0);
                 }
-                for (x, sx) in s.iter().enumerate() {
-                    for (y, sxy) in sx.iter().enumerate() {
-                        sxy.store(&mut mem[x * TILE + y].0);
-                    }
+            }
+        }
+    }
+    for i in (0..CHUNK).step_by(LANES) {
+        let va: [Wide<S>; H] = core::array::from_fn(|x| Wide::load(simd, lanes(&wz[x], i)));
+        let vb: [Wide<S>; TILE] = core::array::from_fn(|y| Wide::load(simd, lanes(&zb[y], i)));
+        for x in 0..H {
+            for y in 0..TILE {
+                if kept(x, y) {
+                    s[x][y] = va[x].mul_add(simd, vb[y], s[x][y]);
                 }
+            }
+        }
+    }
+    for (x, sx) in s.iter().enumerate() {
+        for (y, sxy) in sx.iter().enumerate() {
+            if kept(x, y) {
+                sxy.store(&mut mem[x * TILE + y].0);
             }
         }
     }
@@ -524,6 +557,35 @@ mod tests {
                         .sum();
                     let got = m[0][packed(a, bb)];
                     assert!((got - direct).abs() <= 1e-9 * (1.0 + direct.abs()), "{a},{bb}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn moments_match_the_documented_order_bit_for_bit() {
+        // Per block of BLOCK x CHUNK samples, lane l sums samples l, l + LANES, ... (each term
+        // (w z_a) z_b fused), the lanes are added in lane_sum's tree and the blocks in order.
+        // Feature counts with last tile rows of height 1, 3 and 4.
+        for (n, c, w) in [(700, 3, 9), (1100, 4, 30), (300, 2, 5)] {
+            let (ctx, smp) = data(n, c, w);
+            let b = Batch::new(ctx.as_ref(), smp.as_ref());
+            let f = b.features();
+            let wts: Vec<f64> = (0..n).map(|i| 0.1 + ((i * 13) % 7) as f64 / 3.0).collect();
+            let m = b.moments(&[&wts]);
+            let z: Vec<Vec<f64>> = (0..n).map(|i| features(&b, &ctx, &smp, i)).collect();
+            for a in 0..f {
+                for bb in 0..=a {
+                    let mut total = 0.0;
+                    for lo in (0..n).step_by(BLOCK * CHUNK) {
+                        let mut acc = [0.0; LANES];
+                        for i in lo..(lo + BLOCK * CHUNK).min(n) {
+                            let l = (i - lo) % LANES;
+                            acc[l] = (wts[i] * z[i][a]).mul_add(z[i][bb], acc[l]);
+                        }
+                        total += 0.0 + lane_sum(&acc);
+                    }
+                    assert_eq!(m[0][packed(a, bb)].to_bits(), total.to_bits(), "{f}: {a},{bb}");
                 }
             }
         }
