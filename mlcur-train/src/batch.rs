@@ -483,15 +483,15 @@ impl Batch {
     }
 
     /// For every weight vector (N weights), sum_i w_i z_i z_i^T over the feature vectors z_i,
-    /// as a packed lower triangle of F x F.
-    pub fn moments(&self, weights: &[&[f64]]) -> Vec<Vec<f64>> {
+    /// as a packed lower triangle of F x F (see [`Moments::component`]).
+    pub fn moments(&self, weights: &[&[f64]]) -> Moments {
         self.moments_on(Isa::Best, weights)
     }
 
-    fn moments_on(&self, isa: Isa, weights: &[&[f64]]) -> Vec<Vec<f64>> {
+    fn moments_on(&self, isa: Isa, weights: &[&[f64]]) -> Moments {
         let (k, f) = (weights.len(), self.features());
         let size = f * (f + 1) / 2;
-        let partials: Vec<Vec<f64>> = (0..self.blocks())
+        let parts: Vec<Vec<f64>> = (0..self.blocks())
             .into_par_iter()
             .map(|blk| {
                 let mut out = vec![0.0; k * size];
@@ -501,13 +501,35 @@ impl Batch {
                 out
             })
             .collect();
-        let mut total = vec![0.0; k * size];
-        for part in &partials {
-            for (t, v) in total.iter_mut().zip(part) {
+        Moments { parts, size, k }
+    }
+}
+
+/// The blocks' partial moments of every component; each component's total is added up where it
+/// is used (in its own parallel task, instead of all of them in one thread).
+#[derive(Debug)]
+pub(crate) struct Moments {
+    /// Per block, the components' packed triangles one after another.
+    parts: Vec<Vec<f64>>,
+    size: usize,
+    k: usize,
+}
+
+impl Moments {
+    /// Components.
+    pub fn len(&self) -> usize {
+        self.k
+    }
+
+    /// Component o's moments: the blocks' partial sums added in block order.
+    pub fn component(&self, o: usize) -> Vec<f64> {
+        let mut total = vec![0.0; self.size];
+        for part in &self.parts {
+            for (t, v) in total.iter_mut().zip(&part[o * self.size..(o + 1) * self.size]) {
                 *t += v;
             }
         }
-        total.chunks_exact(size.max(1)).map(|s| s.to_vec()).take(k).collect()
+        total
     }
 }
 
@@ -545,7 +567,7 @@ mod tests {
             let (ctx, smp) = data(n, c, w);
             let b = Batch::new(ctx.as_ref(), smp.as_ref());
             let wts: Vec<f64> = (0..n).map(|i| 1.0 + (i % 3) as f64).collect();
-            let m = b.moments(&[&wts]);
+            let m = [b.moments(&[&wts]).component(0)];
             let f = b.features();
             for a in 0..f {
                 for bb in 0..=a {
@@ -572,7 +594,7 @@ mod tests {
             let b = Batch::new(ctx.as_ref(), smp.as_ref());
             let f = b.features();
             let wts: Vec<f64> = (0..n).map(|i| 0.1 + ((i * 13) % 7) as f64 / 3.0).collect();
-            let m = b.moments(&[&wts]);
+            let m = [b.moments(&[&wts]).component(0)];
             let z: Vec<Vec<f64>> = (0..n).map(|i| features(&b, &ctx, &smp, i)).collect();
             for a in 0..f {
                 for bb in 0..=a {
@@ -602,8 +624,8 @@ mod tests {
             m.iter().map(|v| v.iter().map(|x| x.to_bits()).collect()).collect()
         };
         assert_eq!(
-            bits(&b.moments_on(Isa::Best, &[&wts])),
-            bits(&b.moments_on(Isa::Scalar, &[&wts]))
+            bits(&[b.moments_on(Isa::Best, &[&wts]).component(0)]),
+            bits(&[b.moments_on(Isa::Scalar, &[&wts]).component(0)])
         );
         let (ends, rows) = map(c, w, f, |k| ((k * 5) % 9) as f64 * 0.07 - 0.3);
         let wh = || Whitening {

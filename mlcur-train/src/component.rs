@@ -76,10 +76,10 @@ impl<'a> Prepared<'a> {
 
     /// The weighted fit of one component per weight vector (each summing to 1).
     pub fn fit(&self, weights: &[&[f64]], reg_covar: f64) -> Result<Vec<Component>, TrainError> {
-        self.batch
-            .moments(weights)
-            .par_iter()
-            .map(|m| Component::from_moments(&self.batch, m, reg_covar))
+        let m = self.batch.moments(weights);
+        (0..m.len())
+            .into_par_iter()
+            .map(|o| Component::from_moments(&self.batch, &m.component(o), reg_covar))
             .collect()
     }
 
@@ -90,12 +90,11 @@ impl<'a> Prepared<'a> {
         weights: &[&[f64]],
         reg_covar: f64,
     ) -> Result<(Vec<Component>, Vec<Whitening>), TrainError> {
-        let fitted: Vec<(Component, Whitening)> = self
-            .batch
-            .moments(weights)
-            .par_iter()
-            .map(|m| {
-                let c = Component::from_moments(&self.batch, m, reg_covar)?;
+        let m = self.batch.moments(weights);
+        let fitted: Vec<(Component, Whitening)> = (0..m.len())
+            .into_par_iter()
+            .map(|o| {
+                let c = Component::from_moments(&self.batch, &m.component(o), reg_covar)?;
                 let map = c.whitening(&self.batch);
                 Ok((c, map))
             })
