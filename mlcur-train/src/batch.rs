@@ -464,14 +464,34 @@ impl Batch {
     }
 
     fn log_densities_on(&self, isa: Isa, comps: &[Whitening]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let mut out = Vec::new();
+        self.log_densities_into_on(isa, comps, &mut out);
+        out
+    }
+
+    /// [`Self::log_densities`] into `out`, reusing its vectors (every value is overwritten, so
+    /// an iteration neither allocates nor clears them again).
+    pub fn log_densities_into(&self, comps: &[Whitening], out: &mut Vec<(Vec<f64>, Vec<f64>)>) {
+        self.log_densities_into_on(Isa::Best, comps, out);
+    }
+
+    fn log_densities_into_on(
+        &self,
+        isa: Isa,
+        comps: &[Whitening],
+        out: &mut Vec<(Vec<f64>, Vec<f64>)>,
+    ) {
         let span = BLOCK * CHUNK;
         let tiles: Vec<Tiles> = comps.iter().map(Tiles::new).collect();
-        let mut out: Vec<(Vec<f64>, Vec<f64>)> =
-            comps.iter().map(|_| (vec![0.0; self.n], vec![0.0; self.n])).collect();
+        out.resize_with(comps.len(), Default::default);
+        for (e, cx) in out.iter_mut() {
+            e.resize(self.n, 0.0);
+            cx.resize(self.n, 0.0);
+        }
         // Every block writes its range of every component's densities.
         let mut blocks: Vec<Vec<(&mut [f64], &mut [f64])>> =
             (0..self.blocks()).map(|_| Vec::with_capacity(comps.len())).collect();
-        for (e, cx) in &mut out {
+        for (e, cx) in out.iter_mut() {
             for (blk, part) in blocks.iter_mut().zip(e.chunks_mut(span).zip(cx.chunks_mut(span))) {
                 blk.push(part);
             }
@@ -479,7 +499,6 @@ impl Batch {
         blocks.into_par_iter().enumerate().for_each(|(blk, out)| {
             isa.run(DensityTask { batch: self, comps: &tiles, blk, out });
         });
-        out
     }
 
     /// For every weight vector (N weights), sum_i w_i z_i z_i^T over the feature vectors z_i,

@@ -69,9 +69,9 @@ impl<'a> Prepared<'a> {
         comps.par_iter().map(|c| c.whitening(&self.batch)).collect()
     }
 
-    /// [`Self::log_densities`] from the components' maps.
-    pub fn log_densities_of(&self, maps: &[Whitening]) -> Vec<(Vec<f64>, Vec<f64>)> {
-        self.batch.log_densities(maps)
+    /// [`Self::log_densities`] from the components' maps, into `out` (its vectors reused).
+    pub fn log_densities_of(&self, maps: &[Whitening], out: &mut Vec<(Vec<f64>, Vec<f64>)>) {
+        self.batch.log_densities_into(maps, out);
     }
 
     /// The weighted fit of one component per weight vector (each summing to 1).

@@ -193,10 +193,12 @@ fn run(
     let mut times = StepTimes { init: init_time, ..StepTimes::default() };
     // ln nu~ (all 0 without responsibilities), refilled every iteration.
     let mut log_resp = vec![vec![0.0; n]; k];
+    // The log-densities, refilled every iteration.
+    let mut terms = Vec::new();
     for iteration in 1..=prm.common.max_iter {
         // Log-densities of the current parameters.
         let t0 = std::time::Instant::now();
-        let mut terms = p.log_densities_of(&maps);
+        p.log_densities_of(&maps, &mut terms);
         let avg_log_likelihood = conditional_log_likelihood(&terms);
         // ln nu~_{o|i}: the previous weights normalised over components (nu >= e^-690 > 0,
         // so the sum's logarithm is finite).
