@@ -11,23 +11,19 @@
 use faer::MatRef;
 use rayon::prelude::*;
 
+use crate::wide::{LANES, Lanes, Wide, lane_sum};
+
 /// Samples per chunk.
 const CHUNK: usize = 128;
 /// Values in a [`Row`]: CHUNK and one cache line of padding.
 const ROW: usize = CHUNK + 8;
 /// Chunks per parallel task.
 const BLOCK: usize = 4;
-/// Samples per vector: every kernel works on `[f64; LANES]`, which is one AVX-512 register
-/// (two AVX2 ones), and each lane runs its own samples' sums, so the bits do not depend on
-/// the register width.
-const LANES: usize = 8;
 /// Vectors of samples per density tile.
 const VECTORS: usize = 4;
 /// Rows (outputs of the linear map) or features per tile: the register tiles are TILE x VECTORS
 /// (densities) and TILE x TILE (moments) accumulators.
 const TILE: usize = 4;
-
-type Lanes = [f64; LANES];
 
 /// One feature of a chunk's samples, aligned to a cache line so that no vector load or store
 /// splits across two lines.
@@ -39,8 +35,6 @@ pub(crate) struct Row([f64; ROW]);
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
 struct Acc(Lanes);
-
-const _: () = assert!(LANES == 8, "lane_sum adds 8 lanes");
 
 /// The samples, centred and chunked.
 #[derive(Debug)]
@@ -72,61 +66,6 @@ pub(crate) struct Whitening {
     pub context_norm: f64,
     /// ln of the expert Gaussian's normaliser.
     pub expert_norm: f64,
-}
-
-/// LANES samples in the registers of the instruction set pulp picked: one vector with AVX-512,
-/// two with AVX2, eight scalars without SIMD (only the first `LANES / S::F64_LANES` parts are
-/// used; pulp has no f64 vectors wider than 8). Lane l holds sample l's sums on every
-/// instruction set, so all give the same bits.
-#[derive(Clone, Copy)]
-struct Wide<S: pulp::Simd>([S::f64s; LANES]);
-
-impl<S: pulp::Simd> Wide<S> {
-    const PARTS: usize = LANES / S::F64_LANES;
-
-    #[inline(always)]
-    fn splat(simd: S, x: f64) -> Self {
-        Wide([simd.splat_f64s(x); LANES])
-    }
-
-    #[inline(always)]
-    fn load(simd: S, x: &Lanes) -> Self {
-        let (parts, _) = S::as_simd_f64s(x);
-        let mut out = Self::splat(simd, 0.0);
-        out.0[..Self::PARTS].copy_from_slice(&parts[..Self::PARTS]);
-        out
-    }
-
-    /// self * b + c, fused.
-    #[inline(always)]
-    fn mul_add(self, simd: S, b: Self, c: Self) -> Self {
-        let mut out = c;
-        for h in 0..Self::PARTS {
-            out.0[h] = simd.mul_add_f64s(self.0[h], b.0[h], c.0[h]);
-        }
-        out
-    }
-
-    #[inline(always)]
-    fn mul(self, simd: S, b: Self) -> Self {
-        let mut out = b;
-        for h in 0..Self::PARTS {
-            out.0[h] = simd.mul_f64s(self.0[h], b.0[h]);
-        }
-        out
-    }
-
-    #[inline(always)]
-    fn store(self, out: &mut Lanes) {
-        let (parts, _) = S::as_mut_simd_f64s(out);
-        parts[..Self::PARTS].copy_from_slice(&self.0[..Self::PARTS]);
-    }
-}
-
-/// The lanes' sum in a fixed order.
-#[inline(always)]
-fn lane_sum(a: &Lanes) -> f64 {
-    ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
 }
 
 #[inline(always)]

@@ -19,6 +19,13 @@ use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 
 use crate::fastexp::{exp, max_of};
+use crate::wide::{LANES, Lanes, Wide, lane_sum};
+
+/// `x` (LANES values) as an array.
+#[inline(always)]
+fn lanes(x: &[f64]) -> &Lanes {
+    x.try_into().unwrap_or(&[0.0; LANES])
+}
 
 /// Bounds of alpha.
 pub const ALPHA_MIN: f64 = 1e-6;
@@ -49,7 +56,7 @@ impl pulp::WithSimd for Sums<'_> {
     type Output = (f64, [f64; 3]);
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) -> (f64, [f64; 3]) {
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> (f64, [f64; 3]) {
         // Simple loops over buffers: the form the loop vectoriser handles (lanes of a fused
         // loop with a max and three sums did not vectorise).
         let Sums { shifted: r, log_resp, inv_alpha, scratch: e } = self;
@@ -59,24 +66,30 @@ impl pulp::WithSimd for Sums<'_> {
         for x in e.iter_mut() {
             *x = exp(*x - u_max);
         }
-        let mut acc = [[0.0f64; 8]; 3];
-        let n8 = e.len() / 8 * 8;
-        for (ec, rc) in e[..n8].chunks_exact(8).zip(r[..n8].chunks_exact(8)) {
-            for l in 0..8 {
-                let rp = rc[l];
-                acc[0][l] += ec[l];
-                acc[1][l] += ec[l] * rp;
-                acc[2][l] += ec[l] * rp * rp;
-            }
+        // Explicit vectors: as plain loops over [[f64; 8]; 3] the vectoriser shuffled the three
+        // sums together (a third of an evaluation, measured).
+        let zero = Wide::splat(simd, 0.0);
+        let (mut a0, mut a1, mut a2) = (zero, zero, zero);
+        let n8 = e.len() / LANES * LANES;
+        for (ec, rc) in e[..n8].chunks_exact(LANES).zip(r[..n8].chunks_exact(LANES)) {
+            let (ec, rc) = (Wide::load(simd, lanes(ec)), Wide::load(simd, lanes(rc)));
+            // e r' and (e r') r', each rounded (no fused multiply-add), as the scalar tail.
+            let m = ec.mul(simd, rc);
+            a0 = a0.add(simd, ec);
+            a1 = a1.add(simd, m);
+            a2 = a2.add(simd, m.mul(simd, rc));
         }
+        let mut acc = [[0.0f64; LANES]; 3];
+        a0.store(&mut acc[0]);
+        a1.store(&mut acc[1]);
+        a2.store(&mut acc[2]);
         for i in n8..e.len() {
             let rp = r[i];
             acc[0][i - n8] += e[i];
             acc[1][i - n8] += e[i] * rp;
             acc[2][i - n8] += e[i] * rp * rp;
         }
-        let sum = |a: &[f64; 8]| ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
-        (u_max, [sum(&acc[0]), sum(&acc[1]), sum(&acc[2])])
+        (u_max, [lane_sum(&acc[0]), lane_sum(&acc[1]), lane_sum(&acc[2])])
     }
 }
 
@@ -279,6 +292,20 @@ mod tests {
             let g = |a: f64| evaluate(&r, &lr, h, a).value;
             assert!(g(s.alpha) <= g(s.alpha * 1.01) && g(s.alpha) <= g(s.alpha / 1.01));
         }
+    }
+
+    #[test]
+    fn sums_give_the_same_bits_on_every_instruction_set() {
+        // 1003 samples: whole vectors and a tail.
+        let (r, lr) = data(1003);
+        let lr: Vec<f64> = lr.iter().enumerate().map(|(i, _)| -((i % 5) as f64) * 0.2).collect();
+        let p = Problem::new(&r, &lr, 1.0);
+        let sums = |scratch| Sums { shifted: &p.shifted, log_resp: &lr, inv_alpha: 0.7, scratch };
+        let (mut e1, mut e2) = (Vec::new(), Vec::new());
+        let best = pulp::Arch::new().dispatch(sums(&mut e1));
+        let scalar = pulp::Simd::vectorize(pulp::Scalar::new(), sums(&mut e2));
+        let bits = |(m, s): (f64, [f64; 3])| (m.to_bits(), s.map(f64::to_bits));
+        assert_eq!(bits(best), bits(scalar));
     }
 
     #[test]

@@ -34,6 +34,7 @@ mod params;
 pub mod promp_fit;
 mod report;
 pub mod synthetic;
+mod wide;
 
 pub use data::{Demonstration, SampleSet};
 pub use dual::{ALPHA_MAX, ALPHA_MIN, AlphaSolution};
