@@ -155,8 +155,10 @@ fn fit_on_worker(
 /// Normalises log-weights (log-sum-exp), then floors them at [`LOG_FLOOR`] so no weight is 0.
 fn normalise(row: &mut [f64]) {
     let z = log_sum_exp(row);
+    // A comparison rather than f64::max, which does not vectorise (same values, NaN included).
     for v in row.iter_mut() {
-        *v = (*v - z).max(LOG_FLOOR);
+        let x = *v - z;
+        *v = if x > LOG_FLOOR { x } else { LOG_FLOOR };
     }
 }
 
@@ -256,17 +258,17 @@ fn run(
                 };
                 let alpha_done = std::time::Instant::now();
                 if !ablation.no_data_weights {
-                    for i in 0..n {
-                        log_nu[i] = r[i] * scale + lr[i];
+                    for ((l, &r), &lr) in log_nu.iter_mut().zip(&*r).zip(&*lr) {
+                        *l = r * scale + lr;
                     }
                     normalise(log_nu);
                     nu.copy_from_slice(log_nu);
                     exp_in_place(nu);
                 }
                 let (mut lik, mut ent) = (0.0, 0.0);
-                for i in 0..n {
-                    lik += nu[i] * r[i];
-                    ent -= nu[i] * (log_nu[i] - lr[i]);
+                for (((&nu, &r), &l), &lr) in nu.iter().zip(&*r).zip(&*log_nu).zip(&*lr) {
+                    lik += nu * r;
+                    ent -= nu * (l - lr);
                 }
                 ComponentStep {
                     alpha: alpha_o,
