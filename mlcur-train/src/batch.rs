@@ -15,7 +15,9 @@ use crate::wide::{LANES, Lanes, Wide, lane_sum};
 
 /// Samples per chunk.
 const CHUNK: usize = 128;
-/// Values in a [`Row`]: CHUNK and one cache line of padding.
+/// Values in a [`Row`]: CHUNK and one cache line of padding. Rows of exactly 1 KB would put
+/// every fourth feature of a chunk in the same L1 sets (they repeat every 4 KB); 17 lines apart,
+/// a chunk's rows spread over all sets.
 const ROW: usize = CHUNK + 8;
 /// Chunks per parallel task.
 const BLOCK: usize = 4;
