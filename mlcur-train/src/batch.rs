@@ -11,7 +11,7 @@
 use faer::MatRef;
 use rayon::prelude::*;
 
-use crate::wide::{LANES, Lanes, Wide, lane_sum};
+use crate::wide::{self, LANES, Lanes, Wide, lane_sum};
 
 /// Samples per chunk.
 const CHUNK: usize = 128;
@@ -72,7 +72,7 @@ pub(crate) struct Whitening {
 
 #[inline(always)]
 fn lanes(row: &Row, at: usize) -> &Lanes {
-    row.0[at..at + LANES].try_into().unwrap_or(&[0.0; LANES])
+    wide::lanes(&row.0, at)
 }
 
 #[inline(always)]

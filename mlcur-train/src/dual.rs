@@ -19,13 +19,7 @@ use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 
 use crate::fastexp::{exp, max_of};
-use crate::wide::{LANES, Lanes, Wide, lane_sum};
-
-/// `x` (LANES values) as an array.
-#[inline(always)]
-fn lanes(x: &[f64]) -> &Lanes {
-    x.try_into().unwrap_or(&[0.0; LANES])
-}
+use crate::wide::{LANES, Wide, lane_sum, lanes};
 
 /// Bounds of alpha.
 pub const ALPHA_MIN: f64 = 1e-6;
@@ -67,12 +61,12 @@ impl pulp::WithSimd for Sums<'_> {
             *x = exp(*x - u_max);
         }
         // Explicit vectors: as plain loops over [[f64; 8]; 3] the vectoriser shuffled the three
-        // sums together (a third of an evaluation, measured).
+        // sums together (a quarter of an evaluation, measured).
         let zero = Wide::splat(simd, 0.0);
         let (mut a0, mut a1, mut a2) = (zero, zero, zero);
         let n8 = e.len() / LANES * LANES;
         for (ec, rc) in e[..n8].chunks_exact(LANES).zip(r[..n8].chunks_exact(LANES)) {
-            let (ec, rc) = (Wide::load(simd, lanes(ec)), Wide::load(simd, lanes(rc)));
+            let (ec, rc) = (Wide::load(simd, lanes(ec, 0)), Wide::load(simd, lanes(rc, 0)));
             // e r' and (e r') r', each rounded (no fused multiply-add), as the scalar tail.
             let m = ec.mul(simd, rc);
             a0 = a0.add(simd, ec);

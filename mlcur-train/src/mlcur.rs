@@ -238,6 +238,7 @@ fn run(
                         *r = *r + c + log_prior;
                     }
                 } else {
+                    // + 0.0 for the context term, so both arms round alike (even for -0).
                     for r in r.iter_mut() {
                         *r = *r + 0.0 + log_prior;
                     }

@@ -65,6 +65,12 @@ impl<S: pulp::Simd> Wide<S> {
     }
 }
 
+/// The LANES values of `x` from `at`, as an array.
+#[inline(always)]
+pub(crate) fn lanes(x: &[f64], at: usize) -> &Lanes {
+    x[at..at + LANES].try_into().unwrap_or(&[0.0; LANES])
+}
+
 const _: () = assert!(LANES == 8, "lane_sum adds 8 lanes");
 
 /// The lanes' sum in a fixed order.
