@@ -247,18 +247,32 @@ fn moment_tile<S: pulp::Simd, const H: usize, const DIAG: bool>(
     }
 }
 
-/// Adds the lanes of every tile's partial sums (see [`moments`], same order) to the packed
-/// lower triangles `out`, one of `size` per component (b <= a < f).
+/// Writes the lanes' sums of every tile's partial sums (see [`moments`], same order) to the
+/// packed lower triangles `out`, one of `size` per component (b <= a < f; each is written once,
+/// as 0 + the sum, the value adding it to a zeroed buffer gave).
 fn add_tiles(acc: &[Acc], f: usize, size: usize, out: &mut [f64]) {
     let mut mems = acc.chunks_exact(TILE * TILE);
     for a0 in tile_rows(f) {
+        let full_height = a0 + TILE <= f;
         for out in out.chunks_exact_mut(size) {
             for (b0, mem) in (0..=a0).step_by(TILE).zip(&mut mems) {
+                if full_height && b0 < a0 {
+                    // Every moment of the tile is kept, and each of its rows is a contiguous
+                    // run of the packed triangle: no index arithmetic or tests per moment.
+                    for (x, sums) in mem.chunks_exact(TILE).enumerate() {
+                        let a = a0 + x;
+                        let run = &mut out[a * (a + 1) / 2 + b0..][..TILE];
+                        for (o, s) in run.iter_mut().zip(sums) {
+                            *o = 0.0 + lane_sum(&s.0);
+                        }
+                    }
+                    continue;
+                }
                 for x in 0..TILE {
                     for y in 0..TILE {
                         let (a, b) = (a0 + x, b0 + y);
                         if b <= a && a < f {
-                            out[packed(a, b)] += lane_sum(&mem[x * TILE + y].0);
+                            out[packed(a, b)] = 0.0 + lane_sum(&mem[x * TILE + y].0);
                         }
                     }
                 }
@@ -444,30 +458,40 @@ impl Batch {
 
     /// For every weight vector (N weights), sum_i w_i z_i z_i^T over the feature vectors z_i,
     /// as a packed lower triangle of F x F (see [`Moments::component`]).
+    #[cfg(test)]
     pub fn moments(&self, weights: &[&[f64]]) -> Moments {
         self.moments_on(Isa::Best, weights)
     }
 
+    #[cfg(test)]
     fn moments_on(&self, isa: Isa, weights: &[&[f64]]) -> Moments {
+        let mut out = Moments::default();
+        self.moments_into_on(isa, weights, &mut out);
+        out
+    }
+
+    /// [`Self::moments`] into `out`, reusing its buffers (every value is overwritten).
+    pub fn moments_into(&self, weights: &[&[f64]], out: &mut Moments) {
+        self.moments_into_on(Isa::Best, weights, out);
+    }
+
+    fn moments_into_on(&self, isa: Isa, weights: &[&[f64]], out: &mut Moments) {
         let (k, f) = (weights.len(), self.features());
         let size = f * (f + 1) / 2;
-        let parts: Vec<Vec<f64>> = (0..self.blocks())
-            .into_par_iter()
-            .map(|blk| {
-                let mut out = vec![0.0; k * size];
-                SCRATCH.with_borrow_mut(|acc| {
-                    isa.run(MomentTask { batch: self, weights, blk, acc, out: &mut out });
-                });
-                out
-            })
-            .collect();
-        Moments { parts, size, k }
+        (out.size, out.k) = (size, k);
+        out.parts.resize_with(self.blocks(), Vec::new);
+        out.parts.par_iter_mut().enumerate().for_each(|(blk, part)| {
+            part.resize(k * size, 0.0);
+            SCRATCH.with_borrow_mut(|acc| {
+                isa.run(MomentTask { batch: self, weights, blk, acc, out: part });
+            });
+        });
     }
 }
 
 /// The blocks' partial moments of every component; each component's total is added up where it
 /// is used (in its own parallel task, instead of all of them in one thread).
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub(crate) struct Moments {
     /// Per block, the components' packed triangles one after another.
     parts: Vec<Vec<f64>>,

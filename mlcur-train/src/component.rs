@@ -10,7 +10,9 @@ use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
-use crate::batch::{Batch, Whitening, packed};
+use std::sync::Mutex;
+
+use crate::batch::{Batch, Moments, Whitening, packed};
 use crate::data::SampleSet;
 use crate::error::TrainError;
 use crate::linalg::{self, LN_2PI, cholesky, half_log_det, solve_lower_in_place};
@@ -40,6 +42,9 @@ pub(crate) struct Prepared<'a> {
     pub design: Mat<f64>,
     /// The chunked, centred copy the hot loops run on.
     batch: Batch,
+    /// The moments' buffers, reused by every M-step (megabytes at large N: allocating them
+    /// anew each time cost page faults and zeroing).
+    moments: Mutex<Moments>,
 }
 
 impl<'a> Prepared<'a> {
@@ -48,6 +53,7 @@ impl<'a> Prepared<'a> {
             data,
             design: linalg::design(data.contexts.as_ref()),
             batch: Batch::new(data.contexts.as_ref(), data.samples.as_ref()),
+            moments: Mutex::default(),
         }
     }
 
@@ -76,7 +82,8 @@ impl<'a> Prepared<'a> {
 
     /// The weighted fit of one component per weight vector (each summing to 1).
     pub fn fit(&self, weights: &[&[f64]], reg_covar: f64) -> Result<Vec<Component>, TrainError> {
-        let m = self.batch.moments(weights);
+        let mut m = self.moments.lock().unwrap_or_else(|e| e.into_inner());
+        self.batch.moments_into(weights, &mut m);
         (0..m.len())
             .into_par_iter()
             .map(|o| Component::from_moments(&self.batch, &m.component(o), reg_covar))
@@ -90,7 +97,8 @@ impl<'a> Prepared<'a> {
         weights: &[&[f64]],
         reg_covar: f64,
     ) -> Result<(Vec<Component>, Vec<Whitening>), TrainError> {
-        let m = self.batch.moments(weights);
+        let mut m = self.moments.lock().unwrap_or_else(|e| e.into_inner());
+        self.batch.moments_into(weights, &mut m);
         let fitted: Vec<(Component, Whitening)> = (0..m.len())
             .into_par_iter()
             .map(|o| {

@@ -90,16 +90,19 @@ impl pulp::WithSimd for Sums<'_> {
 /// One component's dual data: r' = r - r_max (shared by every evaluation of a solve), r_max
 /// and ln nu~.
 struct Problem<'a> {
-    shifted: Vec<f64>,
+    shifted: &'a [f64],
     r_max: f64,
     log_resp: &'a [f64],
     h_min: f64,
 }
 
 impl<'a> Problem<'a> {
-    fn new(r: &[f64], log_resp: &'a [f64], h_min: f64) -> Self {
+    /// The problem, with r' in `buffer` (reused from solve to solve).
+    fn new(r: &[f64], log_resp: &'a [f64], h_min: f64, buffer: &'a mut Vec<f64>) -> Self {
         let r_max = max_of(r);
-        Problem { shifted: r.iter().map(|x| x - r_max).collect(), r_max, log_resp, h_min }
+        buffer.clear();
+        buffer.extend(r.iter().map(|x| x - r_max));
+        Problem { shifted: buffer, r_max, log_resp, h_min }
     }
 
     /// The dual in one pass over the samples (and one for the largest exponent).
@@ -109,7 +112,7 @@ impl<'a> Problem<'a> {
         }
         let (u_max, [z, m1, m2]) = SCRATCH.with_borrow_mut(|scratch| {
             pulp::Arch::new().dispatch(Sums {
-                shifted: &self.shifted,
+                shifted: self.shifted,
                 log_resp: self.log_resp,
                 inv_alpha: 1.0 / alpha,
                 scratch,
@@ -131,7 +134,7 @@ impl<'a> Problem<'a> {
 /// Evaluates the dual at `alpha`.
 #[cfg(test)]
 pub(crate) fn evaluate(r: &[f64], log_resp: &[f64], h_min: f64, alpha: f64) -> DualValue {
-    Problem::new(r, log_resp, h_min).evaluate(alpha)
+    Problem::new(r, log_resp, h_min, &mut Vec::new()).evaluate(alpha)
 }
 
 /// The dual over theta = ln alpha, for argmin. Cost and gradient share one evaluation.
@@ -191,8 +194,14 @@ pub struct AlphaSolution {
 
 /// Minimises the dual starting from `alpha0` (the previous iteration's alpha).
 pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> AlphaSolution {
-    let data = Problem::new(r, log_resp, h_min);
-    let problem = Dual { problem: &data, cache: RefCell::new(None) };
+    thread_local! {
+        static SHIFTED: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    }
+    SHIFTED.with_borrow_mut(|buffer| solve_with(&Problem::new(r, log_resp, h_min, buffer), alpha0))
+}
+
+fn solve_with(data: &Problem<'_>, alpha0: f64) -> AlphaSolution {
+    let problem = Dual { problem: data, cache: RefCell::new(None) };
     let theta0 = alpha0.clamp(ALPHA_MIN, ALPHA_MAX).ln();
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 5)
         .with_tolerance_grad(1e-3)
@@ -214,7 +223,7 @@ pub(crate) fn solve(r: &[f64], log_resp: &[f64], h_min: f64, alpha0: f64) -> Alp
     let alpha = theta.exp().clamp(ALPHA_MIN, ALPHA_MAX);
     // L-BFGS usually ends on its best point: its evaluation there starts the polish.
     let known = last.filter(|(t, _)| *t == theta && theta.exp() == alpha).map(|(_, v)| v);
-    polish(&data, alpha, known)
+    polish(data, alpha, known)
 }
 
 /// Safeguarded Newton on g'(alpha) = 0 (g' is increasing): keeps a bracket, falls back to
@@ -293,8 +302,9 @@ mod tests {
         // 1003 samples: whole vectors and a tail.
         let (r, lr) = data(1003);
         let lr: Vec<f64> = lr.iter().enumerate().map(|(i, _)| -((i % 5) as f64) * 0.2).collect();
-        let p = Problem::new(&r, &lr, 1.0);
-        let sums = |scratch| Sums { shifted: &p.shifted, log_resp: &lr, inv_alpha: 0.7, scratch };
+        let mut buffer = Vec::new();
+        let p = Problem::new(&r, &lr, 1.0, &mut buffer);
+        let sums = |scratch| Sums { shifted: p.shifted, log_resp: &lr, inv_alpha: 0.7, scratch };
         let (mut e1, mut e2) = (Vec::new(), Vec::new());
         let best = pulp::Arch::new().dispatch(sums(&mut e1));
         let scalar = pulp::Simd::vectorize(pulp::Scalar::new(), sums(&mut e2));

@@ -153,6 +153,7 @@ fn fit_on_worker(
 }
 
 /// Normalises log-weights (log-sum-exp), then floors them at [`LOG_FLOOR`] so no weight is 0.
+#[inline(always)]
 fn normalise(row: &mut [f64]) {
     let z = log_sum_exp(row);
     // A comparison rather than f64::max, which does not vectorise (same values, NaN included).
@@ -197,6 +198,8 @@ fn run(
     let mut log_resp = vec![vec![0.0; n]; k];
     // The log-densities, refilled every iteration.
     let mut terms = Vec::new();
+    // ln sum_o nu_oi (0 without responsibilities), refilled every iteration.
+    let mut log_total = vec![0.0; n];
     for iteration in 1..=prm.common.max_iter {
         // Log-densities of the current parameters.
         let t0 = std::time::Instant::now();
@@ -204,25 +207,15 @@ fn run(
         let avg_log_likelihood = conditional_log_likelihood(&terms);
         // ln nu~_{o|i}: the previous weights normalised over components (nu >= e^-690 > 0,
         // so the sum's logarithm is finite).
-        let mut log_total = vec![0.0; n];
         if !ablation.no_responsibilities {
             log_total.par_chunks_mut(4096).enumerate().for_each(|(b, total)| {
-                let lo = b * 4096;
-                total.copy_from_slice(&nu[0][lo..lo + total.len()]);
-                for row in &nu[1..] {
-                    for (t, v) in total.iter_mut().zip(&row[lo..]) {
-                        *t += v;
-                    }
-                }
-                ln_in_place(total);
+                pulp::Arch::new().dispatch(LogTotal { nu: &nu, lo: b * 4096, total });
             });
         }
         let t1 = std::time::Instant::now();
         times.densities += t1 - t0;
         // Per component, in one parallel task each (one parallel region instead of three, which
-        // counts at small sizes): r_oi (in place of the expert term) and ln nu~_{o|i}; the alpha
-        // step (the dual); the weight step, then the component's shares of the objective (the
-        // Lagrangian at the new weights) and of the constraint entropy (each sum in sample order).
+        // counts at small sizes): see [`ComponentTask`].
         let context = !ablation.no_context_components;
         let steps: Vec<ComponentStep> = terms
             .par_iter_mut()
@@ -231,52 +224,20 @@ fn run(
             .zip(nu.par_iter_mut())
             .zip(alpha.par_iter())
             .map(|((((terms, lr), log_nu), nu), &alpha_o)| {
-                let start = std::time::Instant::now();
-                let (r, c) = (&mut terms.0, &terms.1);
-                if context {
-                    for (r, &c) in r.iter_mut().zip(c) {
-                        *r = *r + c + log_prior;
-                    }
-                } else {
-                    // + 0.0 for the context term, so both arms round alike (even for -0).
-                    for r in r.iter_mut() {
-                        *r = *r + 0.0 + log_prior;
-                    }
-                }
-                if !ablation.no_responsibilities {
-                    for ((lr, &nu), &total) in lr.iter_mut().zip(&*log_nu).zip(&log_total) {
-                        *lr = nu - total;
-                    }
-                }
-                let terms_done = std::time::Instant::now();
-                let (alpha_o, scale) = match prm.alpha {
-                    Alpha::Auto(_) => {
-                        let a = dual::solve(r, lr, h_min.unwrap_or(0.0), alpha_o).alpha;
-                        (a, 1.0 / a)
-                    }
-                    // nu ~ p^(K / alpha): per component that is alpha_o = alpha / K.
-                    Alpha::Static(a) => (a / k as f64, k as f64 / a),
-                };
-                let alpha_done = std::time::Instant::now();
-                if !ablation.no_data_weights {
-                    for ((l, &r), &lr) in log_nu.iter_mut().zip(&*r).zip(&*lr) {
-                        *l = r * scale + lr;
-                    }
-                    normalise(log_nu);
-                    nu.copy_from_slice(log_nu);
-                    exp_in_place(nu);
-                }
-                let (mut lik, mut ent) = (0.0, 0.0);
-                for (((&nu, &r), &l), &lr) in nu.iter().zip(&*r).zip(&*log_nu).zip(&*lr) {
-                    lik += nu * r;
-                    ent -= nu * (l - lr);
-                }
-                ComponentStep {
-                    alpha: alpha_o,
-                    lik,
-                    ent,
-                    spent: [terms_done - start, alpha_done - terms_done, alpha_done.elapsed()],
-                }
+                pulp::Arch::new().dispatch(ComponentTask {
+                    terms,
+                    lr,
+                    log_nu,
+                    nu,
+                    alpha_o,
+                    log_total: &log_total,
+                    log_prior,
+                    context,
+                    ablation,
+                    alpha: prm.alpha,
+                    h_min,
+                    k,
+                })
             })
             .collect();
         // The region's time, split between the steps as their summed task times are.
@@ -325,6 +286,119 @@ fn run(
         previous = objective;
     }
     Ok(Run { times, components, nu, trace, converged })
+}
+
+/// One range of ln sum_o nu_oi, compiled for the best instruction set pulp finds (plain loops
+/// over buffers, which vectorise; the sums run over the components in order).
+struct LogTotal<'a> {
+    nu: &'a [Vec<f64>],
+    lo: usize,
+    total: &'a mut [f64],
+}
+
+impl pulp::WithSimd for LogTotal<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let LogTotal { nu, lo, total } = self;
+        total.copy_from_slice(&nu[0][lo..lo + total.len()]);
+        for row in &nu[1..] {
+            for (t, v) in total.iter_mut().zip(&row[lo..]) {
+                *t += v;
+            }
+        }
+        ln_in_place(total);
+    }
+}
+
+/// One component's share of an iteration, compiled for the best instruction set pulp finds
+/// (its loops over samples vectorise; as plain closure code they ran on two-lane SSE2): r_oi
+/// (in place of the expert term) and ln nu~_{o|i}; the alpha step (the dual); the weight step,
+/// then the component's shares of the objective (the Lagrangian at the new weights) and of the
+/// constraint entropy (each sum in sample order).
+struct ComponentTask<'a> {
+    terms: &'a mut (Vec<f64>, Vec<f64>),
+    lr: &'a mut Vec<f64>,
+    log_nu: &'a mut Vec<f64>,
+    nu: &'a mut Vec<f64>,
+    alpha_o: f64,
+    log_total: &'a [f64],
+    log_prior: f64,
+    context: bool,
+    ablation: crate::params::Ablation,
+    alpha: Alpha,
+    h_min: Option<f64>,
+    k: usize,
+}
+
+impl pulp::WithSimd for ComponentTask<'_> {
+    type Output = ComponentStep;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> ComponentStep {
+        let ComponentTask {
+            terms,
+            lr,
+            log_nu,
+            nu,
+            alpha_o,
+            log_total,
+            log_prior,
+            context,
+            ablation,
+            alpha,
+            h_min,
+            k,
+        } = self;
+        let start = std::time::Instant::now();
+        let (r, c) = (&mut terms.0, &terms.1);
+        if context {
+            for (r, &c) in r.iter_mut().zip(c) {
+                *r = *r + c + log_prior;
+            }
+        } else {
+            // + 0.0 for the context term, so both arms round alike (even for -0).
+            for r in r.iter_mut() {
+                *r = *r + 0.0 + log_prior;
+            }
+        }
+        if !ablation.no_responsibilities {
+            for ((lr, &nu), &total) in lr.iter_mut().zip(&*log_nu).zip(log_total) {
+                *lr = nu - total;
+            }
+        }
+        let terms_done = std::time::Instant::now();
+        let (alpha_o, scale) = match alpha {
+            Alpha::Auto(_) => {
+                let a = dual::solve(r, lr, h_min.unwrap_or(0.0), alpha_o).alpha;
+                (a, 1.0 / a)
+            }
+            // nu ~ p^(K / alpha): per component that is alpha_o = alpha / K.
+            Alpha::Static(a) => (a / k as f64, k as f64 / a),
+        };
+        let alpha_done = std::time::Instant::now();
+        if !ablation.no_data_weights {
+            for ((l, &r), &lr) in log_nu.iter_mut().zip(&*r).zip(&*lr) {
+                *l = r * scale + lr;
+            }
+            normalise(log_nu);
+            for (nu, &l) in nu.iter_mut().zip(&*log_nu) {
+                *nu = exp(l);
+            }
+        }
+        let (mut lik, mut ent) = (0.0, 0.0);
+        for (((&nu, &r), &l), &lr) in nu.iter().zip(&*r).zip(&*log_nu).zip(&*lr) {
+            lik += nu * r;
+            ent -= nu * (l - lr);
+        }
+        ComponentStep {
+            alpha: alpha_o,
+            lik,
+            ent,
+            spent: [terms_done - start, alpha_done - terms_done, alpha_done.elapsed()],
+        }
+    }
 }
 
 /// Mean over samples of ln p(w_i | c_i) = ln sum_o p(o) p(c_i|o) p(w_i|c_i,o) - ln p(c_i) (the
