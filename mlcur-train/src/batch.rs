@@ -341,9 +341,16 @@ struct MomentTask<'a> {
     batch: &'a Batch,
     weights: &'a [&'a [f64]],
     blk: usize,
-    /// The block's moment tiles (see [`moments`]); any contents.
-    acc: &'a mut Vec<Acc>,
+    /// The block's moment tiles (see [`moments`]) and a chunk's weights; any contents.
+    scratch: &'a mut Scratch,
     out: &'a mut [f64],
+}
+
+/// A thread's buffers for [`MomentTask`], reused from block to block (they are large).
+#[derive(Default)]
+struct Scratch {
+    acc: Vec<Acc>,
+    weights: Vec<Row>,
 }
 
 impl pulp::WithSimd for MomentTask<'_> {
@@ -351,27 +358,29 @@ impl pulp::WithSimd for MomentTask<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let MomentTask { batch, weights, blk, acc, out } = self;
+        let MomentTask { batch, weights, blk, scratch, out } = self;
+        let Scratch { acc, weights: w } = scratch;
         let f = batch.features();
         let (size, tiles) =
             (f * (f + 1) / 2, tile_rows(f).map(|a0| a0 / TILE + 1).sum::<usize>() * TILE * TILE);
         let chunks = blk * BLOCK..((blk + 1) * BLOCK).min(batch.chunks);
         acc.resize(weights.len() * tiles, Acc([0.0; LANES]));
-        let mut w = vec![Row([0.0; ROW]); weights.len()];
+        w.resize(weights.len(), Row([0.0; ROW]));
         for ch in chunks.clone() {
             let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(batch.n));
             for (w, wo) in w.iter_mut().zip(weights) {
                 w.0[..hi - lo].copy_from_slice(&wo[lo..hi]);
+                w.0[hi - lo..].fill(0.0);
             }
-            moments(simd, batch.chunk(ch), &w, f, ch == chunks.start, acc);
+            moments(simd, batch.chunk(ch), w, f, ch == chunks.start, acc);
         }
         add_tiles(acc, f, size, out);
     }
 }
 
 thread_local! {
-    /// Per thread, the moment tiles' partial sums of one block (reused: they are large).
-    static SCRATCH: core::cell::RefCell<Vec<Acc>> = const { core::cell::RefCell::new(Vec::new()) };
+    /// Per thread, the buffers of one block of moments.
+    static SCRATCH: core::cell::RefCell<Scratch> = core::cell::RefCell::new(Scratch::default());
 }
 
 impl Batch {
@@ -482,8 +491,8 @@ impl Batch {
         out.parts.resize_with(self.blocks(), Vec::new);
         out.parts.par_iter_mut().enumerate().for_each(|(blk, part)| {
             part.resize(k * size, 0.0);
-            SCRATCH.with_borrow_mut(|acc| {
-                isa.run(MomentTask { batch: self, weights, blk, acc, out: part });
+            SCRATCH.with_borrow_mut(|scratch| {
+                isa.run(MomentTask { batch: self, weights, blk, scratch, out: part });
             });
         });
     }

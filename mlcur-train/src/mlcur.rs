@@ -17,6 +17,7 @@ use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
 use crate::params::{Alpha, MlCurValidParams, Overcommit};
 use crate::report::{FitReport, Iteration, StepTimes};
+use crate::wide::{LANES, lane_sum, lanes};
 
 /// Log-weights are kept above this (about 1e-300), so no weight is ever exactly 0 and every
 /// responsibility stays defined.
@@ -316,7 +317,7 @@ impl pulp::WithSimd for LogTotal<'_> {
 /// (its loops over samples vectorise; as plain closure code they ran on two-lane SSE2): r_oi
 /// (in place of the expert term) and ln nu~_{o|i}; the alpha step (the dual); the weight step,
 /// then the component's shares of the objective (the Lagrangian at the new weights) and of the
-/// constraint entropy (each sum in sample order).
+/// constraint entropy (each in eight lanes of samples, added in a fixed tree).
 struct ComponentTask<'a> {
     terms: &'a mut (Vec<f64>, Vec<f64>),
     lr: &'a mut Vec<f64>,
@@ -387,11 +388,24 @@ impl pulp::WithSimd for ComponentTask<'_> {
                 *nu = exp(l);
             }
         }
-        let (mut lik, mut ent) = (0.0, 0.0);
-        for (((&nu, &r), &l), &lr) in nu.iter().zip(&*r).zip(&*log_nu).zip(&*lr) {
-            lik += nu * r;
-            ent -= nu * (l - lr);
+        // Eight lanes of partial sums (sample i in lane i mod 8), added in a fixed tree: one
+        // sequential chain each waited on the adder's latency (same bits on every instruction
+        // set, like the kernels).
+        let (mut lik, mut ent) = ([0.0f64; LANES], [0.0f64; LANES]);
+        let (nu, r, log_nu, lr) = (&nu[..], &r[..], &log_nu[..], &lr[..]);
+        let whole = nu.len() / LANES * LANES;
+        for at in (0..whole).step_by(LANES) {
+            let (n8, r8, l8, lr8) = (lanes(nu, at), lanes(r, at), lanes(log_nu, at), lanes(lr, at));
+            for j in 0..LANES {
+                lik[j] += n8[j] * r8[j];
+                ent[j] -= n8[j] * (l8[j] - lr8[j]);
+            }
         }
+        for i in whole..nu.len() {
+            lik[i - whole] += nu[i] * r[i];
+            ent[i - whole] -= nu[i] * (log_nu[i] - lr[i]);
+        }
+        let (lik, ent) = (lane_sum(&lik), lane_sum(&ent));
         ComponentStep {
             alpha: alpha_o,
             lik,
