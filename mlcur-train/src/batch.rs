@@ -11,7 +11,7 @@
 use faer::MatRef;
 use rayon::prelude::*;
 
-use crate::wide::{self, LANES, Lanes, Wide, lane_sum};
+use crate::wide::{self, LANES, Lanes, Wide, lane_sum, lane_sums};
 
 /// Samples per chunk.
 const CHUNK: usize = 128;
@@ -250,6 +250,7 @@ fn moment_tile<S: pulp::Simd, const H: usize, const DIAG: bool>(
 /// Writes the lanes' sums of every tile's partial sums (see [`moments`], same order) to the
 /// packed lower triangles `out`, one of `size` per component (b <= a < f; each is written once,
 /// as 0 + the sum, the value adding it to a zeroed buffer gave).
+#[inline(always)]
 fn add_tiles(acc: &[Acc], f: usize, size: usize, out: &mut [f64]) {
     let mut mems = acc.chunks_exact(TILE * TILE);
     for a0 in tile_rows(f) {
@@ -258,12 +259,16 @@ fn add_tiles(acc: &[Acc], f: usize, size: usize, out: &mut [f64]) {
             for (b0, mem) in (0..=a0).step_by(TILE).zip(&mut mems) {
                 if full_height && b0 < a0 {
                     // Every moment of the tile is kept, and each of its rows is a contiguous
-                    // run of the packed triangle: no index arithmetic or tests per moment.
-                    for (x, sums) in mem.chunks_exact(TILE).enumerate() {
-                        let a = a0 + x;
-                        let run = &mut out[a * (a + 1) / 2 + b0..][..TILE];
-                        for (o, s) in run.iter_mut().zip(sums) {
-                            *o = 0.0 + lane_sum(&s.0);
+                    // run of the packed triangle: no index arithmetic or tests per moment; the
+                    // lanes of two rows' sums at a time.
+                    for (x, sums) in (0..TILE).step_by(2).zip(mem.chunks_exact(2 * TILE)) {
+                        let s = lane_sums(core::array::from_fn(|t| &sums[t].0));
+                        for (dx, s) in s.chunks_exact(TILE).enumerate() {
+                            let a = a0 + x + dx;
+                            let run = &mut out[a * (a + 1) / 2 + b0..][..TILE];
+                            for (o, s) in run.iter_mut().zip(s) {
+                                *o = 0.0 + s;
+                            }
                         }
                     }
                     continue;

@@ -78,3 +78,20 @@ const _: () = assert!(LANES == 8, "lane_sum adds 8 lanes");
 pub(crate) fn lane_sum(a: &Lanes) -> f64 {
     ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
 }
+
+/// Lane t of the result is [`lane_sum`] of `x[t]` (the same additions in the same tree), done
+/// as three rounds of adjacent pairs across eight vectors at once, which compile to vector
+/// shuffles and adds instead of 56 scalar additions.
+#[inline(always)]
+pub(crate) fn lane_sums(x: [&Lanes; LANES]) -> Lanes {
+    #[inline(always)]
+    fn pairs(a: &Lanes, b: &Lanes) -> Lanes {
+        core::array::from_fn(|j| {
+            let (v, j) = if j < LANES / 2 { (a, j) } else { (b, j - LANES / 2) };
+            v[2 * j] + v[2 * j + 1]
+        })
+    }
+    let l1 = [pairs(x[0], x[1]), pairs(x[2], x[3]), pairs(x[4], x[5]), pairs(x[6], x[7])];
+    let l2 = [pairs(&l1[0], &l1[1]), pairs(&l1[2], &l1[3])];
+    pairs(&l2[0], &l2[1])
+}
