@@ -521,13 +521,22 @@ impl Moments {
 
     /// Component o's moments: the blocks' partial sums added in block order.
     pub fn component(&self, o: usize) -> Vec<f64> {
-        let mut total = vec![0.0; self.size];
-        for part in &self.parts {
-            for (t, v) in total.iter_mut().zip(&part[o * self.size..(o + 1) * self.size]) {
-                *t += v;
+        struct Add<'a>(&'a Moments, usize);
+        impl pulp::WithSimd for Add<'_> {
+            type Output = Vec<f64>;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) -> Vec<f64> {
+                let Add(m, o) = self;
+                let mut total = vec![0.0; m.size];
+                for part in &m.parts {
+                    for (t, v) in total.iter_mut().zip(&part[o * m.size..(o + 1) * m.size]) {
+                        *t += v;
+                    }
+                }
+                total
             }
         }
-        total
+        pulp::Arch::new().dispatch(Add(self, o))
     }
 }
 

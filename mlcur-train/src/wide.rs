@@ -95,3 +95,22 @@ pub(crate) fn lane_sums(x: [&Lanes; LANES]) -> Lanes {
     let l2 = [pairs(&l1[0], &l1[1]), pairs(&l1[2], &l1[3])];
     pairs(&l2[0], &l2[1])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_sums_are_lane_sum_bit_for_bit() {
+        // Values whose sums round differently in other trees.
+        let x: [Lanes; LANES] = core::array::from_fn(|t| {
+            core::array::from_fn(|l| {
+                ((t * 8 + l) as f64 * 0.37).sin() * 10f64.powi((l % 5) as i32 * 4)
+            })
+        });
+        let sums = lane_sums(core::array::from_fn(|t| &x[t]));
+        for t in 0..LANES {
+            assert_eq!(sums[t].to_bits(), lane_sum(&x[t]).to_bits(), "vector {t}");
+        }
+    }
+}
