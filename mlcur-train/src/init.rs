@@ -173,14 +173,12 @@ impl pulp::WithSimd for Nearest<'_> {
     type Output = [(usize, f64); LANES];
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) -> [(usize, f64); LANES] {
-        // Best distance and centre per lane as two arrays, updated by selects (they vectorise;
-        // an array of pairs took a branch per lane).
-        let (mut best_d, mut best_o) = ([f64::INFINITY; LANES], [0u64; LANES]);
+        let mut best = [(0usize, f64::INFINITY); LANES];
         let mut update = |o: usize, d: &[f64; LANES]| {
             for l in 0..LANES {
-                let closer = d[l] < best_d[l];
-                best_d[l] = if closer { d[l] } else { best_d[l] };
-                best_o[l] = if closer { o as u64 } else { best_o[l] };
+                if d[l] < best[l].1 {
+                    best[l] = (o, d[l]);
+                }
             }
         };
         // Four centres at a time: four independent chains of additions (one alone waits on
@@ -196,7 +194,7 @@ impl pulp::WithSimd for Nearest<'_> {
         for (i, centre) in quads.remainder().iter().enumerate() {
             update(done + i, &self.f.dist2(self.g, centre));
         }
-        core::array::from_fn(|l| (best_o[l] as usize, best_d[l]))
+        best
     }
 }
 
@@ -261,29 +259,26 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
                 changed
             })
             .reduce(|| false, |a, b| a | b);
-        // Centres: member sums in sample order, one centre per parallel task.
-        let labels = &labels;
-        centres.par_iter_mut().enumerate().for_each(|(o, centre)| {
-            let (mut sums, mut count) = (vec![0.0; m], 0usize);
-            for (g, (x, group)) in
-                f.groups.chunks_exact(m.max(1)).zip(labels.chunks(LANES)).enumerate()
-            {
-                for (lane, _) in
-                    group.iter().enumerate().take(n - g * LANES).filter(|(_, l)| **l == o)
-                {
-                    count += 1;
-                    for (s, xj) in sums.iter_mut().zip(x) {
-                        *s += xj[lane];
-                    }
+        // Centres: member sums in sample order.
+        let mut sums = vec![0.0; k * m];
+        let mut counts = vec![0usize; k];
+        for (g, (x, group)) in f.groups.chunks_exact(m.max(1)).zip(labels.chunks(LANES)).enumerate()
+        {
+            for (lane, &l) in group.iter().enumerate().take(n - g * LANES) {
+                counts[l] += 1;
+                for (s, xj) in sums[l * m..(l + 1) * m].iter_mut().zip(x) {
+                    *s += xj[lane];
                 }
             }
-            if count > 0 {
-                // (Otherwise keep the old centre; the 0.05 weights still give it data.)
-                for (c, s) in centre.iter_mut().zip(&sums) {
-                    *c = s / count as f64;
-                }
+        }
+        for (o, centre) in centres.iter_mut().enumerate() {
+            if counts[o] == 0 {
+                continue; // keep the old centre; the 0.05 weights still give it data
             }
-        });
+            for (c, s) in centre.iter_mut().zip(&sums[o * m..(o + 1) * m]) {
+                *c = s / counts[o] as f64;
+            }
+        }
         if !changed {
             break;
         }
