@@ -5,12 +5,12 @@
 //! The loops over samples live in [`crate::batch`]; this file turns parameters into the linear
 //! maps those loops apply, and weighted moments back into parameters.
 
+use std::sync::Mutex;
+
 use faer::Mat;
 use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
-
-use std::sync::Mutex;
 
 use crate::batch::{Batch, Moments, Whitening, packed};
 use crate::data::SampleSet;
