@@ -6,7 +6,7 @@ use mlcur_core::ScalarType;
 use mlcur_sim::panda::demonstrator::PandaDemonstrator;
 use mlcur_sim::panda::experiment::{
     FirmwareModel, HostModel, PandaConfig, WEIGHTS, core_trajectory, firmware_model, fit_ml_cur,
-    play, projection,
+    play, projection, track,
 };
 use mlcur_sim::panda::scene::{JOINTS, Scene};
 
@@ -153,4 +153,29 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     }
     eprintln!("single-way components answer {single} of 60 contexts, {single_free} collision-free");
     assert!(single >= 25 && single_free * 10 >= single * 9, "{single_free} of {single}");
+}
+
+#[test]
+fn the_physics_tracks_demonstrations_closely() {
+    // The position actuators follow the demonstrations within a few mrad (without the velocity
+    // lead the lag reached 0.14 rad, and 16 of the first 100 of seed 7 collided; with it 2).
+    // Most tracked demonstrations stay collision-free; the rest pass an obstacle so closely
+    // that the mrad of lag, or a state between the 50 Hz samples the demonstrator checks,
+    // touches it (measured 26 of these 30).
+    let scene = Scene::load().expect("MuJoCo and the Panda: run bash tests/scripts/setup.sh");
+    let demos = PandaDemonstrator::default().generate(&scene, 30, 11);
+    let (mut free, mut worst) = (0, 0.0f64);
+    for d in &demos {
+        let r = track(&scene, &d.context, &d.trajectory, 50.0);
+        if r.obstacle_contact {
+            continue; // a contact pushes the arm: its speed and lag say nothing of the tracking
+        }
+        free += 1;
+        assert!(!r.out_of_range && r.peak_speed <= 1.0, "limits at {:?}: {r:?}", d.context);
+        assert!(r.distance < 0.01, "tracked end {} m from the goal at {:?}", r.distance, d.context);
+        worst = worst.max(r.lag);
+    }
+    eprintln!("tracked: {free} of 30 collision-free, largest lag of those {worst:.4} rad");
+    assert!(worst < 0.01, "the arm lags the reference by {worst} rad");
+    assert!(free >= 25, "only {free} of 30 tracked demonstrations are collision-free");
 }

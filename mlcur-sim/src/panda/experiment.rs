@@ -142,6 +142,9 @@ pub struct Playback {
     pub out_of_range: bool,
     /// Largest joint speed relative to its limit (1 = at the limit).
     pub peak_speed: f64,
+    /// Largest distance of a joint from the reference in the physics (rad); 0 when the joint
+    /// positions are set directly.
+    pub lag: f64,
 }
 
 impl Playback {
@@ -151,6 +154,7 @@ impl Playback {
         obstacle_contact: false,
         out_of_range: false,
         peak_speed: 0.0,
+        lag: 0.0,
     };
 
     /// The task's outcome: a collision is an obstacle contact or a joint-limit violation.
@@ -197,7 +201,9 @@ pub enum Execution {
     Kinematic,
     /// The physics: the Panda's position actuators track the trajectory (PD with the
     /// Menagerie gains; gravity compensated, as the Franka controller does), then hold the last
-    /// point for half a second.
+    /// point for half a second. The reference moves at every physics step (linear between the
+    /// trajectory's samples) and leads by kv/kp times its velocity, so the actuators' damping
+    /// does not pull against the motion (see [`track`]).
     Tracked,
 }
 
@@ -216,6 +222,13 @@ pub fn execute(
 }
 
 /// PD tracking in the physics (see [`Execution::Tracked`]).
+///
+/// A Menagerie position actuator applies kp (ctrl - q) - kv qdot, so with ctrl = q_ref its
+/// damping brakes the arm in proportion to the speed; with kv = 200 on the wrist joints and
+/// their 12 Nm force range that saturates, and the arm lags by up to 0.14 rad (16 of 100
+/// demonstrations then collided). ctrl = q_ref + (kv / kp) qdot_ref cancels the damping at the
+/// reference, and the reference updated at every physics step avoids a staircase: the lag
+/// falls to about 2 mrad (2 of 100 collide).
 pub fn track(
     scene: &Scene,
     context: &[f64; 4],
@@ -234,18 +247,33 @@ pub fn track(
     let substeps = ((1.0 / rate) / scene.model.opt().timestep).round().max(1.0) as usize;
     let hold = (0.5 * rate).round() as usize;
     let target = |i: usize| &trajectory[i.min(trajectory.len() - 1)];
+    // kv / kp of each arm actuator (bias -kp q - kv qdot; the first JOINTS actuators drive the
+    // arm joints in order).
+    let bias = scene.model.actuator_biasprm();
+    let lead: [f64; JOINTS] =
+        std::array::from_fn(|j| if bias[j][1] != 0.0 { bias[j][2] / bias[j][1] } else { 0.0 });
     for i in 0..trajectory.len() + hold {
-        {
-            let ctrl = data.ctrl_mut();
-            ctrl[..JOINTS].copy_from_slice(target(i));
-            ctrl[JOINTS] = 255.0; // gripper open
-        }
-        for _ in 0..substeps {
+        let (a, b) = (target(i), target(i + 1));
+        for s in 0..substeps {
+            let u = s as f64 / substeps as f64;
+            {
+                let ctrl = data.ctrl_mut();
+                for j in 0..JOINTS {
+                    let velocity = (b[j] - a[j]) * rate;
+                    ctrl[j] = a[j] + u * (b[j] - a[j]) + lead[j] * velocity;
+                }
+                ctrl[JOINTS] = 255.0; // gripper open
+            }
             data.step();
             out.obstacle_contact |= scene.obstacle_contact(&data);
             let qpos = data.qpos();
             let q: [f64; JOINTS] = std::array::from_fn(|j| qpos[scene.qpos[j]]);
             out.out_of_range |= scene.out_of_range(&q);
+            // Against the reference at the time the step reached.
+            let u = (s + 1) as f64 / substeps as f64;
+            for j in 0..JOINTS {
+                out.lag = out.lag.max((q[j] - (a[j] + u * (b[j] - a[j]))).abs());
+            }
             let qvel = data.qvel();
             for j in 0..JOINTS {
                 out.peak_speed = out.peak_speed.max(qvel[scene.qpos[j]].abs() / VELOCITY_LIMIT[j]);
