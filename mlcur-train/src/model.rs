@@ -187,6 +187,23 @@ impl MixtureModel {
         (o, self.expert_mean(o, context))
     }
 
+    /// Highest-peak prediction: the mean of the component whose term of the mixture,
+    /// p(o|c) N(w | A_o^T [c; 1], S_o), is highest at its own mean, i.e. the largest
+    /// ln p(o|c) - 1/2 ln |S_o|. Unlike [`Self::predict`] it prefers a component that is sure
+    /// of its output over a broad one that is slightly more likely (a broad expert is often one
+    /// whose curriculum averaged several ways). `None` without stored expert covariances.
+    pub fn predict_peak(&self, context: &[f64]) -> Option<(usize, Vec<f64>)> {
+        let g = self.log_gating(context);
+        let mut best: Option<(usize, f64)> = None;
+        for (o, (lg, e)) in g.iter().zip(&self.experts).enumerate() {
+            let score = lg - half_log_det(e.covariance_cholesky.as_ref()?.as_ref());
+            if best.is_none_or(|(_, b)| score > b) {
+                best = Some((o, score));
+            }
+        }
+        best.map(|(o, _)| (o, self.expert_mean(o, context)))
+    }
+
     /// A sample: o ~ p(o|c), then w ~ N(A_o^T [c; 1], S_o) (the mean when no covariance is stored).
     pub fn sample(&self, context: &[f64], rng: &mut impl rand::Rng) -> (usize, Vec<f64>) {
         let g = self.log_gating(context);
@@ -368,4 +385,48 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two components over a 1-D context and a 2-D output: component 0 centred at c = 0 with a
+    /// broad expert (sd 1), component 1 centred at c = 0.5 with a sharp one (sd 0.01).
+    fn two_components(with_covariance: bool) -> MixtureModel {
+        let expert = |bias: f64, sd: f64| Expert {
+            matrix: Mat::from_fn(2, 2, |i, _| if i == 1 { bias } else { 0.0 }),
+            covariance_cholesky: with_covariance
+                .then(|| Mat::from_fn(2, 2, |i, j| if i == j { sd } else { 0.0 })),
+        };
+        MixtureModel {
+            context_dim: 1,
+            output_dim: 2,
+            context_bounds: vec![(-1.0, 1.0)],
+            gating: GatingModel::Context {
+                prior: vec![0.5, 0.5],
+                means: vec![vec![0.0], vec![0.5]],
+                precision_cholesky: vec![Mat::from_fn(1, 1, |_, _| 1.0); 2],
+            },
+            experts: vec![expert(1.0, 1.0), expert(-1.0, 0.01)],
+            promp: None,
+        }
+    }
+
+    #[test]
+    fn the_highest_peak_prefers_a_sharp_expert_over_a_slightly_more_likely_broad_one() {
+        let m = two_components(true);
+        // At c = 0.1 component 0 is the more likely (ln-gating difference 0.3 nats), but its
+        // peak is lower by ln(1 / 0.01^2) = 9.2 nats.
+        let g = m.log_gating(&[0.1]);
+        assert!(g[0] > g[1]);
+        assert_eq!(m.predict(&[0.1]).0, 0);
+        let (o, w) = m.predict_peak(&[0.1]).unwrap();
+        assert_eq!((o, w), (1, vec![-1.0, -1.0]));
+        // Far enough on component 0's side its gating outweighs the peaks' difference (at
+        // c = -20 by 10.1 nats).
+        assert_eq!(m.predict_peak(&[-20.0]).unwrap().0, 0);
+        // Without covariances there are no peaks to compare.
+        assert!(two_components(false).predict_peak(&[0.1]).is_none());
+    }
 }

@@ -128,6 +128,26 @@ fn fit_inspect_predict_eval_convert() {
         csv.to_str().unwrap(),
     ]);
     assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 3);
+    // K = 1: the highest peak is the one component's mean, the mode.
+    let peak = tmp("peak.npy");
+    let args = ["predict", "--model", m, "--contexts", contexts.to_str().unwrap(), "--peak"];
+    ok(&[&args[..], &["--out", peak.to_str().unwrap()]].concat());
+    assert_eq!(npy::read_npy_file(&peak).unwrap().data, p.data);
+    let bare = tmp("bare.mlcur");
+    let bare_path = bare.to_str().unwrap();
+    ok(&["convert", "--model", m, "--scalar", "f64", "--no-covariance", "--out", bare_path]);
+    let ctx_path = contexts.to_str().unwrap();
+    let err = fails(&[
+        "predict",
+        "--model",
+        bare_path,
+        "--contexts",
+        ctx_path,
+        "--peak",
+        "--out",
+        peak.to_str().unwrap(),
+    ]);
+    assert!(err.contains("--peak compares the experts' covariances"), "{err}");
 
     let report = ok(&["eval", "--model", m, "--data", data.to_str().unwrap(), "--json"]);
     assert!(

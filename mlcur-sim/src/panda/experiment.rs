@@ -95,6 +95,9 @@ pub struct Trained {
     pub fit_seconds: f64,
     /// ML-Cur's curricula: per component, the weight of every training sample (empty for EM).
     pub curricula: Vec<Vec<f64>>,
+    /// The same model with its expert covariances (host-side predictions that need them,
+    /// such as [`MixtureModel::predict_peak`]); `model` has none, as firmware stores none.
+    pub with_covariance: MixtureModel,
 }
 
 /// ML-Cur with K components, autotuned alpha from `n_eff`.
@@ -104,24 +107,25 @@ pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> 
         .overcommit(Overcommit::Adjust)
         .max_iter(cfg.max_iter)
         .seed(cfg.seed)
-        .store_covariance(false)
         .check()?;
     let t = Instant::now();
     let fit = mlcur::fit(&p.samples, &params)?;
     let fit_seconds = t.elapsed().as_secs_f64();
-    let mut model = fit.model;
-    model.promp = Some(p.settings.clone());
-    Ok(Trained { model, fit_seconds, curricula: fit.weights })
+    let mut with_covariance = fit.model;
+    with_covariance.promp = Some(p.settings.clone());
+    let model = with_covariance.clone().without_covariance();
+    Ok(Trained { model, fit_seconds, curricula: fit.weights, with_covariance })
 }
 
 /// EM for the softmax-gated mixture with K components.
 pub fn fit_em(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
-    let params =
-        EmParams::new(K).max_iter(cfg.max_iter).seed(cfg.seed).store_covariance(false).check()?;
+    let params = EmParams::new(K).max_iter(cfg.max_iter).seed(cfg.seed).check()?;
     let t = Instant::now();
-    let mut model = em::fit(&p.samples, &params)?.model;
-    model.promp = Some(p.settings.clone());
-    Ok(Trained { model, fit_seconds: t.elapsed().as_secs_f64(), curricula: Vec::new() })
+    let mut with_covariance = em::fit(&p.samples, &params)?.model;
+    let fit_seconds = t.elapsed().as_secs_f64();
+    with_covariance.promp = Some(p.settings.clone());
+    let model = with_covariance.clone().without_covariance();
+    Ok(Trained { model, fit_seconds, curricula: Vec::new(), with_covariance })
 }
 
 /// Decodes a model file into the firmware's type.
@@ -382,6 +386,24 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
             })
             .collect();
         rows.push(row(&name, &outcomes, Some(fit)));
+    }
+    // The highest-peak rule needs the experts' covariances, which the model files for firmware
+    // do not carry: predicted on the host in f64, then the core's f32 ProMP path.
+    for (name, host, core) in [
+        (format!("EM K={K} peak"), &em_fit.with_covariance, &em_core),
+        (format!("ML-Cur K={K} peak"), &cur.with_covariance, &cur_core),
+    ] {
+        let outcomes: Vec<Outcome> = test
+            .iter()
+            .map(|d| {
+                let traj = match host.predict_peak(&d.context) {
+                    Some((_, w)) => core_trajectory(core, &weights32(&w), cfg.rate),
+                    None => vec![[f64::NAN; JOINTS]],
+                };
+                execute(scene, &d.context, &traj, cfg.rate, cfg.execution).outcome()
+            })
+            .collect();
+        rows.push(row(&name, &outcomes, None));
     }
     Ok(PandaRun { train, test, rows, ml_cur, em: em_bytes, projection_rmse: p.rmse_overall() })
 }

@@ -19,8 +19,13 @@ use crate::{AblationArg, Command, FitArgs, InitArg, Method, inputs};
 pub fn run(command: Command) -> Result<()> {
     match command {
         Command::Fit(args) => fit(&args),
-        Command::Predict { model, contexts, contexts_name, sample, seed, out } => {
-            predict(&model, &contexts, &contexts_name, sample, seed, &out)
+        Command::Predict { model, contexts, contexts_name, sample, peak, seed, out } => {
+            let rule = match (sample, peak) {
+                (true, _) => Rule::Sample,
+                (false, true) => Rule::Peak,
+                (false, false) => Rule::Mode,
+            };
+            predict(&model, &contexts, &contexts_name, rule, seed, &out)
         }
         Command::Eval { model, knn, train, data, contexts_name, samples_name, json } => {
             let test = SampleSet::from_file(&data, &contexts_name, &samples_name)?;
@@ -204,15 +209,30 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
     Ok(())
 }
 
+/// What `predict` writes per context.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rule {
+    Mode,
+    Peak,
+    Sample,
+}
+
 fn predict(
     model: &Path,
     contexts: &Path,
     name: &str,
-    sample: bool,
+    rule: Rule,
     seed: u64,
     out: &Path,
 ) -> Result<()> {
     let m = MixtureModel::load(model)?;
+    if rule == Rule::Peak && m.experts.iter().any(|e| e.covariance_cholesky.is_none()) {
+        bail!(
+            "{}: --peak compares the experts' covariances, and this model file has none (fit \
+             it without --no-covariance)",
+            model.display()
+        );
+    }
     let ctx = inputs::read_contexts(contexts, name)?;
     if ctx.ncols() != m.context_dim {
         bail!(
@@ -226,7 +246,12 @@ fn predict(
     let rows: Vec<Vec<f64>> = (0..ctx.nrows())
         .map(|i| {
             let c: Vec<f64> = (0..ctx.ncols()).map(|j| ctx[(i, j)]).collect();
-            if sample { m.sample(&c, &mut rng).1 } else { m.predict(&c).1 }
+            match rule {
+                Rule::Mode => m.predict(&c).1,
+                Rule::Sample => m.sample(&c, &mut rng).1,
+                // Checked above: every expert has a covariance.
+                Rule::Peak => m.predict_peak(&c).map_or_else(|| m.predict(&c).1, |p| p.1),
+            }
         })
         .collect();
     let pred = Mat::from_fn(rows.len(), m.output_dim, |i, j| rows[i][j]);
@@ -236,7 +261,11 @@ fn predict(
         out.display(),
         pred.nrows(),
         pred.ncols(),
-        if sample { "samples" } else { "modes" }
+        match rule {
+            Rule::Mode => "modes",
+            Rule::Peak => "highest peaks",
+            Rule::Sample => "samples",
+        }
     );
     Ok(())
 }

@@ -135,7 +135,8 @@ struct FitArgs {
 enum Command {
     /// Train a model from demonstrations or samples and write a model file.
     Fit(Box<FitArgs>),
-    /// Predict for contexts: the mode (most likely component's mean) or samples.
+    /// Predict for contexts: the mode (most likely component's mean), the highest peak, or
+    /// samples.
     Predict {
         /// Model file.
         #[arg(long)]
@@ -149,6 +150,10 @@ enum Command {
         /// Draw from the mixture instead of predicting the mode.
         #[arg(long)]
         sample: bool,
+        /// Predict the mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|,
+        /// instead of the most likely one (needs a model fitted with expert covariances).
+        #[arg(long, conflicts_with = "sample")]
+        peak: bool,
         /// Seed for --sample.
         #[arg(long, default_value_t = 0)]
         seed: u64,
