@@ -71,6 +71,23 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // Most training contexts are collision-free; the rest are where the demonstrations took a
     // rarer way than the component that wins there (the model keeps the main ways, by design).
     assert!(free >= 36, "only {free} of 60 trajectories at training contexts are collision-free");
+    // The highest-peak rule at the same contexts (weights on the host in f64, since it needs
+    // the experts' covariances, which the firmware's model does not carry; then the core's f32
+    // ProMP path) avoids the broad experts of the components that mix ways: measured 49 of 60
+    // against 40 (one of the other 11 leaves a joint limit).
+    let mut peak_free = 0;
+    for d in demos.iter().take(60) {
+        let (_, w) = trained.with_covariance.predict_peak(&d.context).expect("covariances");
+        let w32: [f32; WEIGHTS] = core::array::from_fn(|j| w[j] as f32);
+        let r = play(&scene, &d.context, &core_trajectory(&fw, &w32, cfg.rate), cfg.rate);
+        // Here a joint-limit violation counts as a collision, as in the task's scores.
+        let limits = r.out_of_range || r.peak_speed > 1.0;
+        peak_free += usize::from(!r.obstacle_contact && !limits && r.distance < 0.02);
+    }
+    eprintln!(
+        "highest-peak rule: {peak_free} of 60 within the limits, collision-free, on the goal"
+    );
+    assert!(peak_free >= free + 6, "highest peak {peak_free} of 60, most likely component {free}");
     // Where each component's demonstrations are, at the mean of its context Gaussian, its
     // expert's trajectory is safe.
     let mut safe_at_means = 0;
