@@ -232,7 +232,7 @@ pub fn execute(
 /// their 12 Nm force range that saturates, and the arm lags by up to 0.14 rad (16 of 100
 /// demonstrations then collided). ctrl = q_ref + (kv / kp) qdot_ref cancels the damping at the
 /// reference, and the reference updated at every physics step avoids a staircase: the lag
-/// falls to about 2 mrad (2 of 100 collide).
+/// falls to 2 to 3 mrad (2 of 100 collide).
 pub fn track(
     scene: &Scene,
     context: &[f64; 4],
