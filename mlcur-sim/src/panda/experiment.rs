@@ -100,6 +100,21 @@ pub struct Trained {
     pub with_covariance: MixtureModel,
 }
 
+impl Trained {
+    /// A fitted model over `p`'s ProMP weights: with its covariances, and without them (the
+    /// firmware's file).
+    fn new(
+        mut with_covariance: MixtureModel,
+        p: &Projection,
+        fit_seconds: f64,
+        curricula: Vec<Vec<f64>>,
+    ) -> Self {
+        with_covariance.promp = Some(p.settings.clone());
+        let model = with_covariance.clone().without_covariance();
+        Trained { model, fit_seconds, curricula, with_covariance }
+    }
+}
+
 /// ML-Cur with K components, autotuned alpha from `n_eff`.
 pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
     let params = MlCurParams::new(K)
@@ -111,21 +126,15 @@ pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> 
     let t = Instant::now();
     let fit = mlcur::fit(&p.samples, &params)?;
     let fit_seconds = t.elapsed().as_secs_f64();
-    let mut with_covariance = fit.model;
-    with_covariance.promp = Some(p.settings.clone());
-    let model = with_covariance.clone().without_covariance();
-    Ok(Trained { model, fit_seconds, curricula: fit.weights, with_covariance })
+    Ok(Trained::new(fit.model, p, fit_seconds, fit.weights))
 }
 
 /// EM for the softmax-gated mixture with K components.
 pub fn fit_em(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
     let params = EmParams::new(K).max_iter(cfg.max_iter).seed(cfg.seed).check()?;
     let t = Instant::now();
-    let mut with_covariance = em::fit(&p.samples, &params)?.model;
-    let fit_seconds = t.elapsed().as_secs_f64();
-    with_covariance.promp = Some(p.settings.clone());
-    let model = with_covariance.clone().without_covariance();
-    Ok(Trained { model, fit_seconds, curricula: Vec::new(), with_covariance })
+    let model = em::fit(&p.samples, &params)?.model;
+    Ok(Trained::new(model, p, t.elapsed().as_secs_f64(), Vec::new()))
 }
 
 /// Decodes a model file into the firmware's type.
@@ -258,13 +267,15 @@ pub fn track(
         std::array::from_fn(|j| if bias[j][1] != 0.0 { bias[j][2] / bias[j][1] } else { 0.0 });
     for i in 0..trajectory.len() + hold {
         let (a, b) = (target(i), target(i + 1));
+        // The reference at fraction u of this control period, and its velocity.
+        let reference = |j: usize, u: f64| a[j] + u * (b[j] - a[j]);
+        let velocity: [f64; JOINTS] = std::array::from_fn(|j| (b[j] - a[j]) * rate);
         for s in 0..substeps {
             let u = s as f64 / substeps as f64;
             {
                 let ctrl = data.ctrl_mut();
                 for j in 0..JOINTS {
-                    let velocity = (b[j] - a[j]) * rate;
-                    ctrl[j] = a[j] + u * (b[j] - a[j]) + lead[j] * velocity;
+                    ctrl[j] = reference(j, u) + lead[j] * velocity[j];
                 }
                 ctrl[JOINTS] = 255.0; // gripper open
             }
@@ -276,7 +287,7 @@ pub fn track(
             // Against the reference at the time the step reached.
             let u = (s + 1) as f64 / substeps as f64;
             for j in 0..JOINTS {
-                out.lag = out.lag.max((q[j] - (a[j] + u * (b[j] - a[j]))).abs());
+                out.lag = out.lag.max((q[j] - reference(j, u)).abs());
             }
             let qvel = data.qvel();
             for j in 0..JOINTS {
@@ -346,46 +357,32 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
     let em_bytes = em_fit.model.to_bytes(ScalarType::F32)?;
     let cur_core = firmware_model(&ml_cur)?;
     let em_core = firmware_model(&em_bytes)?;
-    let mut rows = Vec::new();
-    let demo_outcomes: Vec<Outcome> = test
-        .iter()
-        .map(|d| execute(scene, &d.context, &d.trajectory, cfg.rate, cfg.execution).outcome())
-        .collect();
-    rows.push(row("demonstrations", &demo_outcomes, None));
+    // Every method's trajectory at every test context, executed in the scene.
+    let outcomes = |trajectory: &dyn Fn(&PandaDemo) -> Vec<[f64; JOINTS]>| -> Vec<Outcome> {
+        test.iter()
+            .map(|d| execute(scene, &d.context, &trajectory(d), cfg.rate, cfg.execution).outcome())
+            .collect()
+    };
+    let mut rows = vec![row("demonstrations", &outcomes(&|d| d.trajectory.clone()), None)];
     for k in [1, 10] {
         let knn = Knn::fit(&p.samples, k)?;
-        let outcomes: Vec<Outcome> = test
-            .iter()
-            .map(|d| {
-                let w = weights32(&knn.predict(&d.context));
-                execute(
-                    scene,
-                    &d.context,
-                    &core_trajectory(&cur_core, &w, cfg.rate),
-                    cfg.rate,
-                    cfg.execution,
-                )
-                .outcome()
-            })
-            .collect();
-        rows.push(row(&format!("{k}-NN"), &outcomes, None));
+        let o = outcomes(&|d| {
+            core_trajectory(&cur_core, &weights32(&knn.predict(&d.context)), cfg.rate)
+        });
+        rows.push(row(&format!("{k}-NN"), &o, None));
     }
     for (name, model, fit) in [
         (format!("EM K={K}"), &em_core, em_fit.fit_seconds),
         (format!("ML-Cur K={K}"), &cur_core, cur.fit_seconds),
     ] {
-        let outcomes: Vec<Outcome> = test
-            .iter()
-            .map(|d| {
-                let mut w = [0.0f32; WEIGHTS];
-                let traj = match model.weights(&context32(&d.context), &mut w) {
-                    Ok(_) => core_trajectory(model, &w, cfg.rate),
-                    Err(_) => vec![[f64::NAN; JOINTS]],
-                };
-                execute(scene, &d.context, &traj, cfg.rate, cfg.execution).outcome()
-            })
-            .collect();
-        rows.push(row(&name, &outcomes, Some(fit)));
+        let o = outcomes(&|d| {
+            let mut w = [0.0f32; WEIGHTS];
+            match model.weights(&context32(&d.context), &mut w) {
+                Ok(_) => core_trajectory(model, &w, cfg.rate),
+                Err(_) => vec![[f64::NAN; JOINTS]],
+            }
+        });
+        rows.push(row(&name, &o, Some(fit)));
     }
     // The highest-peak rule needs the experts' covariances, which the model files for firmware
     // do not carry: predicted on the host in f64, then the core's f32 ProMP path.
@@ -393,17 +390,11 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
         (format!("EM K={K} peak"), &em_fit.with_covariance, &em_core),
         (format!("ML-Cur K={K} peak"), &cur.with_covariance, &cur_core),
     ] {
-        let outcomes: Vec<Outcome> = test
-            .iter()
-            .map(|d| {
-                let traj = match host.predict_peak(&d.context) {
-                    Some((_, w)) => core_trajectory(core, &weights32(&w), cfg.rate),
-                    None => vec![[f64::NAN; JOINTS]],
-                };
-                execute(scene, &d.context, &traj, cfg.rate, cfg.execution).outcome()
-            })
-            .collect();
-        rows.push(row(&name, &outcomes, None));
+        let o = outcomes(&|d| match host.predict_peak(&d.context) {
+            Some((_, w)) => core_trajectory(core, &weights32(&w), cfg.rate),
+            None => vec![[f64::NAN; JOINTS]],
+        });
+        rows.push(row(&name, &o, None));
     }
     Ok(PandaRun { train, test, rows, ml_cur, em: em_bytes, projection_rmse: p.rmse_overall() })
 }

@@ -226,7 +226,7 @@ fn predict(
     out: &Path,
 ) -> Result<()> {
     let m = MixtureModel::load(model)?;
-    if rule == Rule::Peak && m.experts.iter().any(|e| e.covariance_cholesky.is_none()) {
+    if rule == Rule::Peak && m.dims().covariance == 0 {
         bail!(
             "{}: --peak compares the experts' covariances, and this model file has none (fit \
              it without --no-covariance)",
@@ -243,17 +243,17 @@ fn predict(
         );
     }
     let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
-    let rows: Vec<Vec<f64>> = (0..ctx.nrows())
+    let rows: Option<Vec<Vec<f64>>> = (0..ctx.nrows())
         .map(|i| {
             let c: Vec<f64> = (0..ctx.ncols()).map(|j| ctx[(i, j)]).collect();
             match rule {
-                Rule::Mode => m.predict(&c).1,
-                Rule::Sample => m.sample(&c, &mut rng).1,
-                // Checked above: every expert has a covariance.
-                Rule::Peak => m.predict_peak(&c).map_or_else(|| m.predict(&c).1, |p| p.1),
+                Rule::Mode => Some(m.predict(&c).1),
+                Rule::Sample => Some(m.sample(&c, &mut rng).1),
+                Rule::Peak => m.predict_peak(&c).map(|p| p.1),
             }
         })
         .collect();
+    let rows = rows.context("the model has no expert covariances")?;
     let pred = Mat::from_fn(rows.len(), m.output_dim, |i, j| rows[i][j]);
     inputs::write_matrix(out, &pred)?;
     println!(
