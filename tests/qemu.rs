@@ -67,12 +67,16 @@ pub struct Report {
     pub contexts: BTreeMap<usize, Vec<f32>>,
     /// (most likely component, gating) per context.
     pub gating: BTreeMap<usize, (usize, Vec<f32>)>,
+    /// Highest-peak component per context.
+    pub peak: BTreeMap<usize, usize>,
     /// Predicted weights per context.
     pub weights: BTreeMap<usize, Vec<f32>>,
     /// (position, velocity) per context and step.
     pub steps: BTreeMap<(usize, usize), (Vec<f32>, Vec<f32>)>,
     /// Instructions per new context (gating + expert mean).
     pub instructions_per_context: u64,
+    /// Instructions per new context with the highest-peak rule (its choice + expert mean).
+    pub instructions_per_context_peak: u64,
     /// Instructions per control step (positions and velocities of all joints).
     pub instructions_per_step: u64,
     /// Peak stack of decoding, bytes.
@@ -105,6 +109,9 @@ pub fn parse(text: &str) -> Result<Report> {
             Some("G") => {
                 r.gating.insert(idx(1)?, (idx(2)?, floats(&w[3..])?));
             }
+            Some("P") => {
+                r.peak.insert(idx(1)?, idx(2)?);
+            }
             Some("W") => {
                 r.weights.insert(idx(1)?, floats(&w[2..])?);
             }
@@ -114,6 +121,9 @@ pub fn parse(text: &str) -> Result<Report> {
                 r.steps.insert((idx(1)?, idx(2)?), (p.to_vec(), q.to_vec()));
             }
             Some("ICOUNT") if w.get(1) == Some(&"context") => r.instructions_per_context = num(2)?,
+            Some("ICOUNT") if w.get(1) == Some(&"peak") => {
+                r.instructions_per_context_peak = num(2)?
+            }
             Some("ICOUNT") => r.instructions_per_step = num(2)?,
             Some("STACK") if w.get(1) == Some(&"decode") => r.stack_decode = num(2)?,
             Some("STACK") => r.stack_inference = num(2)?,

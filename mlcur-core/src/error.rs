@@ -23,6 +23,9 @@ pub enum Field {
     ExpertMean,
     /// Cholesky factor of an expert covariance.
     ExpertCovariance,
+    /// Half the log-determinant of an expert covariance, 1/2 ln |S_o| (format version 2, files
+    /// without covariance): what the highest-peak rule needs of the covariance.
+    ExpertLogDet,
     /// ProMP basis width (variance in phase units).
     BasisWidth,
     /// ProMP basis centres.
@@ -41,6 +44,7 @@ impl fmt::Display for Field {
             Field::GatingWeights => "softmax gating weights",
             Field::ExpertMean => "expert matrix",
             Field::ExpertCovariance => "expert covariance Cholesky factor",
+            Field::ExpertLogDet => "expert half log-determinant",
             Field::BasisWidth => "basis width",
             Field::BasisCentres => "basis centres",
             Field::Duration => "duration",
@@ -134,9 +138,9 @@ pub enum DecodeError {
     },
     /// The file does not start with the model file magic bytes.
     BadMagic,
-    /// The file has another format version.
+    /// The file has a format version this decoder does not read.
     VersionMismatch {
-        /// Version this decoder reads.
+        /// Newest version this decoder reads (it reads every version from 1 up to it).
         expected: u16,
         /// Version in the file.
         found: u16,
@@ -182,7 +186,7 @@ pub enum DecodeError {
     /// The header's dimensions describe no valid model (K = 0, W = 0, S not 0 or W, W != D B,
     /// or a size that overflows).
     InvalidDimensions,
-    /// Reserved header bytes are not zero.
+    /// Reserved header bytes, or flag bits the file's version does not define, are not zero.
     ReservedNotZero,
     /// The payload length in the header does not match the dimensions.
     PayloadLength {
@@ -223,7 +227,7 @@ impl fmt::Display for DecodeError {
             }
             DecodeError::BadMagic => f.write_str("not an mlcur model file (bad magic bytes)"),
             DecodeError::VersionMismatch { expected, found } => {
-                write!(f, "model format version {found}, this build reads version {expected}")
+                write!(f, "model format version {found}, this build reads versions 1 to {expected}")
             }
             DecodeError::UnknownScalarType { found } => {
                 write!(f, "unknown scalar type tag {found}")
@@ -242,7 +246,9 @@ impl fmt::Display for DecodeError {
             DecodeError::InvalidDimensions => {
                 f.write_str("header dimensions describe no valid model")
             }
-            DecodeError::ReservedNotZero => f.write_str("reserved header bytes are not zero"),
+            DecodeError::ReservedNotZero => {
+                f.write_str("reserved header bytes or undefined flag bits are not zero")
+            }
             DecodeError::PayloadLength { expected, found } => {
                 write!(f, "payload length {found} does not match the dimensions ({expected})")
             }
@@ -336,6 +342,9 @@ pub enum InputError {
         /// Number of components.
         count: usize,
     },
+    /// [`Rule::HighestPeak`](crate::Rule::HighestPeak) on a model that knows no 1/2 ln |S_o|:
+    /// its file stores neither covariances nor log-determinants.
+    LogDetUnknown,
 }
 
 impl fmt::Display for InputError {
@@ -360,6 +369,10 @@ impl fmt::Display for InputError {
             InputError::ComponentOutOfRange { component, count } => {
                 write!(f, "component {component} out of range (model has {count})")
             }
+            InputError::LogDetUnknown => f.write_str(
+                "the highest-peak rule needs the experts' log-determinants, which this model \
+                 file does not store (export it with covariances or log-determinants)",
+            ),
         }
     }
 }

@@ -1,7 +1,11 @@
-//! The model file format, version 1 (specified in `docs/model-format.md`): a fixed 44-byte
+//! The model file format, version 2 (specified in `docs/model-format.md`): a fixed 44-byte
 //! little-endian header, a postcard payload whose layout is fully determined by the header, and a
 //! CRC-32 over everything before it. The payload order is defined once, by [`for_each_slot`], and
 //! used by the encoder, the validating decoder and the host-side visitor alike.
+//!
+//! Version 2 adds one optional per-component value, 1/2 ln |S_o| ([`Field::ExpertLogDet`]),
+//! announced by a header flag. A file without it is written as version 1, byte for byte what
+//! version-1 readers expect, so firmware that predates the flag keeps reading such files.
 
 use core::fmt;
 
@@ -11,8 +15,10 @@ use crate::real::{Real, ScalarType};
 /// First 8 bytes of every model file. The high byte catches 7-bit transfers and the CR LF
 /// catches line-ending conversion (the PNG trick).
 pub const MAGIC: [u8; 8] = [0x89, b'M', b'L', b'C', b'U', b'R', b'\r', b'\n'];
-/// Format version this crate writes and reads.
-pub const VERSION: u16 = 1;
+/// Newest format version this crate writes and reads (it reads every version from 1 up).
+pub const VERSION: u16 = 2;
+/// Header flag (byte 13, bit 0, version 2): each component stores [`Field::ExpertLogDet`].
+const FLAG_EXPERT_LOG_DET: u8 = 1;
 /// Header length in bytes.
 pub const HEADER_LEN: usize = 44;
 /// Checksum length in bytes (after the payload).
@@ -144,6 +150,10 @@ pub struct Dims {
     pub joints: usize,
     /// B (0 for vector models).
     pub basis: usize,
+    /// Whether each component stores 1/2 ln |S_o| ([`Field::ExpertLogDet`]), which the
+    /// highest-peak rule needs. Only without covariance (S = 0): with S = W it follows from the
+    /// stored factor.
+    pub expert_log_det: bool,
 }
 
 impl Dims {
@@ -161,6 +171,7 @@ impl Dims {
             && self.components > 0
             && self.output > 0
             && (self.covariance == 0 || self.covariance == self.output)
+            && !(self.expert_log_det && self.covariance > 0)
             && u32::try_from(self.components).is_ok()
             && u32::try_from(self.context).is_ok()
             && u32::try_from(self.output).is_ok()
@@ -177,7 +188,8 @@ impl Dims {
         };
         let per_component = gating
             .checked_add(c.checked_add(1)?.checked_mul(self.output)?)?
-            .checked_add(tri(self.covariance)?)?;
+            .checked_add(tri(self.covariance)?)?
+            .checked_add(usize::from(self.expert_log_det))?;
         let prior = if self.gating == Gating::Context { k } else { 0 };
         let promp = match self.kind {
             ModelKind::Vector => 0,
@@ -204,8 +216,8 @@ impl Dims {
         self.payload_len(scalar, has_duration)?.checked_add(HEADER_LEN + CHECKSUM_LEN)
     }
 
-    /// Compares against the dimensions a decoder was instantiated with (the gating is stored in
-    /// the model, so either kind decodes into the same type).
+    /// Compares against the dimensions a decoder was instantiated with (the gating and whether
+    /// log-determinants are stored are kept in the model, so either decodes into the same type).
     pub(crate) fn expect(&self, expected: &Dims) -> Result<(), DecodeError> {
         if self.kind != expected.kind {
             return Err(DecodeError::KindMismatch { expected: expected.kind, found: self.kind });
@@ -230,7 +242,7 @@ impl Dims {
 /// A parsed and checked header.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Header {
-    /// Format version (always [`VERSION`] after a successful parse).
+    /// Format version, 1 to [`VERSION`]: 1 when the file uses nothing newer.
     pub version: u16,
     /// Scalar type of every value.
     pub scalar: ScalarType,
@@ -261,11 +273,14 @@ pub(crate) fn write_header(
 ) {
     out.fill(0);
     out[0..8].copy_from_slice(&MAGIC);
-    out[8..10].copy_from_slice(&VERSION.to_le_bytes());
+    // The lowest version that holds the model, so older readers keep reading what they can.
+    let version: u16 = if dims.expert_log_det { 2 } else { 1 };
+    out[8..10].copy_from_slice(&version.to_le_bytes());
     out[10] = scalar.tag();
     out[11] = dims.kind.tag();
     out[12] = dims.gating.tag();
-    // 13..16 reserved (zero).
+    out[13] = if dims.expert_log_det { FLAG_EXPERT_LOG_DET } else { 0 };
+    // 14..16 reserved (zero).
     let fields =
         [dims.components, dims.context, dims.output, dims.covariance, dims.joints, dims.basis];
     for (i, v) in fields.iter().enumerate() {
@@ -293,7 +308,7 @@ pub(crate) fn parse<'a>(
         return Err(DecodeError::Truncated { needed: HEADER_LEN, available: bytes.len() });
     }
     let version = u16_at(bytes, 8);
-    if version != VERSION {
+    if !(1..=VERSION).contains(&version) {
         return Err(DecodeError::VersionMismatch { expected: VERSION, found: version });
     }
     let scalar = ScalarType::from_tag(bytes[10])
@@ -302,7 +317,8 @@ pub(crate) fn parse<'a>(
         ModelKind::from_tag(bytes[11]).ok_or(DecodeError::UnknownKind { found: bytes[11] })?;
     let gating =
         Gating::from_tag(bytes[12]).ok_or(DecodeError::UnknownGating { found: bytes[12] })?;
-    if bytes[13..16] != [0; 3] {
+    let defined_flags = if version >= 2 { FLAG_EXPERT_LOG_DET } else { 0 };
+    if bytes[13] & !defined_flags != 0 || bytes[14..16] != [0; 2] {
         return Err(DecodeError::ReservedNotZero);
     }
     let dim = |i: usize| u32_at(bytes, 16 + 4 * i) as usize;
@@ -315,6 +331,7 @@ pub(crate) fn parse<'a>(
         covariance: dim(3),
         joints: dim(4),
         basis: dim(5),
+        expert_log_det: bytes[13] & FLAG_EXPERT_LOG_DET != 0,
     };
     if let Some((expected_scalar, expected_dims)) = typed {
         if scalar != expected_scalar {
@@ -411,6 +428,9 @@ pub fn for_each_slot<E>(dims: &Dims, mut f: impl FnMut(Slot) -> Result<(), E>) -
                 index += 1;
             }
         }
+        if dims.expert_log_det {
+            f(slot(Field::ExpertLogDet, o, 0, 0, 0))?;
+        }
     }
     if dims.kind == ModelKind::ProMp {
         f(slot(Field::BasisWidth, 0, 0, 0, 0))?;
@@ -466,8 +486,12 @@ impl<T: Real> Validator<T> {
                     return Err(ModelError::InvalidSetting { field });
                 }
             }
-            Field::ContextMean | Field::ExpertMean | Field::BasisCentres | Field::GatingWeights => {
-            }
+            // Any finite 1/2 ln |S_o| is a covariance's: very sharp experts make it very negative.
+            Field::ContextMean
+            | Field::ExpertMean
+            | Field::ExpertLogDet
+            | Field::BasisCentres
+            | Field::GatingWeights => {}
         }
         Ok(())
     }

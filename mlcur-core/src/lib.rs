@@ -27,7 +27,7 @@
 //! struct Tiny;
 //! impl ModelSource for Tiny {
 //!     fn dims(&self) -> Dims {
-//!         Dims { kind: ModelKind::ProMp, gating: Gating::Context, components: 1, context: 1, output: 2, covariance: 0, joints: 1, basis: 2 }
+//!         Dims { kind: ModelKind::ProMp, gating: Gating::Context, components: 1, context: 1, output: 2, covariance: 0, joints: 1, basis: 2, expert_log_det: false }
 //!     }
 //!     fn prior(&self, _: usize) -> f64 { 1.0 }
 //!     fn context_bounds(&self, _: usize) -> (f64, f64) { (-1.0, 1.0) }
@@ -77,7 +77,7 @@ pub use decode::{read, read_f64, read_header};
 pub use encode::{encode, encoded_len};
 pub use error::{DecodeError, EncodeError, Field, InputError, ModelError};
 pub use format::{Dimension, Dims, Gating, Header, ModelKind, Slot};
-pub use mixture::{Mixture, argmax};
+pub use mixture::{Mixture, Rule, argmax};
 pub use model::ProMpModel;
 pub use promp::{ProMp, State, Steps};
 pub use real::{Real, ScalarType};

@@ -36,10 +36,29 @@ pub struct Mixture<
     pub(crate) expert: [SMatrix<T, C1, W>; K],
     /// Lower Cholesky factor of the expert covariance S_o (S = W), or nothing (S = 0).
     pub(crate) expert_covariance: [SMatrix<T, S, S>; K],
+    /// 1/2 ln |S_o|: from the factor (S = W) or as stored in the file; valid if `has_log_det`.
+    pub(crate) expert_half_log_det: [T; K],
+    /// Whether `expert_half_log_det` is known, so [`Rule::HighestPeak`] can be used.
+    pub(crate) has_log_det: bool,
     /// Softmax gating weights g_o (slopes, then bias); used when `softmax` is set.
     pub(crate) gating_weights: [[T; C1]; K],
     /// Softmax gating (an EM-trained standard mixture of experts) instead of context Gaussians.
     pub(crate) softmax: bool,
+}
+
+/// Which component a deterministic prediction takes its mean from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Rule {
+    /// The most likely component, argmax_o p(o|c): the paper's rule.
+    #[default]
+    MostLikely,
+    /// The component whose term of p(w|c) is highest at its own mean,
+    /// argmax_o ln p(o|c) - 1/2 ln |S_o|. A sharp expert close behind a broad one wins: on
+    /// versatile data the broad ones are those stretched over several ways of solving the task.
+    /// Needs the expert covariances or their stored log-determinants
+    /// ([`Mixture::has_log_det`]).
+    HighestPeak,
 }
 
 /// Index of the largest value; ties go to the lowest index.
@@ -82,6 +101,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             expert_covariance: [SMatrix::from_array_storage(nalgebra::ArrayStorage(
                 [[T::ZERO; S]; S],
             )); K],
+            expert_half_log_det: [T::ZERO; K],
+            has_log_det: false,
             gating_weights: [[T::ZERO; C1]; K],
             softmax: false,
         }
@@ -90,6 +111,18 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// Whether an expert covariance is stored (S = W), so [`Mixture::sample`] adds noise.
     pub const fn has_covariance() -> bool {
         S > 0
+    }
+
+    /// Whether 1/2 ln |S_o| is known (stored covariance, or a file that stores the
+    /// log-determinants), so [`Rule::HighestPeak`] is available.
+    pub fn has_log_det(&self) -> bool {
+        self.has_log_det
+    }
+
+    /// 1/2 ln |S_o| of component `o`, if known.
+    pub fn expert_half_log_det(&self, o: usize) -> Result<Option<T>, InputError> {
+        let o = check_component::<K>(o)?;
+        Ok(self.has_log_det.then(|| self.expert_half_log_det[o]))
     }
 
     /// How this model computes its gating.
@@ -292,8 +325,50 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
 
     /// Deterministic prediction: the mean of the most likely component. Returns that component.
     pub fn predict(&self, context: &[T; C], out: &mut [T; W]) -> Result<usize, InputError> {
-        let mut gating = [T::ZERO; K];
-        let o = self.gating(context, &mut gating)?;
+        self.predict_by(context, Rule::MostLikely, out)
+    }
+
+    /// The component `rule` picks for `context`.
+    pub fn choose(&self, context: &[T; C], rule: Rule) -> Result<usize, InputError> {
+        match rule {
+            Rule::MostLikely => {
+                let mut gating = [T::ZERO; K];
+                self.gating(context, &mut gating)
+            }
+            Rule::HighestPeak => {
+                if !self.has_log_det {
+                    return Err(InputError::LogDetUnknown);
+                }
+                // The gating's normaliser is the same for every component, so the unnormalised
+                // logs rank the components as ln p(o|c) does.
+                let mut joint = [T::ZERO; K];
+                self.joint_log(context, &mut joint)?;
+                let mut best = None::<(usize, T)>;
+                for (o, (&j, &h)) in joint.iter().zip(&self.expert_half_log_det).enumerate() {
+                    // A component whose likelihood overflowed is out of reach, however sharp.
+                    if j == -T::MAX {
+                        continue;
+                    }
+                    let score = j - h;
+                    if best.is_none_or(|(_, b)| score > b) {
+                        best = Some((o, score));
+                    }
+                }
+                // joint_log succeeded, so at least one component took part.
+                Ok(best.map_or(0, |(o, _)| o))
+            }
+        }
+    }
+
+    /// Deterministic prediction by `rule`: the mean of the component it picks, into `out`.
+    /// Returns that component.
+    pub fn predict_by(
+        &self,
+        context: &[T; C],
+        rule: Rule,
+        out: &mut [T; W],
+    ) -> Result<usize, InputError> {
+        let o = self.choose(context, rule)?;
         self.expert_mean_unchecked_inputs(o, context, out);
         Ok(o)
     }

@@ -6,7 +6,7 @@ use nalgebra::SMatrix;
 use crate::decode::decode_checked;
 use crate::error::{DecodeError, Field, InputError};
 use crate::format::{Dims, Gating, ModelKind, Slot};
-use crate::mixture::Mixture;
+use crate::mixture::{Mixture, Rule};
 use crate::promp::ProMp;
 use crate::real::Real;
 use crate::source::ModelSource;
@@ -40,6 +40,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             covariance: S,
             joints: 0,
             basis: 0,
+            expert_log_det: false,
         }
     }
 
@@ -62,7 +63,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             }
             self.store(slot, v);
         })?;
-        self.derive(header.dims.gating);
+        self.derive(&header.dims);
         Ok(())
     }
 
@@ -117,15 +118,31 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                     *x = v;
                 }
             }
+            Field::ExpertLogDet => {
+                if let Some(x) = self.expert_half_log_det.get_mut(o) {
+                    *x = v;
+                }
+            }
             Field::BasisWidth | Field::BasisCentres | Field::Duration => {}
         }
     }
 
-    /// Computes what evaluation needs from the stored values: ln p(o) and the log-normalisers.
-    fn derive(&mut self, gating: Gating) {
-        self.softmax = gating == Gating::Softmax;
+    /// Computes what evaluation needs from the stored values: ln p(o), the log-normalisers and,
+    /// from a stored factor, 1/2 ln |S_o|.
+    fn derive(&mut self, dims: &Dims) {
+        self.softmax = dims.gating == Gating::Softmax;
+        self.has_log_det = S > 0 || dims.expert_log_det;
         let half_c = T::HALF * T::from_usize(C);
         for o in 0..K {
+            if S > 0 {
+                let mut half_log_det = T::ZERO;
+                for i in 0..S {
+                    half_log_det += self.expert_covariance[o][(i, i)].ln();
+                }
+                self.expert_half_log_det[o] = half_log_det;
+            } else if !dims.expert_log_det {
+                self.expert_half_log_det[o] = T::ZERO;
+            }
             if self.softmax {
                 // Not used by softmax gating; keep them inert.
                 self.log_prior[o] = T::ZERO;
@@ -146,7 +163,9 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     ModelSource for Mixture<T, K, C, C1, W, S>
 {
     fn dims(&self) -> Dims {
-        Dims { gating: self.gating_kind(), ..Self::dims() }
+        // With S = W the log-determinants follow from the factors and are not stored again.
+        let expert_log_det = S == 0 && self.has_log_det;
+        Dims { gating: self.gating_kind(), expert_log_det, ..Self::dims() }
     }
     fn prior(&self, o: usize) -> f64 {
         self.prior.get(o).map_or(0.0, |x| x.to_f64())
@@ -170,6 +189,9 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     }
     fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
         self.expert_covariance.get(o).map_or(0.0, |m| get(m, row, col))
+    }
+    fn expert_half_log_det(&self, o: usize) -> f64 {
+        self.expert_half_log_det.get(o).map_or(0.0, |x| x.to_f64())
     }
 }
 
@@ -221,6 +243,7 @@ impl<
             covariance: S,
             joints: D,
             basis: B,
+            expert_log_det: false,
         }
     }
 
@@ -249,7 +272,7 @@ impl<
                 _ => mixture.store(slot, v),
             }
         })?;
-        mixture.derive(header.dims.gating);
+        mixture.derive(&header.dims);
         promp.basis.derive();
         Ok(())
     }
@@ -278,8 +301,20 @@ impl<
         position: &mut [[T; D]],
         velocity: &mut [[T; D]],
     ) -> Result<usize, InputError> {
+        self.trajectory_by(context, Rule::MostLikely, duration, position, velocity)
+    }
+
+    /// [`ProMpModel::trajectory`] of the component `rule` picks.
+    pub fn trajectory_by(
+        &self,
+        context: &[T; C],
+        rule: Rule,
+        duration: Option<T>,
+        position: &mut [[T; D]],
+        velocity: &mut [[T; D]],
+    ) -> Result<usize, InputError> {
         let mut weights = [T::ZERO; W];
-        let o = self.mixture.predict(context, &mut weights)?;
+        let o = self.mixture.predict_by(context, rule, &mut weights)?;
         self.promp.trajectory(&weights, duration, position, velocity)?;
         Ok(o)
     }
@@ -297,7 +332,7 @@ impl<
 > ModelSource for ProMpModel<T, K, C, C1, D, B, W, S>
 {
     fn dims(&self) -> Dims {
-        Dims { gating: self.mixture.gating_kind(), ..Self::dims() }
+        Dims { kind: ModelKind::ProMp, joints: D, basis: B, ..ModelSource::dims(&self.mixture) }
     }
     fn prior(&self, o: usize) -> f64 {
         ModelSource::prior(&self.mixture, o)
@@ -319,6 +354,9 @@ impl<
     }
     fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
         ModelSource::expert_covariance_cholesky(&self.mixture, o, row, col)
+    }
+    fn expert_half_log_det(&self, o: usize) -> f64 {
+        ModelSource::expert_half_log_det(&self.mixture, o)
     }
     fn basis_width(&self) -> f64 {
         self.promp.basis.width.to_f64()

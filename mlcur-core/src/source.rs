@@ -31,6 +31,11 @@ pub trait ModelSource {
         let _ = (o, row, col);
         0.0
     }
+    /// 1/2 ln |S_o| of component `o` (only asked when [`Dims::expert_log_det`] is set).
+    fn expert_half_log_det(&self, o: usize) -> f64 {
+        let _ = o;
+        0.0
+    }
     /// ProMP basis width h (ProMP models only).
     fn basis_width(&self) -> f64 {
         0.0
@@ -60,6 +65,7 @@ pub(crate) fn value_of(src: &impl ModelSource, slot: &Slot) -> f64 {
         Field::GatingWeights => src.gating_weight(o, row),
         Field::ExpertMean => src.expert(o, row, col),
         Field::ExpertCovariance => src.expert_covariance_cholesky(o, row, col),
+        Field::ExpertLogDet => src.expert_half_log_det(o),
         Field::BasisWidth => src.basis_width(),
         Field::BasisCentres => src.basis_centre(row),
         Field::Duration => src.duration().unwrap_or(0.0),

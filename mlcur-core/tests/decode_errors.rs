@@ -89,9 +89,64 @@ fn bad_magic() {
 
 #[test]
 fn other_version() {
+    for v in [0u16, 3, 0x100] {
+        let mut b = good();
+        b[8..10].copy_from_slice(&v.to_le_bytes());
+        assert_eq!(decode(&b), Err(DecodeError::VersionMismatch { expected: 2, found: v }));
+    }
+    // Version 1 files are version 2 files without the flag: a v2 header over them reads too.
+    let mut b = good();
+    assert_eq!(u16::from_le_bytes([b[8], b[9]]), 1);
+    b[8] = 2;
+    fix_crc(&mut b);
+    decode(&b).unwrap();
+}
+
+#[test]
+fn the_log_det_flag_is_version_2_only_and_needs_its_values() {
+    let with = RefModel { log_det: Some(vec![-3.0, 4.5]), ..model() };
+    let v2 = bytes_of::<f32>(&with);
+    assert_eq!((u16::from_le_bytes([v2[8], v2[9]]), v2[13]), (2, 1));
+    assert_eq!(v2.len(), good().len() + 2 * 4, "one f32 per component");
+    decode(&v2).unwrap();
+    // The same flag in a version-1 header is a bit that version does not define.
+    let mut b = v2.clone();
+    b[8] = 1;
+    assert_eq!(decode(&b), Err(DecodeError::ReservedNotZero));
+    // Undefined flag bits.
+    let mut b = v2.clone();
+    b[13] |= 2;
+    assert_eq!(decode(&b), Err(DecodeError::ReservedNotZero));
+    // The flag on a file without the values: the payload is one value per component short.
     let mut b = good();
     b[8] = 2;
-    assert_eq!(decode(&b), Err(DecodeError::VersionMismatch { expected: 1, found: 2 }));
+    b[13] = 1;
+    assert!(matches!(decode(&b), Err(DecodeError::PayloadLength { .. })));
+    // With covariances the log-determinants follow from the factors: storing both is invalid,
+    // for the encoder and in a header.
+    let cov = RefModel {
+        log_det: Some(vec![0.0; 2]),
+        ..random_model(3, ModelKind::ProMp, 2, 2, 2, 3, true)
+    };
+    let mut buf = vec![0u8; 4096];
+    assert_eq!(encode::<f32>(&cov, &mut buf), Err(EncodeError::InvalidDimensions));
+    let mut b = bytes_of::<f32>(&random_model(3, ModelKind::ProMp, 2, 2, 2, 3, true));
+    b[8] = 2;
+    b[13] = 1;
+    assert_eq!(read_header(&b), Err(DecodeError::InvalidDimensions));
+    // Non-finite values are rejected like every other field's.
+    let at = offset(&with, Field::ExpertLogDet, 1, 0);
+    let mut b = v2;
+    b[at..at + 4].copy_from_slice(&f32::INFINITY.to_le_bytes());
+    fix_crc(&mut b);
+    assert_eq!(
+        decode(&b),
+        Err(DecodeError::Invalid(ModelError::NonFinite {
+            field: Field::ExpertLogDet,
+            component: 1,
+            index: 0
+        }))
+    );
 }
 
 #[test]

@@ -2,7 +2,7 @@
 
 mod reference;
 
-use mlcur_core::{InputError, ModelKind, ModelSource, ProMpModel, encode, encoded_len};
+use mlcur_core::{InputError, ModelKind, ModelSource, ProMpModel, Rule, encode, encoded_len};
 use proptest::prelude::*;
 use reference::{RefModel, random_model};
 
@@ -155,6 +155,46 @@ proptest! {
     }
 
     #[test]
+    fn highest_peak_matches_reference_from_covariances_and_stored_log_dets(
+        seed in any::<u64>(), c0 in -4.0..4.0f64, c1 in -4.0..4.0f64
+    ) {
+        // With covariances the core derives 1/2 ln |S_o| from the factors.
+        let (r, m) = host(seed);
+        let (expected, margin) = r.highest_peak(&[c0, c1]).unwrap();
+        let got = m.mixture().choose(&[c0, c1], Rule::HighestPeak).unwrap();
+        if margin > 1e-9 {
+            prop_assert_eq!(got, expected);
+        }
+        // Without them the file stores the same numbers (version 2), and the choice is the same.
+        let stored = RefModel {
+            log_det: Some((0..3).map(|o| r.half_log_det(o).unwrap()).collect()),
+            ..random_model(seed, ModelKind::ProMp, 3, 2, 2, 4, false)
+        };
+        let bytes = to_bytes::<f64>(&stored);
+        prop_assert_eq!(u16::from_le_bytes([bytes[8], bytes[9]]), 2);
+        let mut f = Box::new(ProMpModel::<f64, 3, 2, 3, 2, 4, 8, 0>::zeroed());
+        f.decode_into(&bytes).unwrap();
+        prop_assert_eq!(ModelSource::dims(&*f).expert_log_det, true);
+        prop_assert_eq!(to_bytes::<f64>(&*f), bytes);
+        for o in 0..3 {
+            prop_assert_eq!(f.mixture().expert_half_log_det(o).unwrap(), stored.half_log_det(o));
+        }
+        let (expected, margin) = stored.highest_peak(&[c0, c1]).unwrap();
+        let mut w = [0.0; 8];
+        let got = f.mixture().predict_by(&[c0, c1], Rule::HighestPeak, &mut w).unwrap();
+        if margin > 1e-9 {
+            prop_assert_eq!(got, expected);
+            prop_assert_eq!(w.to_vec(), stored.expert_mean(expected, &[c0, c1]));
+        }
+        // The most likely rule is the plain prediction.
+        let mut plain = [0.0; 8];
+        prop_assert_eq!(
+            f.mixture().choose(&[c0, c1], Rule::MostLikely).unwrap(),
+            f.mixture().predict(&[c0, c1], &mut plain).unwrap()
+        );
+    }
+
+    #[test]
     fn f32_model_agrees_with_f64(seed in any::<u64>(), c0 in -2.0..2.0f64, c1 in -2.0..2.0f64) {
         let r = random_model(seed, ModelKind::ProMp, 3, 2, 2, 4, false);
         let mut f = Box::new(Firmware::zeroed());
@@ -205,6 +245,33 @@ fn invalid_inputs_are_errors_not_nan() {
     let inside = m.promp().state(1.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None).unwrap();
     let outside = m.promp().state(7.0, &[1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0, 1.0], None).unwrap();
     assert_eq!(inside, outside);
+}
+
+#[test]
+fn highest_peak_needs_log_dets_and_files_without_them_stay_version_1() {
+    let r = random_model(3, ModelKind::ProMp, 3, 2, 2, 4, false);
+    let bytes = to_bytes::<f32>(&r);
+    assert_eq!(u16::from_le_bytes([bytes[8], bytes[9]]), 1);
+    let mut f = Box::new(Firmware::zeroed());
+    f.decode_into(&bytes).unwrap();
+    assert!(!f.mixture().has_log_det());
+    assert_eq!(f.mixture().expert_half_log_det(0), Ok(None));
+    assert_eq!(f.mixture().choose(&[0.0, 0.0], Rule::HighestPeak), Err(InputError::LogDetUnknown));
+    let (mut pos, mut vel) = (vec![[0.0f32; 2]; 4], vec![[0.0f32; 2]; 4]);
+    assert_eq!(
+        f.trajectory_by(&[0.0, 0.0], Rule::HighestPeak, None, &mut pos, &mut vel),
+        Err(InputError::LogDetUnknown)
+    );
+    // A sharp component wins over a more likely broad one, through the whole ProMP path.
+    let sharp = RefModel { log_det: Some(vec![0.0, -50.0, 0.0]), ..r.clone() };
+    let mut f = Box::new(Firmware::zeroed());
+    f.decode_into(&to_bytes::<f32>(&sharp)).unwrap();
+    let ctx = [sharp.mean[1][0] as f32 + 0.5, sharp.mean[1][1] as f32];
+    assert_eq!(f.trajectory_by(&ctx, Rule::HighestPeak, None, &mut pos, &mut vel), Ok(1));
+    let mut w = [0.0f32; 8];
+    f.mixture().predict_by(&ctx, Rule::HighestPeak, &mut w).unwrap();
+    let steps: Vec<_> = f.promp().steps(&w, None, 4).unwrap().map(|s| s.position).collect();
+    assert_eq!(steps, pos);
 }
 
 #[test]

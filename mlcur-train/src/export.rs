@@ -6,7 +6,7 @@ use faer::Mat;
 use crate::component::Component;
 use crate::data::SampleSet;
 use crate::error::TrainError;
-use crate::linalg::precision_cholesky;
+use crate::linalg::{half_log_det, precision_cholesky};
 use crate::model::{Expert, GatingModel, MixtureModel};
 
 /// Builds the model of `components`; with `softmax` gating weights (K x (C + 1)) an EM model,
@@ -43,6 +43,7 @@ pub(crate) fn to_model(
         .map(|comp| Expert {
             matrix: comp.expert.clone(),
             covariance_cholesky: store_covariance.then(|| comp.expert_cholesky.clone()),
+            half_log_det: Some(half_log_det(comp.expert_cholesky.as_ref())),
         })
         .collect();
     Ok(MixtureModel { context_dim: c, output_dim: w, context_bounds, gating, experts, promp: None })

@@ -39,6 +39,17 @@ pub struct Expert {
     pub matrix: Mat<f64>,
     /// Lower Cholesky factor of S (W x W), if stored.
     pub covariance_cholesky: Option<Mat<f64>>,
+    /// 1/2 ln |S|, if known: it outlives a dropped covariance (a firmware file keeps this one
+    /// number per component), so the highest-peak rule still works there.
+    pub half_log_det: Option<f64>,
+}
+
+impl Expert {
+    /// An expert with its covariance factor (if any) and the log-determinant that follows.
+    pub fn new(matrix: Mat<f64>, covariance_cholesky: Option<Mat<f64>>) -> Self {
+        let half_log_det = covariance_cholesky.as_ref().map(|l| half_log_det(l.as_ref()));
+        Expert { matrix, covariance_cholesky, half_log_det }
+    }
 }
 
 /// ProMP settings of a model over ProMP weights.
@@ -94,6 +105,8 @@ impl ModelSource for MixtureModel {
             covariance,
             joints,
             basis,
+            expert_log_det: covariance == 0
+                && self.experts.iter().all(|e| e.half_log_det.is_some()),
         }
     }
     fn prior(&self, o: usize) -> f64 {
@@ -128,6 +141,9 @@ impl ModelSource for MixtureModel {
     }
     fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
         self.experts[o].covariance_cholesky.as_ref().map_or(0.0, |l| l[(row, col)])
+    }
+    fn expert_half_log_det(&self, o: usize) -> f64 {
+        self.experts[o].half_log_det.unwrap_or(0.0)
     }
     fn basis_width(&self) -> f64 {
         self.promp.as_ref().map_or(0.0, |p| p.width)
@@ -191,12 +207,13 @@ impl MixtureModel {
     /// p(o|c) N(w | A_o^T [c; 1], S_o), is highest at its own mean, i.e. the largest
     /// ln p(o|c) - 1/2 ln |S_o|. Unlike [`Self::predict`] it prefers a component that is sure
     /// of its output over a broad one that is slightly more likely (a broad expert is often one
-    /// whose curriculum averaged several ways). `None` without stored expert covariances.
+    /// whose curriculum averaged several ways). `None` when the log-determinants are unknown
+    /// (a file with neither covariances nor log-determinants).
     pub fn predict_peak(&self, context: &[f64]) -> Option<(usize, Vec<f64>)> {
         let g = self.log_gating(context);
         let mut best: Option<(usize, f64)> = None;
         for (o, (lg, e)) in g.iter().zip(&self.experts).enumerate() {
-            let score = lg - half_log_det(e.covariance_cholesky.as_ref()?.as_ref());
+            let score = lg - e.half_log_det?;
             if best.is_none_or(|(_, b)| score > b) {
                 best = Some((o, score));
             }
@@ -259,6 +276,17 @@ impl MixtureModel {
         self
     }
 
+    /// The model without the experts' log-determinants: with no covariance either, its file is
+    /// format version 1, for firmware built before version 2 (no highest-peak rule then).
+    pub fn without_log_det(mut self) -> Self {
+        for e in &mut self.experts {
+            if e.covariance_cholesky.is_none() {
+                e.half_log_det = None;
+            }
+        }
+        self
+    }
+
     /// Encodes the model as a model file with scalar type `scalar`.
     pub fn to_bytes(&self, scalar: ScalarType) -> Result<Vec<u8>, TrainError> {
         Ok(match scalar {
@@ -303,6 +331,7 @@ impl MixtureModel {
                 .map(|_| Expert {
                     matrix: Mat::zeros(d.context + 1, d.output),
                     covariance_cholesky: (d.covariance > 0).then(|| Mat::zeros(d.output, d.output)),
+                    half_log_det: None,
                 })
                 .collect(),
             promp: (d.kind == ModelKind::ProMp).then(|| ProMpSettings {
@@ -313,6 +342,11 @@ impl MixtureModel {
             }),
         };
         mlcur_core::read_f64(bytes, |slot: &Slot, v| model.store(slot, v))?;
+        for e in &mut model.experts {
+            if let Some(l) = &e.covariance_cholesky {
+                e.half_log_det = Some(half_log_det(l.as_ref()));
+            }
+        }
         Ok(model)
     }
 
@@ -333,6 +367,7 @@ impl MixtureModel {
                     l[(row, col)] = v;
                 }
             }
+            (Field::ExpertLogDet, _) => self.experts[o].half_log_det = Some(v),
             (Field::BasisWidth, _) => {
                 if let Some(p) = self.promp.as_mut() {
                     p.width = v;
@@ -394,10 +429,11 @@ mod tests {
     /// Two components over a 1-D context and a 2-D output: component 0 centred at c = 0 with a
     /// broad expert (sd 1), component 1 centred at c = 0.5 with a sharp one (sd 0.01).
     fn two_components(with_covariance: bool) -> MixtureModel {
-        let expert = |bias: f64, sd: f64| Expert {
-            matrix: Mat::from_fn(2, 2, |i, _| if i == 1 { bias } else { 0.0 }),
-            covariance_cholesky: with_covariance
-                .then(|| Mat::from_fn(2, 2, |i, j| if i == j { sd } else { 0.0 })),
+        let expert = |bias: f64, sd: f64| {
+            Expert::new(
+                Mat::from_fn(2, 2, |i, _| if i == 1 { bias } else { 0.0 }),
+                with_covariance.then(|| Mat::from_fn(2, 2, |i, j| if i == j { sd } else { 0.0 })),
+            )
         };
         MixtureModel {
             context_dim: 1,
@@ -428,5 +464,25 @@ mod tests {
         assert_eq!(m.predict_peak(&[-20.0]).unwrap().0, 0);
         // Without covariances there are no peaks to compare.
         assert!(two_components(false).predict_peak(&[0.1]).is_none());
+    }
+
+    #[test]
+    fn the_log_determinants_outlive_a_dropped_covariance_through_a_file() {
+        let slim = two_components(true).without_covariance();
+        assert_eq!(slim.predict_peak(&[0.1]).unwrap().0, 1);
+        let bytes = slim.to_bytes(ScalarType::F32).unwrap();
+        assert_eq!(mlcur_core::read_header(&bytes).unwrap().version, 2);
+        let back = MixtureModel::from_bytes(&bytes).unwrap();
+        assert!(back.dims().expert_log_det && back.dims().covariance == 0);
+        assert_eq!(back.predict_peak(&[0.1]).unwrap().0, 1);
+        let (h0, h1) = (back.experts[0].half_log_det, back.experts[1].half_log_det);
+        assert_eq!((h0, h1), (Some(0.0), Some((2.0 * 0.01f64.ln()) as f32 as f64)));
+        // A file with covariances derives them on reading; one without either is version 1.
+        let full =
+            MixtureModel::from_bytes(&two_components(true).to_bytes(ScalarType::F64).unwrap());
+        assert_eq!(full.unwrap().experts[1].half_log_det, Some(2.0 * 0.01f64.ln()));
+        let v1 = slim.without_log_det().to_bytes(ScalarType::F32).unwrap();
+        assert_eq!(mlcur_core::read_header(&v1).unwrap().version, 1);
+        assert!(MixtureModel::from_bytes(&v1).unwrap().predict_peak(&[0.1]).is_none());
     }
 }

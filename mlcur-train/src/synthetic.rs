@@ -66,18 +66,23 @@ pub fn random_model(shape: Shape, seed: u64) -> MixtureModel {
                 0.3 * phase * ((i + joint) as f64).cos()
             }
         });
-        let covariance_cholesky = covariance.then(|| {
-            Mat::from_fn(w, w, |i, j| {
-                if i == j {
-                    0.05
-                } else if i > j {
-                    0.01
-                } else {
-                    0.0
-                }
-            })
+        // Experts of different sharpness, so the two rules for choosing one differ. Without a
+        // stored covariance the file keeps its log-determinant, as a trained firmware model does.
+        let sd = 0.05 * rng.random_range(0.5..2.0);
+        let cholesky = Mat::from_fn(w, w, |i, j| {
+            if i == j {
+                sd
+            } else if i > j {
+                0.01
+            } else {
+                0.0
+            }
         });
-        experts.push(Expert { matrix, covariance_cholesky });
+        let expert = Expert::new(matrix, Some(cholesky));
+        experts.push(Expert {
+            covariance_cholesky: expert.covariance_cholesky.filter(|_| covariance),
+            ..expert
+        });
     }
     let prior = raw.iter().map(|p| p / total).collect();
     let promp = (b > 0).then(|| {

@@ -133,10 +133,23 @@ fn fit_inspect_predict_eval_convert() {
     let args = ["predict", "--model", m, "--contexts", contexts.to_str().unwrap(), "--peak"];
     ok(&[&args[..], &["--out", peak.to_str().unwrap()]].concat());
     assert_eq!(npy::read_npy_file(&peak).unwrap().data, p.data);
+    // Without covariances the file keeps their log-determinants and the rule still works...
+    let slim = tmp("slim.mlcur");
+    let slim_path = slim.to_str().unwrap();
+    ok(&["convert", "--model", m, "--scalar", "f64", "--no-covariance", "--out", slim_path]);
+    let ctx_path = contexts.to_str().unwrap();
+    let slim_peak = tmp("slim-peak.npy");
+    let args = ["predict", "--model", slim_path, "--contexts", ctx_path, "--peak", "--out"];
+    ok(&[&args[..], &[slim_peak.to_str().unwrap()]].concat());
+    assert_eq!(npy::read_npy_file(&slim_peak).unwrap().data, p.data);
+    assert!(ok(&["inspect", slim_path]).contains("version 2"));
+    // ...unless they are dropped too (a version-1 file).
     let bare = tmp("bare.mlcur");
     let bare_path = bare.to_str().unwrap();
-    ok(&["convert", "--model", m, "--scalar", "f64", "--no-covariance", "--out", bare_path]);
-    let ctx_path = contexts.to_str().unwrap();
+    let args = ["convert", "--model", m, "--scalar", "f64", "--no-covariance", "--no-log-det"];
+    ok(&[&args[..], &["--out", bare_path]].concat());
+    let info = ok(&["inspect", bare_path]);
+    assert!(info.contains("version 1") && info.contains("peak rule   unavailable"), "{info}");
     let err = fails(&[
         "predict",
         "--model",
@@ -147,7 +160,7 @@ fn fit_inspect_predict_eval_convert() {
         "--out",
         peak.to_str().unwrap(),
     ]);
-    assert!(err.contains("--peak compares the experts' covariances"), "{err}");
+    assert!(err.contains("has neither covariances nor log-determinants"), "{err}");
 
     let report = ok(&["eval", "--model", m, "--data", data.to_str().unwrap(), "--json"]);
     assert!(

@@ -27,6 +27,10 @@ fn main() -> Result<()> {
         r.instructions_per_context
     );
     println!(
+        "| instructions per new context, highest-peak rule (its choice + expert mean) | {} | <= 10,000 |",
+        r.instructions_per_context_peak
+    );
+    println!(
         "| flash of mlcur-core code (no model, no formatting) | {} B ({:.1} KiB) | <= 16 KiB |",
         code,
         code as f64 / 1024.0

@@ -15,6 +15,7 @@ fn firmware_output_is_bit_identical_to_the_host() {
 
     assert_eq!(report.contexts.len(), 4);
     let mut compared = 0usize;
+    let mut peaks_differ = 0;
     for (&i, ctx) in &report.contexts {
         let ctx: [f32; 4] = ctx.as_slice().try_into().unwrap();
         let mut gating = [0.0f32; 12];
@@ -24,6 +25,11 @@ fn firmware_output_is_bit_identical_to_the_host() {
         // Tolerance: 0 ulp. Both sides run the same code with IEEE single precision and libm's
         // exp/log, and Rust never contracts a*b+c into an FMA, so every bit must agree.
         assert_eq!(bits(fw_gating), bits(&gating), "gating of context {i}");
+        let peak = model.mixture().choose(&ctx, mlcur_core::Rule::HighestPeak).unwrap();
+        assert_eq!(report.peak[&i], peak, "highest-peak component of context {i}");
+        if peak != best {
+            peaks_differ += 1;
+        }
         let mut w = [0.0f32; 140];
         model.weights(&ctx, &mut w).unwrap();
         assert_eq!(bits(&report.weights[&i]), bits(&w), "weights of context {i}");
@@ -38,6 +44,10 @@ fn firmware_output_is_bit_identical_to_the_host() {
     assert_eq!(compared, 4 * (12 + 140 + 25 * 14));
     // The counters ran (their targets are reported by `firmware-report`, see BENCHMARKS.md).
     assert!(report.instructions_per_step > 0 && report.instructions_per_context > 0);
+    assert!(report.instructions_per_context_peak > 0);
+    // The model's experts differ in sharpness, so the rules differ somewhere and the check above
+    // compares a choice of its own.
+    assert!(peaks_differ > 0, "the highest peak is the most likely component at every context");
     assert!(report.stack_decode > 0 && report.stack_inference > 0);
 }
 

@@ -2,11 +2,11 @@
 //! demonstrations is decoded by `mlcur-core` in f32 (the firmware's type), evaluated step by step
 //! as firmware would, and played back in MuJoCo; the same model in f64 on the host agrees.
 
-use mlcur_core::ScalarType;
+use mlcur_core::{Rule, ScalarType};
 use mlcur_sim::panda::demonstrator::PandaDemonstrator;
 use mlcur_sim::panda::experiment::{
-    FirmwareModel, HostModel, PandaConfig, WEIGHTS, core_trajectory, firmware_model, fit_ml_cur,
-    play, projection, track,
+    FirmwareModel, HostModel, PandaConfig, WEIGHTS, core_trajectory, firmware_model,
+    firmware_trajectory, fit_ml_cur, play, projection, track,
 };
 use mlcur_sim::panda::scene::{JOINTS, Scene};
 
@@ -22,46 +22,62 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     let mut host = Box::new(HostModel::zeroed());
     host.decode_into(&model.to_bytes(ScalarType::F64).unwrap()).unwrap();
 
-    // Contexts where the demonstrations are: the training contexts.
+    // Contexts where the demonstrations are: the training contexts. Both of the core's rules,
+    // each on the firmware's path (f32 gating, f32 ProMP step by step).
     let (mut free, mut checked, mut worst_gap, mut distance_sum) = (0, 0, 0.0f64, 0.0);
+    let mut peak_free = 0;
     for d in demos.iter().take(60) {
-        let c32 = d.context.map(|v| v as f32);
-        let mut w32 = [0.0f32; WEIGHTS];
-        let o = fw.weights(&c32, &mut w32).unwrap();
-        let traj = core_trajectory(&fw, &w32, cfg.rate);
-        let result = play(&scene, &d.context, &traj, cfg.rate);
-        // Limits hold on every trajectory, safe or not.
-        assert!(!result.out_of_range, "joint limits violated at {:?}", d.context);
-        assert!(result.peak_speed <= 1.0, "velocity limit exceeded: {}", result.peak_speed);
-        if !result.obstacle_contact {
-            free += 1;
-            distance_sum += result.distance;
-            // Within 2 cm each (the paper's methods reach about 2 cm on average on human data).
-            assert!(
-                result.distance < 0.02,
-                "goal missed by {} m at {:?}",
-                result.distance,
-                d.context
-            );
-        }
-        // f64 on the host: the same trajectory within f32 precision (where the gating agrees).
-        let mut w64 = [0.0f64; WEIGHTS];
-        if host.weights(&d.context, &mut w64).unwrap() == o {
-            let steps = traj.len();
-            for (t, s) in host.promp().steps(&w64, None, steps).unwrap().enumerate() {
-                for j in 0..JOINTS {
-                    worst_gap = worst_gap.max((s.position[j] - traj[t][j]).abs());
-                }
+        for rule in [Rule::MostLikely, Rule::HighestPeak] {
+            let c32 = d.context.map(|v| v as f32);
+            let mut w32 = [0.0f32; WEIGHTS];
+            let o = fw.mixture().predict_by(&c32, rule, &mut w32).unwrap();
+            let traj = firmware_trajectory(&fw, &d.context, rule, cfg.rate);
+            assert_eq!(traj, core_trajectory(&fw, &w32, cfg.rate));
+            let result = play(&scene, &d.context, &traj, cfg.rate);
+            if rule == Rule::MostLikely {
+                // Limits hold on every trajectory of the most likely component, safe or not.
+                assert!(!result.out_of_range, "joint limits violated at {:?}", d.context);
+                assert!(result.peak_speed <= 1.0, "velocity limit exceeded: {}", result.peak_speed);
             }
-            checked += 1;
+            // A joint-limit violation counts as a collision, as in the task's scores.
+            let limits = result.out_of_range || result.peak_speed > 1.0;
+            if !result.obstacle_contact && !limits {
+                if rule == Rule::MostLikely {
+                    free += 1;
+                    distance_sum += result.distance;
+                } else {
+                    peak_free += 1;
+                }
+                // Within 2 cm each (the paper's methods reach about 2 cm on average on human
+                // data).
+                assert!(
+                    result.distance < 0.02,
+                    "goal missed by {} m at {:?} ({rule:?})",
+                    result.distance,
+                    d.context
+                );
+            }
+            // f64 on the host: the same trajectory within f32 precision (where the choice of
+            // component agrees).
+            let mut w64 = [0.0f64; WEIGHTS];
+            if host.mixture().predict_by(&d.context, rule, &mut w64).unwrap() == o {
+                let steps = traj.len();
+                for (t, s) in host.promp().steps(&w64, None, steps).unwrap().enumerate() {
+                    for j in 0..JOINTS {
+                        worst_gap = worst_gap.max((s.position[j] - traj[t][j]).abs());
+                    }
+                }
+                checked += 1;
+            }
         }
     }
     eprintln!(
-        "collision-free {free} of 60 (mean goal distance {:.4} m), f32 = f64 gating on {checked}, largest \
-         f32-f64 gap {worst_gap:.2e} rad",
+        "collision-free of 60: most likely component {free} (mean goal distance {:.4} m), \
+         highest peak {peak_free}; f32 = f64 choice on {checked} of 120, largest f32-f64 gap \
+         {worst_gap:.2e} rad",
         distance_sum / free.max(1) as f64
     );
-    assert!(checked >= 55, "the f32 and f64 gatings disagree on {} of 60 contexts", 60 - checked);
+    assert!(checked >= 110, "the f32 and f64 choices disagree on {} of 120", 120 - checked);
     assert!(worst_gap < 1e-4, "f32 and f64 trajectories differ by {worst_gap} rad");
     assert!(
         distance_sum / free as f64 <= 0.005,
@@ -71,22 +87,7 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // Most training contexts are collision-free; the rest are where the demonstrations took a
     // rarer way than the component that wins there (the model keeps the main ways, by design).
     assert!(free >= 36, "only {free} of 60 trajectories at training contexts are collision-free");
-    // The highest-peak rule at the same contexts (weights on the host in f64, since it needs
-    // the experts' covariances, which the firmware's model does not carry; then the core's f32
-    // ProMP path) avoids the broad experts of the components that mix ways: measured 49 of 60
-    // against 40 (one of the other 11 leaves a joint limit).
-    let mut peak_free = 0;
-    for d in demos.iter().take(60) {
-        let (_, w) = trained.with_covariance.predict_peak(&d.context).expect("covariances");
-        let w32: [f32; WEIGHTS] = core::array::from_fn(|j| w[j] as f32);
-        let r = play(&scene, &d.context, &core_trajectory(&fw, &w32, cfg.rate), cfg.rate);
-        // Here a joint-limit violation counts as a collision, as in the task's scores.
-        let limits = r.out_of_range || r.peak_speed > 1.0;
-        peak_free += usize::from(!r.obstacle_contact && !limits && r.distance < 0.02);
-    }
-    eprintln!(
-        "highest-peak rule: {peak_free} of 60 within the limits, collision-free, on the goal"
-    );
+    // The highest-peak rule avoids the broad experts of the components that mix ways.
     assert!(peak_free >= free + 6, "highest peak {peak_free} of 60, most likely component {free}");
     // Where each component's demonstrations are, at the mean of its context Gaussian, its
     // expert's trajectory is safe.

@@ -28,6 +28,8 @@ pub struct RefModel {
     pub expert: Vec<Vec<Vec<f64>>>,
     /// [o][row][col], lower triangle used.
     pub cov_chol: Vec<Vec<Vec<f64>>>,
+    /// Stored 1/2 ln |S_o| per component (files without covariance only).
+    pub log_det: Option<Vec<f64>>,
     pub width: f64,
     pub centres: Vec<f64>,
     pub duration: Option<f64>,
@@ -44,6 +46,7 @@ impl ModelSource for RefModel {
             covariance: self.s,
             joints: self.d,
             basis: self.b,
+            expert_log_det: self.log_det.is_some(),
         }
     }
     fn prior(&self, o: usize) -> f64 {
@@ -66,6 +69,9 @@ impl ModelSource for RefModel {
     }
     fn expert_covariance_cholesky(&self, o: usize, row: usize, col: usize) -> f64 {
         self.cov_chol[o][row][col]
+    }
+    fn expert_half_log_det(&self, o: usize) -> f64 {
+        self.log_det.as_ref().map_or(0.0, |l| l[o])
     }
     fn basis_width(&self) -> f64 {
         self.width
@@ -147,6 +153,27 @@ impl RefModel {
         let e: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
         let s: f64 = e.iter().sum();
         e.iter().map(|x| x / s).collect()
+    }
+
+    /// 1/2 ln |S_o| from the covariance formed explicitly, else as stored.
+    pub fn half_log_det(&self, o: usize) -> Option<f64> {
+        if self.s > 0 {
+            Some(0.5 * det(&l_lt(&self.cov_chol[o])).ln())
+        } else {
+            self.log_det.as_ref().map(|l| l[o])
+        }
+    }
+
+    /// The highest-peak component: argmax ln p(o|c) - 1/2 ln |S_o|, and the margin to the
+    /// runner-up (so tests can skip near-ties that rounding may flip).
+    pub fn highest_peak(&self, ctx: &[f64]) -> Option<(usize, f64)> {
+        let g = self.gating(ctx);
+        let mut scores: Vec<(usize, f64)> = (0..self.k)
+            .map(|o| Some((o, g[o].ln() - self.half_log_det(o)?)))
+            .collect::<Option<_>>()?;
+        scores.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let margin = if self.k > 1 { scores[0].1 - scores[1].1 } else { f64::INFINITY };
+        Some((scores[0].0, margin))
     }
 
     pub fn expert_mean(&self, o: usize, ctx: &[f64]) -> Vec<f64> {
@@ -250,6 +277,7 @@ pub fn random_model(
             .map(|_| (0..=c).map(|_| (0..w).map(|_| r.range(-2.0, 2.0)).collect()).collect())
             .collect(),
         cov_chol: (0..k).map(|_| chol(&mut r, s)).collect(),
+        log_det: None,
         width: 0.02,
         centres: (0..b).map(|i| -0.1 + 1.2 * i as f64 / (b.max(2) - 1) as f64).collect(),
         duration: if kind == ModelKind::ProMp { Some(1.5) } else { None },

@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use faer::Mat;
-use mlcur_core::{ProMpModel, ScalarType};
+use mlcur_core::{ProMpModel, Rule, ScalarType};
 use mlcur_train::knn::Knn;
 use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
 use mlcur_train::{
@@ -95,23 +95,20 @@ pub struct Trained {
     pub fit_seconds: f64,
     /// ML-Cur's curricula: per component, the weight of every training sample (empty for EM).
     pub curricula: Vec<Vec<f64>>,
-    /// The same model with its expert covariances (host-side predictions that need them,
-    /// such as [`MixtureModel::predict_peak`]); `model` has none, as firmware stores none.
-    pub with_covariance: MixtureModel,
 }
 
 impl Trained {
-    /// A fitted model over `p`'s ProMP weights: with its covariances, and without them (the
-    /// firmware's file).
+    /// A fitted model over `p`'s ProMP weights, as firmware stores it: no covariances, only their
+    /// log-determinants (for the highest-peak rule).
     fn new(
-        mut with_covariance: MixtureModel,
+        model: MixtureModel,
         p: &Projection,
         fit_seconds: f64,
         curricula: Vec<Vec<f64>>,
     ) -> Self {
-        with_covariance.promp = Some(p.settings.clone());
-        let model = with_covariance.clone().without_covariance();
-        Trained { model, fit_seconds, curricula, with_covariance }
+        let mut model = model.without_covariance();
+        model.promp = Some(p.settings.clone());
+        Trained { model, fit_seconds, curricula }
     }
 }
 
@@ -312,6 +309,21 @@ pub fn core_trajectory(model: &FirmwareModel, w: &[f32; WEIGHTS], rate: f64) -> 
     }
 }
 
+/// The trajectory firmware computes for `context`: the core's f32 gating picks the component by
+/// `rule`, then [`core_trajectory`]. A rejected input gives NaN positions.
+pub fn firmware_trajectory(
+    model: &FirmwareModel,
+    context: &[f64; 4],
+    rule: Rule,
+    rate: f64,
+) -> Vec<[f64; JOINTS]> {
+    let mut w = [0.0f32; WEIGHTS];
+    match model.mixture().predict_by(&context32(context), rule, &mut w) {
+        Ok(_) => core_trajectory(model, &w, rate),
+        Err(_) => vec![[f64::NAN; JOINTS]],
+    }
+}
+
 fn weights32(w: &[f64]) -> [f32; WEIGHTS] {
     let mut out = [f32::NAN; WEIGHTS];
     for (o, v) in out.iter_mut().zip(w) {
@@ -371,30 +383,16 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
         });
         rows.push(row(&format!("{k}-NN"), &o, None));
     }
-    for (name, model, fit) in [
-        (format!("EM K={K}"), &em_core, em_fit.fit_seconds),
-        (format!("ML-Cur K={K}"), &cur_core, cur.fit_seconds),
+    // The firmware's code path: the core decodes the f32 file, picks the component by the rule,
+    // and evaluates the ProMP step by step.
+    for (name, model, rule, fit) in [
+        (format!("EM K={K}"), &em_core, Rule::MostLikely, Some(em_fit.fit_seconds)),
+        (format!("ML-Cur K={K}"), &cur_core, Rule::MostLikely, Some(cur.fit_seconds)),
+        (format!("EM K={K} peak"), &em_core, Rule::HighestPeak, None),
+        (format!("ML-Cur K={K} peak"), &cur_core, Rule::HighestPeak, None),
     ] {
-        let o = outcomes(&|d| {
-            let mut w = [0.0f32; WEIGHTS];
-            match model.weights(&context32(&d.context), &mut w) {
-                Ok(_) => core_trajectory(model, &w, cfg.rate),
-                Err(_) => vec![[f64::NAN; JOINTS]],
-            }
-        });
-        rows.push(row(&name, &o, Some(fit)));
-    }
-    // The highest-peak rule needs the experts' covariances, which the model files for firmware
-    // do not carry: predicted on the host in f64, then the core's f32 ProMP path.
-    for (name, host, core) in [
-        (format!("EM K={K} peak"), &em_fit.with_covariance, &em_core),
-        (format!("ML-Cur K={K} peak"), &cur.with_covariance, &cur_core),
-    ] {
-        let o = outcomes(&|d| match host.predict_peak(&d.context) {
-            Some((_, w)) => core_trajectory(core, &weights32(&w), cfg.rate),
-            None => vec![[f64::NAN; JOINTS]],
-        });
-        rows.push(row(&name, &o, None));
+        let o = outcomes(&|d| firmware_trajectory(model, &d.context, rule, cfg.rate));
+        rows.push(row(&name, &o, fit));
     }
     Ok(PandaRun { train, test, rows, ml_cur, em: em_bytes, projection_rmse: p.rmse_overall() })
 }

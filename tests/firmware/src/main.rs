@@ -10,6 +10,7 @@ use core::hint::black_box;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprint, hprintln};
 use mlcur_firmware_check::*;
+use mlcur_core::Rule;
 use panic_semihosting as _;
 
 static mut MODEL: PandaModel = PandaModel::zeroed();
@@ -46,6 +47,8 @@ fn main() -> ! {
         hprint!("G {} {}", i, best);
         hex(&gating);
         hprintln!();
+        let peak = model.mixture().choose(ctx, Rule::HighestPeak).unwrap();
+        hprintln!("P {} {}", i, peak);
         let mut w = [0.0f32; 140];
         model.weights(ctx, &mut w).unwrap();
         hprint!("W {}", i);
@@ -69,6 +72,12 @@ fn main() -> ! {
         black_box(model.mixture().predict(black_box(ctx), &mut w).unwrap());
     }
     let context_ticks = ticks_since(t0);
+    let t0 = systick_now();
+    for r in 0..ROUNDS {
+        let ctx = &CONTEXTS[(r % 3) as usize];
+        black_box(model.mixture().predict_by(black_box(ctx), Rule::HighestPeak, &mut w).unwrap());
+    }
+    let peak_ticks = ticks_since(t0);
     const STEP_COUNT: u32 = 200;
     let mut steps = model.promp().steps(&w, None, STEP_COUNT as usize).unwrap();
     let t0 = systick_now();
@@ -77,6 +86,7 @@ fn main() -> ! {
     }
     let step_ticks = ticks_since(t0);
     hprintln!("ICOUNT context {}", context_ticks * INSTRUCTIONS_PER_TICK / ROUNDS);
+    hprintln!("ICOUNT peak {}", peak_ticks * INSTRUCTIONS_PER_TICK / ROUNDS);
     hprintln!("ICOUNT step {}", step_ticks * INSTRUCTIONS_PER_TICK / STEP_COUNT);
 
     // Peak stack of one inference: gating + expert mean + a whole trajectory.

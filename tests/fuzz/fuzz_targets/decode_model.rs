@@ -2,12 +2,22 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use mlcur_core::{Mixture, ProMpModel, read_header};
+use mlcur_core::{Mixture, ProMpModel, Rule, read_header};
 
 fuzz_target!(|data: &[u8]| {
     let _ = read_header(data);
     let mut promp = Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed());
-    let _ = promp.decode_into(data);
+    if promp.decode_into(data).is_ok() {
+        // Whatever a file that decodes holds, choosing a component must not panic either.
+        for context in [[0.0f32, 0.0], [1e30, -1e30], [-3.5, 2.25]] {
+            let _ = promp.mixture().choose(&context, Rule::MostLikely);
+            let _ = promp.mixture().choose(&context, Rule::HighestPeak);
+        }
+    }
     let mut vector = Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed());
-    let _ = vector.decode_into(data);
+    if vector.decode_into(data).is_ok() {
+        for context in [[0.0, 0.0, 0.0], [1e300, -1e300, 1.0]] {
+            let _ = vector.choose(&context, Rule::HighestPeak);
+        }
+    }
 });

@@ -40,10 +40,13 @@ pub fn run(command: Command) -> Result<()> {
             )
         }
         Command::Inspect { model } => inspect(&model),
-        Command::Convert { model, out, scalar, no_covariance } => {
+        Command::Convert { model, out, scalar, no_covariance, no_log_det } => {
             let mut m = MixtureModel::load(&model)?;
             if no_covariance {
                 m = m.without_covariance();
+            }
+            if no_log_det {
+                m = m.without_log_det();
             }
             m.save(&out, scalar.into())?;
             println!("wrote {} ({} bytes)", out.display(), std::fs::metadata(&out)?.len());
@@ -226,10 +229,11 @@ fn predict(
     out: &Path,
 ) -> Result<()> {
     let m = MixtureModel::load(model)?;
-    if rule == Rule::Peak && m.dims().covariance == 0 {
+    if rule == Rule::Peak && m.experts.iter().any(|e| e.half_log_det.is_none()) {
         bail!(
-            "{}: --peak compares the experts' covariances, and this model file has none (fit \
-             it without --no-covariance)",
+            "{}: --peak compares the experts' covariance log-determinants, and this model file \
+             has neither covariances nor log-determinants (a version-1 file; fit or convert it \
+             again without --no-log-det)",
             model.display()
         );
     }
@@ -363,6 +367,14 @@ fn inspect(path: &Path) -> Result<()> {
         "dimensions  K={} C={} W={} S={} D={} B={}",
         d.components, d.context, d.output, d.covariance, d.joints, d.basis
     );
+    let peak = if d.covariance > 0 {
+        "from the covariances"
+    } else if d.expert_log_det {
+        "stored log-determinants"
+    } else {
+        "unavailable (no covariances, no log-determinants)"
+    };
+    println!("peak rule   {peak}");
     if let Some(p) = &m.promp {
         println!(
             "promp       {} joints x {} basis functions, width {:.4e}, centres {:.3}..{:.3}, duration {}",

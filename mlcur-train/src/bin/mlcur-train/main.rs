@@ -201,9 +201,13 @@ enum Command {
         /// Scalar type to write.
         #[arg(long, value_enum)]
         scalar: Scalar,
-        /// Drop the expert covariances.
+        /// Drop the expert covariances (their log-determinants stay, for the highest-peak rule).
         #[arg(long)]
         no_covariance: bool,
+        /// Drop the stored log-determinants too: a format-version-1 file for firmware built
+        /// before version 2 (no --peak on it then).
+        #[arg(long, requires = "no_covariance")]
+        no_log_det: bool,
     },
     /// Write a random valid model of a given shape (firmware sizing, format tests).
     Synth {
