@@ -31,6 +31,7 @@ mod linalg;
 pub mod mlcur;
 mod model;
 mod params;
+pub mod pipe;
 pub mod promp_fit;
 mod report;
 pub mod synthetic;

@@ -466,3 +466,20 @@ fn training_inputs_table() {
         assert!(!model.exists());
     }
 }
+
+#[test]
+fn output_into_a_closed_pipe_ends_quietly() {
+    // `mlcur-train demo | head -1`: far more output than a pipe buffers, and the reader gone.
+    let model = tmp("pipe.mlcur");
+    let mut child = bin()
+        .args(["demo", "--out", model.to_str().unwrap(), "--steps", "100000"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "status {:?}: {stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

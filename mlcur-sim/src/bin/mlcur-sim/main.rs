@@ -205,6 +205,7 @@ fn panda(
 }
 
 fn main() -> std::process::ExitCode {
+    mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Planar { out, train, test, components, seed, sweep } => {

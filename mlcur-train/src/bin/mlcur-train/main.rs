@@ -252,6 +252,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let cli = Cli::parse();
     match commands::run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
