@@ -245,17 +245,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// Returns the most likely component.
     pub fn gating(&self, context: &[T; C], gating: &mut [T; K]) -> Result<usize, InputError> {
         let max = self.joint_log(context, gating)?;
-        let mut sum = T::ZERO;
-        for g in gating.iter_mut() {
-            let p = (*g - max).exp();
-            *g = p;
-            sum += p;
-        }
-        // sum >= 1 because the maximum contributes exp(0).
-        let inv = T::ONE / sum;
-        for g in gating.iter_mut() {
-            *g *= inv;
-        }
+        normalise(gating, max);
         Ok(argmax(gating))
     }
 
@@ -282,16 +272,68 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// probability: a controller whose first choice fails a check (a collision test, a joint
     /// limit) can fall back to the next mode without another gating pass.
     pub fn ranked(&self, context: &[T; C]) -> Result<heapless::Vec<(usize, T), K>, InputError> {
+        self.ranked_by(context, Rule::MostLikely)
+    }
+
+    /// Components in the order `rule` prefers them for `context` (its choice first), each with
+    /// its gating probability p(o|c): the fallback order that goes with [`Mixture::choose`].
+    pub fn ranked_by(
+        &self,
+        context: &[T; C],
+        rule: Rule,
+    ) -> Result<heapless::Vec<(usize, T), K>, InputError> {
         let mut gating = [T::ZERO; K];
-        self.gating(context, &mut gating)?;
+        let keys = match rule {
+            Rule::MostLikely => {
+                self.gating(context, &mut gating)?;
+                gating.map(Some)
+            }
+            Rule::HighestPeak => {
+                let (keys, max) = self.peak_scores(context, &mut gating)?;
+                normalise(&mut gating, max);
+                keys
+            }
+        };
         let mut ranked = heapless::Vec::<(usize, T), K>::new();
-        for (o, &p) in gating.iter().enumerate() {
-            // Insertion sort: K is small, and equal probabilities keep index order.
-            let at = ranked.iter().position(|&(_, q)| p > q).unwrap_or(ranked.len());
-            // K slots for K components: the insert cannot fail.
-            let _ = ranked.insert(at, (o, p));
+        let mut order = heapless::Vec::<usize, K>::new();
+        for (o, &key) in keys.iter().enumerate() {
+            // Insertion sort: K is small, and equal keys keep index order; components out of
+            // reach (None) go last.
+            let better = |&q: &usize| match (key, keys[q]) {
+                (Some(a), Some(b)) => a > b,
+                (Some(_), None) => true,
+                _ => false,
+            };
+            let at = order.iter().position(better).unwrap_or(order.len());
+            // K slots for K components: the inserts cannot fail.
+            let _ = order.insert(at, o);
+        }
+        for &o in &order {
+            let _ = ranked.push((o, gating[o]));
         }
         Ok(ranked)
+    }
+
+    /// ln p(c|o) + ln p(o) - 1/2 ln |S_o| per component (unnormalised: ranks as
+    /// ln p(o|c) - 1/2 ln |S_o| does), `None` where the likelihood overflowed; the unnormalised
+    /// log gating goes into `joint`, and its maximum is returned.
+    fn peak_scores(
+        &self,
+        context: &[T; C],
+        joint: &mut [T; K],
+    ) -> Result<([Option<T>; K], T), InputError> {
+        if !self.has_log_det {
+            return Err(InputError::LogDetUnknown);
+        }
+        let max = self.joint_log(context, joint)?;
+        let mut scores = [None; K];
+        for ((s, &j), &h) in scores.iter_mut().zip(joint.iter()).zip(&self.expert_half_log_det) {
+            // A component whose likelihood overflowed is out of reach, however sharp.
+            if j != -T::MAX {
+                *s = Some(j - h);
+            }
+        }
+        Ok((scores, max))
     }
 
     /// Expert mean A_o^T [c; 1] of component `o` into `out`.
@@ -336,22 +378,14 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 self.gating(context, &mut gating)
             }
             Rule::HighestPeak => {
-                if !self.has_log_det {
-                    return Err(InputError::LogDetUnknown);
-                }
-                // The gating's normaliser is the same for every component, so the unnormalised
-                // logs rank the components as ln p(o|c) does.
                 let mut joint = [T::ZERO; K];
-                self.joint_log(context, &mut joint)?;
+                let (scores, _) = self.peak_scores(context, &mut joint)?;
                 let mut best = None::<(usize, T)>;
-                for (o, (&j, &h)) in joint.iter().zip(&self.expert_half_log_det).enumerate() {
-                    // A component whose likelihood overflowed is out of reach, however sharp.
-                    if j == -T::MAX {
-                        continue;
-                    }
-                    let score = j - h;
-                    if best.is_none_or(|(_, b)| score > b) {
-                        best = Some((o, score));
+                for (o, score) in scores.iter().enumerate() {
+                    if let Some(score) = *score {
+                        if best.is_none_or(|(_, b)| score > b) {
+                            best = Some((o, score));
+                        }
                     }
                 }
                 // joint_log succeeded, so at least one component took part.
@@ -405,6 +439,21 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             }
         }
         Ok(o)
+    }
+}
+
+/// exp(log - max), normalised to sum 1, in place (`max` is the largest entry).
+fn normalise<T: Real, const K: usize>(values: &mut [T; K], max: T) {
+    let mut sum = T::ZERO;
+    for g in values.iter_mut() {
+        let p = (*g - max).exp();
+        *g = p;
+        sum += p;
+    }
+    // sum >= 1 because the maximum contributes exp(0).
+    let inv = T::ONE / sum;
+    for g in values.iter_mut() {
+        *g *= inv;
     }
 }
 

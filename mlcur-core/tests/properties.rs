@@ -165,6 +165,21 @@ proptest! {
         if margin > 1e-9 {
             prop_assert_eq!(got, expected);
         }
+        // The fallback order starts with the choice and carries the gating probabilities.
+        let ranked = m.mixture().ranked_by(&[c0, c1], Rule::HighestPeak).unwrap();
+        prop_assert_eq!(ranked[0].0, got);
+        let g = r.gating(&[c0, c1]);
+        let score = |o: usize| g[o].ln() - r.half_log_det(o).unwrap();
+        for pair in ranked.windows(2) {
+            prop_assert!(score(pair[0].0) >= score(pair[1].0) - 1e-9);
+        }
+        for &(o, p) in &ranked {
+            prop_assert!(rel_close(p, g[o], 1e-9));
+        }
+        prop_assert_eq!(
+            m.mixture().ranked_by(&[c0, c1], Rule::MostLikely).unwrap(),
+            m.mixture().ranked(&[c0, c1]).unwrap()
+        );
         // Without them the file stores the same numbers (version 2), and the choice is the same.
         let stored = RefModel {
             log_det: Some((0..3).map(|o| r.half_log_det(o).unwrap()).collect()),

@@ -12,6 +12,7 @@ fuzz_target!(|data: &[u8]| {
         for context in [[0.0f32, 0.0], [1e30, -1e30], [-3.5, 2.25]] {
             let _ = promp.mixture().choose(&context, Rule::MostLikely);
             let _ = promp.mixture().choose(&context, Rule::HighestPeak);
+            let _ = promp.mixture().ranked_by(&context, Rule::HighestPeak);
         }
     }
     let mut vector = Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed());
