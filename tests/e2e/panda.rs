@@ -87,8 +87,10 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // Most training contexts are collision-free; the rest are where the demonstrations took a
     // rarer way than the component that wins there (the model keeps the main ways, by design).
     assert!(free >= 36, "only {free} of 60 trajectories at training contexts are collision-free");
-    // The highest-peak rule avoids the broad experts of the components that mix ways.
+    // The highest-peak rule avoids the broad experts of the components that mix ways: the rule
+    // to use on firmware (measured 49).
     assert!(peak_free >= free + 6, "highest peak {peak_free} of 60, most likely component {free}");
+    assert!(peak_free >= 45, "only {peak_free} of 60 collision-free with the highest-peak rule");
     // Where each component's demonstrations are, at the mean of its context Gaussian, its
     // expert's trajectory is safe.
     let mut safe_at_means = 0;

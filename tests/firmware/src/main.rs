@@ -9,8 +9,8 @@ use core::hint::black_box;
 
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprint, hprintln};
-use mlcur_firmware_check::*;
 use mlcur_core::Rule;
+use mlcur_firmware_check::*;
 use panic_semihosting as _;
 
 static mut MODEL: PandaModel = PandaModel::zeroed();
