@@ -114,7 +114,8 @@ struct FitArgs {
     /// L2 penalty of EM's softmax gating.
     #[arg(long, default_value_t = 1e-3)]
     gating_l2: f64,
-    /// Do not store expert covariances (smaller firmware models; no sampling noise, no likelihood).
+    /// Do not store expert covariances (smaller firmware models; no sampling noise, no likelihood;
+    /// their log-determinants stay, so --peak and the core's highest-peak rule still work).
     #[arg(long)]
     no_covariance: bool,
     /// Scalar type of the model file.
@@ -151,7 +152,9 @@ enum Command {
         #[arg(long)]
         sample: bool,
         /// Predict the mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|,
-        /// instead of the most likely one (needs a model fitted with expert covariances).
+        /// instead of the most likely one (needs the covariances or their log-determinants,
+        /// which every model file of this version keeps; not a version-1 file without
+        /// covariances).
         #[arg(long, conflicts_with = "sample")]
         peak: bool,
         /// Seed for --sample.
