@@ -26,6 +26,8 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // each on the firmware's path (f32 gating, f32 ProMP step by step).
     let (mut free, mut checked, mut worst_gap, mut distance_sum) = (0, 0, 0.0f64, 0.0);
     let mut peak_free = 0;
+    // The highest-peak trajectories that are safe in kinematic playback, to track in the physics.
+    let mut to_track = Vec::new();
     for d in demos.iter().take(60) {
         for rule in [Rule::MostLikely, Rule::HighestPeak] {
             let c32 = d.context.map(|v| v as f32);
@@ -47,6 +49,7 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
                     distance_sum += result.distance;
                 } else {
                     peak_free += 1;
+                    to_track.push((d.context, traj.clone()));
                 }
                 // Within 2 cm each (the paper's methods reach about 2 cm on average on human
                 // data).
@@ -91,6 +94,24 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // to use on firmware (measured 49).
     assert!(peak_free >= free + 6, "highest peak {peak_free} of 60, most likely component {free}");
     assert!(peak_free >= 45, "only {peak_free} of 60 collision-free with the highest-peak rule");
+    // The Panda's position actuators execute them too: tracked in the physics, they follow
+    // within a few mrad and stay safe (a trajectory that passes an obstacle within the lag may
+    // touch it).
+    let (mut tracked_free, mut worst_lag) = (0, 0.0f64);
+    for (context, traj) in &to_track {
+        let r = track(&scene, context, traj, cfg.rate);
+        if !r.obstacle_contact {
+            assert!(!r.out_of_range && r.peak_speed <= 1.0, "limits at {context:?}: {r:?}");
+            tracked_free += 1;
+            worst_lag = worst_lag.max(r.lag);
+        }
+    }
+    eprintln!(
+        "tracked in the physics: {tracked_free} of {} stay collision-free, largest lag {worst_lag:.4} rad",
+        to_track.len()
+    );
+    assert!(worst_lag < 0.01, "the arm lags the core's trajectory by {worst_lag} rad");
+    assert!(tracked_free + 3 >= to_track.len(), "{tracked_free} of {} tracked", to_track.len());
     // Where each component's demonstrations are, at the mean of its context Gaussian, its
     // expert's trajectory is safe.
     let mut safe_at_means = 0;
