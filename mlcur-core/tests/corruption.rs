@@ -1,4 +1,4 @@
-//! Every single-bit flip and every truncation of the golden model files is rejected with a typed
+//! Every single-bit flip and every truncation of the golden model files (both versions) is rejected with a typed
 //! error, and a rejected file leaves the model as it was: a corrupted file can never be accepted.
 
 use std::path::PathBuf;
@@ -66,4 +66,13 @@ fn every_bit_flip_and_truncation_of_the_vector_file_is_rejected() {
     check("golden-vector-f64.mlcur", Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed()), |m, b| {
         m.decode_into(b)
     });
+}
+
+#[test]
+fn every_bit_flip_and_truncation_of_the_version_2_file_is_rejected() {
+    check(
+        "golden-promp-f32-log-det.mlcur",
+        Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed()),
+        |m, b| m.decode_into(b),
+    );
 }

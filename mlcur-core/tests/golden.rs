@@ -115,3 +115,37 @@ fn golden_vector_f64_bytes_and_predictions() {
         }
     }
 }
+
+/// The golden version-2 file: the ProMP definition with per-component log-determinants instead
+/// of covariances, as firmware files are written.
+fn log_det_definition() -> RefModel {
+    RefModel { log_det: Some(vec![-4.0, -9.5, -1.25]), ..promp_definition() }
+}
+
+#[test]
+fn golden_promp_f32_log_det_bytes_header_and_rule() {
+    let def = log_det_definition();
+    let bytes = check_bytes::<f32>("golden-promp-f32-log-det.mlcur", &def);
+    assert_eq!(u16::from_le_bytes([bytes[8], bytes[9]]), 2, "version");
+    assert_eq!(bytes[13], 1, "log-determinant flag");
+    assert_eq!(&bytes[14..16], &[0; 2], "reserved");
+    // The version-1 file's payload plus one scalar per component.
+    let v1 = std::fs::read(models_dir().join("golden-promp-f32.mlcur")).unwrap();
+    assert_eq!(bytes.len(), v1.len() + 3 * 4);
+    let mut m = Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed());
+    m.decode_into(&bytes).unwrap();
+    let mut differ = 0;
+    for ctx in [[0.0, 0.0], [1.5, -0.5], [-2.0, 2.5], [0.5, 1.0], [-1.0, -1.0]] {
+        let c32 = [ctx[0] as f32, ctx[1] as f32];
+        let (expected, margin) = def.highest_peak(&ctx).unwrap();
+        let got = m.mixture().choose(&c32, mlcur_core::Rule::HighestPeak).unwrap();
+        assert!(margin > 1e-3, "a near-tie at {ctx:?}: pick other contexts");
+        assert_eq!(got, expected, "{ctx:?}");
+        let mut g = [0.0f32; 3];
+        if m.mixture().gating(&c32, &mut g).unwrap() != got {
+            differ += 1;
+        }
+    }
+    // The definition's log-determinants are uneven enough that the rules disagree somewhere.
+    assert!(differ > 0);
+}
