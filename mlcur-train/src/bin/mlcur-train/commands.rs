@@ -232,8 +232,8 @@ fn predict(
     if rule == Rule::Peak && m.experts.iter().any(|e| e.half_log_det.is_none()) {
         bail!(
             "{}: --peak compares the experts' covariance log-determinants, and this model file \
-             has neither covariances nor log-determinants (a version-1 file; fit or convert it \
-             again without --no-log-det)",
+             has neither covariances nor log-determinants (a version-1 file: fit it again, or \
+             convert the model it came from without --no-log-det)",
             model.display()
         );
     }
