@@ -295,21 +295,17 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             }
         };
         let mut ranked = heapless::Vec::<(usize, T), K>::new();
-        let mut order = heapless::Vec::<usize, K>::new();
         for (o, &key) in keys.iter().enumerate() {
             // Insertion sort: K is small, and equal keys keep index order; components out of
             // reach (None) go last.
-            let better = |&q: &usize| match (key, keys[q]) {
+            let better = |&(q, _): &(usize, T)| match (key, keys[q]) {
                 (Some(a), Some(b)) => a > b,
                 (Some(_), None) => true,
                 _ => false,
             };
-            let at = order.iter().position(better).unwrap_or(order.len());
-            // K slots for K components: the inserts cannot fail.
-            let _ = order.insert(at, o);
-        }
-        for &o in &order {
-            let _ = ranked.push((o, gating[o]));
+            let at = ranked.iter().position(better).unwrap_or(ranked.len());
+            // K slots for K components: the insert cannot fail.
+            let _ = ranked.insert(at, (o, gating[o]));
         }
         Ok(ranked)
     }

@@ -53,12 +53,13 @@ fn check<M: Clone + PartialEq>(
 }
 
 #[test]
-fn every_bit_flip_and_truncation_of_the_promp_file_is_rejected() {
-    check(
-        "golden-promp-f32.mlcur",
-        Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed()),
-        |m, b| m.decode_into(b),
-    );
+fn every_bit_flip_and_truncation_of_the_promp_files_is_rejected() {
+    // Version 1, and version 2 with stored log-determinants.
+    for name in ["golden-promp-f32.mlcur", "golden-promp-f32-log-det.mlcur"] {
+        check(name, Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed()), |m, b| {
+            m.decode_into(b)
+        });
+    }
 }
 
 #[test]
@@ -66,13 +67,4 @@ fn every_bit_flip_and_truncation_of_the_vector_file_is_rejected() {
     check("golden-vector-f64.mlcur", Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed()), |m, b| {
         m.decode_into(b)
     });
-}
-
-#[test]
-fn every_bit_flip_and_truncation_of_the_version_2_file_is_rejected() {
-    check(
-        "golden-promp-f32-log-det.mlcur",
-        Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed()),
-        |m, b| m.decode_into(b),
-    );
 }
