@@ -69,6 +69,10 @@ pub struct Report {
     pub gating: BTreeMap<usize, (usize, Vec<f32>)>,
     /// Highest-peak component per context.
     pub peak: BTreeMap<usize, usize>,
+    /// The guard's joint limits: lower, upper and speed bounds, 7 each.
+    pub limits: Vec<f32>,
+    /// Component the limits guard takes per context (highest-peak order), `None` if it refuses.
+    pub guarded: BTreeMap<usize, Option<usize>>,
     /// Predicted weights per context.
     pub weights: BTreeMap<usize, Vec<f32>>,
     /// (position, velocity) per context and step.
@@ -79,6 +83,8 @@ pub struct Report {
     pub instructions_per_context_peak: u64,
     /// Instructions per control step (positions and velocities of all joints).
     pub instructions_per_step: u64,
+    /// Instructions to check one component's trajectory of `GUARD_STEPS` steps against limits.
+    pub instructions_per_check: u64,
     /// Peak stack of decoding, bytes.
     pub stack_decode: u64,
     /// Peak stack of inference, bytes.
@@ -112,6 +118,11 @@ pub fn parse(text: &str) -> Result<Report> {
             Some("P") => {
                 r.peak.insert(idx(1)?, idx(2)?);
             }
+            Some("LIMITS") => r.limits = floats(&w[1..])?,
+            Some("L") => {
+                let o = if w.get(2) == Some(&"none") { None } else { Some(idx(2)?) };
+                r.guarded.insert(idx(1)?, o);
+            }
             Some("W") => {
                 r.weights.insert(idx(1)?, floats(&w[2..])?);
             }
@@ -124,6 +135,7 @@ pub fn parse(text: &str) -> Result<Report> {
             Some("ICOUNT") if w.get(1) == Some(&"peak") => {
                 r.instructions_per_context_peak = num(2)?
             }
+            Some("ICOUNT") if w.get(1) == Some(&"check") => r.instructions_per_check = num(2)?,
             Some("ICOUNT") => r.instructions_per_step = num(2)?,
             Some("STACK") if w.get(1) == Some(&"decode") => r.stack_decode = num(2)?,
             Some("STACK") => r.stack_inference = num(2)?,

@@ -345,6 +345,13 @@ pub enum InputError {
     /// [`Rule::HighestPeak`](crate::Rule::HighestPeak) on a model that knows no 1/2 ln |S_o|:
     /// its file stores neither covariances nor log-determinants.
     LogDetUnknown,
+    /// Joint limits with a bound that is not finite, `lower > upper`, or a speed bound <= 0.
+    InvalidLimits {
+        /// The first joint whose bounds are invalid.
+        joint: usize,
+    },
+    /// No component's trajectory respects the joint limits at this context.
+    NoComponentWithinLimits,
 }
 
 impl fmt::Display for InputError {
@@ -372,6 +379,14 @@ impl fmt::Display for InputError {
             InputError::LogDetUnknown => f.write_str(
                 "the highest-peak rule needs the experts' log-determinants, which this model \
                  file does not store (export it with covariances or log-determinants)",
+            ),
+            InputError::InvalidLimits { joint } => write!(
+                f,
+                "joint {joint}: limits must be finite, with lower <= upper and a speed bound > 0"
+            ),
+            InputError::NoComponentWithinLimits => f.write_str(
+                "no component's trajectory stays within the joint limits at this context; do not \
+                 start the movement",
             ),
         }
     }

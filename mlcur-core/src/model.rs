@@ -6,6 +6,7 @@ use nalgebra::SMatrix;
 use crate::decode::decode_checked;
 use crate::error::{DecodeError, Field, InputError};
 use crate::format::{Dims, Gating, ModelKind, Slot};
+use crate::limits::JointLimits;
 use crate::mixture::{Mixture, Rule};
 use crate::promp::ProMp;
 use crate::real::Real;
@@ -317,6 +318,32 @@ impl<
         let o = self.mixture.predict_by(context, rule, &mut weights)?;
         self.promp.trajectory(&weights, duration, position, velocity)?;
         Ok(o)
+    }
+
+    /// ProMP weights of the first component, in the order `rule` prefers them for `context`
+    /// ([`Mixture::ranked_by`]), whose trajectory of `steps` states respects `limits`
+    /// ([`ProMp::first_violation`]); returns that component. With the rule's choice within the
+    /// limits this is [`Mixture::predict_by`]. If no component's trajectory is within them:
+    /// [`InputError::NoComponentWithinLimits`], with `weights` holding the last one tried, and
+    /// the controller must not start the movement. Each component tried costs one trajectory;
+    /// all K may be tried, the unlikely ones last (a controller that wants to stop earlier walks
+    /// [`Mixture::ranked_by`] itself, with the probabilities it returns).
+    pub fn weights_within_limits(
+        &self,
+        context: &[T; C],
+        rule: Rule,
+        duration: Option<T>,
+        steps: usize,
+        limits: &JointLimits<T, D>,
+        weights: &mut [T; W],
+    ) -> Result<usize, InputError> {
+        for &(o, _) in self.mixture.ranked_by(context, rule)?.iter() {
+            self.mixture.expert_mean(o, context, weights)?;
+            if self.promp.first_violation(weights, duration, steps, limits)?.is_none() {
+                return Ok(o);
+            }
+        }
+        Err(InputError::NoComponentWithinLimits)
     }
 }
 

@@ -6,6 +6,7 @@
 
 use crate::basis::Basis;
 use crate::error::{Field, InputError, ModelError};
+use crate::limits::{JointLimits, Violation};
 use crate::real::Real;
 
 /// Clamps a finite phase to [0, 1]; NaN and infinities are an error.
@@ -204,6 +205,25 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
     ) -> Result<Steps<'a, T, D, B, W>, InputError> {
         let inv_duration = T::ONE / self.resolve_duration(duration)?;
         Ok(Steps { promp: self, weights, inv_duration, next: 0, steps })
+    }
+
+    /// The first step of the trajectory of `weights` (`steps` states, as [`ProMp::steps`] plays
+    /// them) that breaks `limits`, or `None` when every step respects them. It evaluates the
+    /// same states the control loop will, at the cost of the whole trajectory: call it once per
+    /// new context, before the movement starts.
+    pub fn first_violation(
+        &self,
+        weights: &[T; W],
+        duration: Option<T>,
+        steps: usize,
+        limits: &JointLimits<T, D>,
+    ) -> Result<Option<Violation>, InputError> {
+        for (step, state) in self.steps(weights, duration, steps)?.enumerate() {
+            if let Some((joint, limit)) = limits.first_broken(&state) {
+                return Ok(Some(Violation { step, joint, limit }));
+            }
+        }
+        Ok(None)
     }
 }
 

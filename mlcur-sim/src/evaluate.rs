@@ -107,8 +107,9 @@ pub fn evaluate(
 
 /// The rows as an aligned text table.
 pub fn table(rows: &[Row], unit: &str) -> String {
+    let w = rows.iter().map(|r| r.method.len()).fold(22, usize::max);
     let mut s = format!(
-        "{:<22} {:>10} {:>12} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
+        "{:<w$} {:>10} {:>12} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
         "method",
         "collisions",
         format!("mean d ({unit})"),
@@ -119,7 +120,7 @@ pub fn table(rows: &[Row], unit: &str) -> String {
         "fit (s)"
     );
     s.push_str(&format!(
-        "{:<22} {:^49} | {:^23} |\n",
+        "{:<w$} {:^49} | {:^23} |\n",
         "", "mode prediction", "one sample per context"
     ));
     for r in rows {
@@ -127,7 +128,7 @@ pub fn table(rows: &[Row], unit: &str) -> String {
             (format!("{:.3}", m.collision_rate), format!("{:.3}", m.mean_distance))
         });
         s.push_str(&format!(
-            "{:<22} {:>10.3} {:>12.4} {:>12.4} {:>12.4} | {:>10} {:>12} | {:>8}\n",
+            "{:<w$} {:>10.3} {:>12.4} {:>12.4} {:>12.4} | {:>10} {:>12} | {:>8}\n",
             r.method,
             r.mode.collision_rate,
             r.mode.mean_distance,

@@ -31,6 +31,10 @@ fn main() -> Result<()> {
         r.instructions_per_context_peak
     );
     println!(
+        "| instructions to check one component's trajectory against joint limits (200 steps) | {} | |",
+        r.instructions_per_check
+    );
+    println!(
         "| flash of mlcur-core code (no model, no formatting) | {} B ({:.1} KiB) | <= 16 KiB |",
         code,
         code as f64 / 1024.0

@@ -16,6 +16,11 @@ fn firmware_output_is_bit_identical_to_the_host() {
     assert_eq!(report.contexts.len(), 4);
     let mut compared = 0usize;
     let mut peaks_differ = 0;
+    let l = &report.limits;
+    assert_eq!(l.len(), 21, "the guard's limits");
+    let part = |k: usize| -> [f32; 7] { l[7 * k..7 * k + 7].try_into().unwrap() };
+    let limits = mlcur_core::JointLimits::new(part(0), part(1), part(2)).unwrap();
+    let (mut falls_back, mut refuses) = (0, 0);
     for (&i, ctx) in &report.contexts {
         let ctx: [f32; 4] = ctx.as_slice().try_into().unwrap();
         let mut gating = [0.0f32; 12];
@@ -31,6 +36,11 @@ fn firmware_output_is_bit_identical_to_the_host() {
             peaks_differ += 1;
         }
         let mut w = [0.0f32; 140];
+        let rule = mlcur_core::Rule::HighestPeak;
+        let guarded = model.weights_within_limits(&ctx, rule, None, 200, &limits, &mut w).ok();
+        assert_eq!(report.guarded[&i], guarded, "limits guard at context {i}");
+        falls_back += usize::from(guarded.is_some_and(|o| o != peak));
+        refuses += usize::from(guarded.is_none());
         model.weights(&ctx, &mut w).unwrap();
         assert_eq!(bits(&report.weights[&i]), bits(&w), "weights of context {i}");
         for (t, s) in model.promp().steps(&w, None, 25).unwrap().enumerate() {
@@ -48,6 +58,9 @@ fn firmware_output_is_bit_identical_to_the_host() {
     // The model's experts differ in sharpness, so the rules differ somewhere and the check above
     // compares a choice of its own.
     assert!(peaks_differ > 0, "the highest peak is the most likely component at every context");
+    // The guard's limits make it fall back and refuse somewhere, so both paths are compared.
+    assert!(falls_back > 0 && refuses > 0, "guard: {falls_back} fall back, {refuses} refuse");
+    assert!(report.instructions_per_check > 0);
     assert!(report.stack_decode > 0 && report.stack_inference > 0);
 }
 

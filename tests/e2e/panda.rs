@@ -5,8 +5,8 @@
 use mlcur_core::{Rule, ScalarType};
 use mlcur_sim::panda::demonstrator::PandaDemonstrator;
 use mlcur_sim::panda::experiment::{
-    FirmwareModel, HostModel, PandaConfig, WEIGHTS, core_trajectory, firmware_model,
-    firmware_trajectory, fit_ml_cur, play, projection, track,
+    FirmwareModel, HostModel, PandaConfig, WEIGHTS, core_trajectory, firmware_limits,
+    firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play, projection, track,
 };
 use mlcur_sim::panda::scene::{JOINTS, Scene};
 
@@ -94,6 +94,41 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // to use on firmware (measured 49).
     assert!(peak_free >= free + 6, "highest peak {peak_free} of 60, most likely component {free}");
     assert!(peak_free >= 45, "only {peak_free} of 60 collision-free with the highest-peak rule");
+    // With the limits guard, the way to run the rule on firmware: the core checks the
+    // trajectory against the Panda's joint ranges and speed limits before the movement and falls
+    // back to the next component in the rule's order. Every trajectory it lets through respects
+    // the limits in playback, and it loses no safe context.
+    let limits = firmware_limits(&scene).unwrap();
+    let (mut guarded_free, mut fell_back, mut refused) = (0, 0, 0);
+    for d in demos.iter().take(60) {
+        let c32 = d.context.map(|v| v as f32);
+        let chosen = fw.mixture().choose(&c32, Rule::HighestPeak).unwrap();
+        let Some((o, traj)) =
+            guarded_trajectory(&fw, &d.context, Rule::HighestPeak, &limits, cfg.rate)
+        else {
+            refused += 1;
+            continue;
+        };
+        fell_back += usize::from(o != chosen);
+        let r = play(&scene, &d.context, &traj, cfg.rate);
+        assert!(
+            !r.out_of_range && r.peak_speed <= 1.0,
+            "the guard let a trajectory past the limits at {:?}: {r:?}",
+            d.context
+        );
+        if !r.obstacle_contact && r.distance < 0.02 {
+            guarded_free += 1;
+        }
+    }
+    eprintln!(
+        "limits guard: {guarded_free} of 60 collision-free and on the goal, {fell_back} fell back \
+         to a later component, {refused} refused"
+    );
+    assert!(
+        guarded_free >= peak_free,
+        "the guard lost safe contexts: {guarded_free} < {peak_free}"
+    );
+    assert!(refused <= 1, "the guard refused to move at {refused} training contexts");
     // The Panda's position actuators execute them too: tracked in the physics, they follow
     // within a few mrad and stay safe (a trajectory that passes an obstacle within the lag may
     // touch it).

@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use faer::Mat;
-use mlcur_core::{ProMpModel, Rule, ScalarType};
+use mlcur_core::{InputError, JointLimits, ProMpModel, Rule, ScalarType};
 use mlcur_train::knn::Knn;
 use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
 use mlcur_train::{
@@ -301,12 +301,17 @@ pub fn track(
 /// The trajectory of ProMP weights `w` as firmware evaluates it: the core's f32 ProMP, step by
 /// step, over the model's duration at `rate` Hz. Non-finite weights give NaN positions.
 pub fn core_trajectory(model: &FirmwareModel, w: &[f32; WEIGHTS], rate: f64) -> Vec<[f64; JOINTS]> {
-    let duration = model.promp().duration().unwrap_or(1.0) as f64;
-    let steps = (duration * rate).round() as usize + 1;
+    let steps = steps_at(model, rate);
     match model.promp().steps(w, None, steps) {
         Ok(it) => it.map(|s| s.position.map(f64::from)).collect(),
         Err(_) => vec![[f64::NAN; JOINTS]; steps],
     }
+}
+
+/// Samples of a movement over the model's duration at `rate` Hz, both ends included.
+fn steps_at(model: &FirmwareModel, rate: f64) -> usize {
+    let duration = model.promp().duration().unwrap_or(1.0) as f64;
+    (duration * rate).round() as usize + 1
 }
 
 /// The trajectory firmware computes for `context`: the core's f32 gating picks the component by
@@ -322,6 +327,35 @@ pub fn firmware_trajectory(
         Ok(_) => core_trajectory(model, &w, rate),
         Err(_) => vec![[f64::NAN; JOINTS]],
     }
+}
+
+/// The Panda's limits as firmware checks them ([`JointLimits`]): the model's joint ranges, 0.1 mrad
+/// inside (their f32 rounding may not cross them), and 95 % of the speed limits, since the check
+/// samples the velocity at the control steps while playback measures the finite differences
+/// between them.
+pub fn firmware_limits(scene: &Scene) -> Result<JointLimits<f32, JOINTS>, InputError> {
+    let lower = scene.range.map(|r| (r[0] + 1e-4) as f32);
+    let upper = scene.range.map(|r| (r[1] - 1e-4) as f32);
+    let speed = VELOCITY_LIMIT.map(|v| (0.95 * v) as f32);
+    JointLimits::new(lower, upper, speed)
+}
+
+/// The trajectory firmware runs when it guards the limits
+/// ([`ProMpModel::weights_within_limits`]): the first component in `rule`'s order whose
+/// trajectory stays within `limits`, and that trajectory; `None` when no component's does (the
+/// controller does not move).
+pub fn guarded_trajectory(
+    model: &FirmwareModel,
+    context: &[f64; 4],
+    rule: Rule,
+    limits: &JointLimits<f32, JOINTS>,
+    rate: f64,
+) -> Option<(usize, Vec<[f64; JOINTS]>)> {
+    let steps = steps_at(model, rate);
+    let mut w = [0.0f32; WEIGHTS];
+    let o =
+        model.weights_within_limits(&context32(context), rule, None, steps, limits, &mut w).ok()?;
+    Some((o, core_trajectory(model, &w, rate)))
 }
 
 fn weights32(w: &[f64]) -> [f32; WEIGHTS] {
@@ -394,6 +428,14 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
         let o = outcomes(&|d| firmware_trajectory(model, &d.context, rule, cfg.rate));
         rows.push(row(&name, &o, fit));
     }
+    // The peak rule behind the firmware's limits guard; where no component is within the limits
+    // the robot does not move, which counts as a failure (NaN positions, as for a rejected input).
+    let limits = firmware_limits(scene)?;
+    let o = outcomes(&|d| {
+        guarded_trajectory(&cur_core, &d.context, Rule::HighestPeak, &limits, cfg.rate)
+            .map_or_else(|| vec![[f64::NAN; JOINTS]], |(_, t)| t)
+    });
+    rows.push(row(&format!("ML-Cur K={K} peak, limits guard"), &o, None));
     Ok(PandaRun { train, test, rows, ml_cur, em: em_bytes, projection_rmse: p.rmse_overall() })
 }
 

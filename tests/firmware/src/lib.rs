@@ -22,6 +22,16 @@ pub const CONTEXTS: [[f32; 4]; 4] =
 /// Trajectory steps printed per context.
 pub const STEPS: usize = 25;
 
+/// Steps of the trajectory the limits guard checks per component.
+pub const GUARD_STEPS: usize = 200;
+
+/// Joint limits for the guard check: tight enough that the synthetic model's highest-peak
+/// component breaks them at the first three contexts (so the guard falls back) and every
+/// component does at the far context (so it refuses).
+pub fn guard_limits() -> mlcur_core::JointLimits<f32, 7> {
+    mlcur_core::JointLimits::new([-1.2; 7], [1.2; 7], [0.42; 7]).expect("valid limits")
+}
+
 /// Instructions per SysTick tick under `-icount shift=0` on mps2-an386 (1 insn/ns, 25 MHz tick).
 pub const INSTRUCTIONS_PER_TICK: u32 = 40;
 

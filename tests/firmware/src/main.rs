@@ -38,6 +38,13 @@ fn main() -> ! {
     }
     hprintln!("DECODE ok {}", MODEL_FILE.len());
 
+    // The guard's limits, so the host checks with the same ones.
+    let limits = guard_limits();
+    hprint!("LIMITS");
+    hex(limits.lower());
+    hex(limits.upper());
+    hex(limits.speed());
+    hprintln!();
     for (i, ctx) in CONTEXTS.iter().enumerate() {
         hprint!("C {}", i);
         hex(ctx);
@@ -50,6 +57,17 @@ fn main() -> ! {
         let peak = model.mixture().choose(ctx, Rule::HighestPeak).unwrap();
         hprintln!("P {} {}", i, peak);
         let mut w = [0.0f32; 140];
+        match model.weights_within_limits(
+            ctx,
+            Rule::HighestPeak,
+            None,
+            GUARD_STEPS,
+            &limits,
+            &mut w,
+        ) {
+            Ok(o) => hprintln!("L {} {}", i, o),
+            Err(_) => hprintln!("L {} none", i),
+        }
         model.weights(ctx, &mut w).unwrap();
         hprint!("W {}", i);
         hex(&w);
@@ -85,9 +103,17 @@ fn main() -> ! {
         black_box(steps.next());
     }
     let step_ticks = ticks_since(t0);
+    // One component's trajectory checked against limits it keeps (every step is evaluated).
+    let wide = mlcur_core::JointLimits::new([-1e3; 7], [1e3; 7], [1e3; 7]).unwrap();
+    let t0 = systick_now();
+    for _ in 0..4 {
+        black_box(model.promp().first_violation(black_box(&w), None, GUARD_STEPS, &wide).unwrap());
+    }
+    let check_ticks = ticks_since(t0);
     hprintln!("ICOUNT context {}", context_ticks * INSTRUCTIONS_PER_TICK / ROUNDS);
     hprintln!("ICOUNT peak {}", peak_ticks * INSTRUCTIONS_PER_TICK / ROUNDS);
     hprintln!("ICOUNT step {}", step_ticks * INSTRUCTIONS_PER_TICK / STEP_COUNT);
+    hprintln!("ICOUNT check {}", check_ticks * INSTRUCTIONS_PER_TICK / 4);
 
     // Peak stack of one inference: gating + expert mean + a whole trajectory.
     let sp = paint_stack();

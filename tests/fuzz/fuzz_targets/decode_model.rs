@@ -2,7 +2,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use mlcur_core::{Mixture, ProMpModel, Rule, read_header};
+use mlcur_core::{JointLimits, Mixture, ProMpModel, Rule, read_header};
 
 fuzz_target!(|data: &[u8]| {
     let _ = read_header(data);
@@ -13,6 +13,11 @@ fuzz_target!(|data: &[u8]| {
             let _ = promp.mixture().choose(&context, Rule::MostLikely);
             let _ = promp.mixture().choose(&context, Rule::HighestPeak);
             let _ = promp.mixture().ranked_by(&context, Rule::HighestPeak);
+            // Nor the limits guard, which evaluates every component's trajectory.
+            let limits = JointLimits::new([-1.0; 2], [1.0; 2], [2.0; 2]).unwrap();
+            let mut w = [0.0f32; 8];
+            let _ =
+                promp.weights_within_limits(&context, Rule::MostLikely, None, 9, &limits, &mut w);
         }
     }
     let mut vector = Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed());

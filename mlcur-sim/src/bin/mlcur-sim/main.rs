@@ -183,13 +183,14 @@ fn panda(
     if let Some(seeds) = compare {
         let rows = panda_experiment::compare(&scene, cfg, seeds)?;
         println!("\nover {seeds} seeds (mean +- std):");
+        let w = rows.iter().map(|r| r.method.len()).fold(16, usize::max);
         println!(
-            "{:<16} {:>20} {:>34}",
+            "{:<w$} {:>20} {:>34}",
             "method", "collision rate", "distance, collision-free (m)"
         );
         for r in &rows {
             println!(
-                "{:<16} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}",
+                "{:<w$} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}",
                 r.method,
                 r.collision_rate[0],
                 r.collision_rate[1],
