@@ -294,18 +294,28 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 keys
             }
         };
+        // Each component's place is the number of components ranked before it: those with a
+        // better key, and those with an equal key and a lower index (components out of reach,
+        // None, go last). Placing by counting moves nothing, so no memmove is linked (1.5 KiB on
+        // a Cortex-M4F); K is small.
+        // A key that is not finite (an overflow) counts as out of reach, so `before` is a strict
+        // order and every place is taken once.
+        let keys = keys.map(|k| k.filter(|v| v.is_finite()));
+        let before = |q: usize, o: usize| match (keys[q], keys[o]) {
+            (Some(a), Some(b)) => a > b || (a == b && q < o),
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (None, None) => q < o,
+        };
+        let mut order = [0usize; K];
+        for o in 0..K {
+            let place = (0..K).filter(|&q| q != o && before(q, o)).count();
+            order[place] = o;
+        }
         let mut ranked = heapless::Vec::<(usize, T), K>::new();
-        for (o, &key) in keys.iter().enumerate() {
-            // Insertion sort: K is small, and equal keys keep index order; components out of
-            // reach (None) go last.
-            let better = |&(q, _): &(usize, T)| match (key, keys[q]) {
-                (Some(a), Some(b)) => a > b,
-                (Some(_), None) => true,
-                _ => false,
-            };
-            let at = ranked.iter().position(better).unwrap_or(ranked.len());
-            // K slots for K components: the insert cannot fail.
-            let _ = ranked.insert(at, (o, gating[o]));
+        for &o in &order {
+            // K slots for K components: the push cannot fail.
+            let _ = ranked.push((o, gating[o]));
         }
         Ok(ranked)
     }

@@ -11,6 +11,8 @@ fn main() -> Result<()> {
     let baseline = qemu::section_sizes("baseline")?;
     let model = qemu::file_len(&qemu::model_file())?;
     let code = qemu::flash(&probe) - model - qemu::flash(&baseline);
+    let guarded =
+        qemu::flash(&qemu::section_sizes("size_guarded")?) - model - qemu::flash(&baseline);
     let ram = probe.get(".bss").copied().unwrap_or(0) + probe.get(".data").copied().unwrap_or(0);
     println!(
         "Panda-sized model K=12 C=4 D=7 B=20, f32, no expert covariance; Cortex-M4F (QEMU mps2-an386, -icount shift=0)"
@@ -38,6 +40,11 @@ fn main() -> Result<()> {
         "| flash of mlcur-core code (no model, no formatting) | {} B ({:.1} KiB) | <= 16 KiB |",
         code,
         code as f64 / 1024.0
+    );
+    println!(
+        "| flash of mlcur-core code, highest-peak rule behind the limits guard | {} B ({:.1} KiB) | |",
+        guarded,
+        guarded as f64 / 1024.0
     );
     println!("| peak stack, decode | {} B | <= 8 KiB |", r.stack_decode);
     println!("| peak stack, inference | {} B | <= 4 KiB |", r.stack_inference);
