@@ -350,8 +350,9 @@ pub enum InputError {
         /// The first joint whose bounds are invalid.
         joint: usize,
     },
-    /// No component's trajectory respects the joint limits at this context.
-    NoComponentWithinLimits,
+    /// No component's trajectory passes the check (the joint limits, or the caller's) at this
+    /// context.
+    NoComponentPasses,
 }
 
 impl fmt::Display for InputError {
@@ -384,9 +385,9 @@ impl fmt::Display for InputError {
                 f,
                 "joint {joint}: limits must be finite, with lower <= upper and a speed bound > 0"
             ),
-            InputError::NoComponentWithinLimits => f.write_str(
-                "no component's trajectory stays within the joint limits at this context; do not \
-                 start the movement",
+            InputError::NoComponentPasses => f.write_str(
+                "no component's trajectory passes the check (the joint limits, or the caller's) at \
+                 this context; do not start the movement",
             ),
         }
     }

@@ -8,7 +8,7 @@ use crate::error::{DecodeError, Field, InputError};
 use crate::format::{Dims, Gating, ModelKind, Slot};
 use crate::limits::JointLimits;
 use crate::mixture::{Mixture, Rule};
-use crate::promp::ProMp;
+use crate::promp::{ProMp, State};
 use crate::real::Real;
 use crate::source::ModelSource;
 
@@ -321,13 +321,37 @@ impl<
     }
 
     /// ProMP weights of the first component, in the order `rule` prefers them for `context`
-    /// ([`Mixture::ranked_by`]), whose trajectory of `steps` states respects `limits`
-    /// ([`ProMp::first_violation`]); returns that component. With the rule's choice within the
-    /// limits this is [`Mixture::predict_by`]. If no component's trajectory is within them:
-    /// [`InputError::NoComponentWithinLimits`], with `weights` holding the last one tried, and
-    /// the controller must not start the movement. Each component tried costs one trajectory;
-    /// all K may be tried, the unlikely ones last (a controller that wants to stop earlier walks
+    /// ([`Mixture::ranked_by`]), whose trajectory of `steps` states passes `check` at every step
+    /// (`check(step, &state)`, the states [`ProMp::steps`] plays); returns that component. The
+    /// check is the controller's: a collision test against known obstacles, a workspace bound;
+    /// [`ProMpModel::weights_within_limits`] is this with joint limits. If the rule's choice
+    /// passes, this is [`Mixture::predict_by`]. If no component passes:
+    /// [`InputError::NoComponentPasses`], with `weights` holding the last one tried, and the
+    /// controller must not start the movement. Each component tried costs one trajectory; all
+    /// K may be tried, the unlikely ones last (a controller that wants to stop earlier walks
     /// [`Mixture::ranked_by`] itself, with the probabilities it returns).
+    pub fn weights_passing(
+        &self,
+        context: &[T; C],
+        rule: Rule,
+        duration: Option<T>,
+        steps: usize,
+        weights: &mut [T; W],
+        mut check: impl FnMut(usize, &State<T, D>) -> bool,
+    ) -> Result<usize, InputError> {
+        for &(o, _) in self.mixture.ranked_by(context, rule)?.iter() {
+            self.mixture.expert_mean(o, context, weights)?;
+            let mut states = self.promp.steps(weights, duration, steps)?.enumerate();
+            if states.all(|(step, state)| check(step, &state)) {
+                return Ok(o);
+            }
+        }
+        Err(InputError::NoComponentPasses)
+    }
+
+    /// [`ProMpModel::weights_passing`] with the check that every state keeps `limits`
+    /// ([`JointLimits::first_broken`]): a linear expert extrapolates, and near the edge of its
+    /// data a component can ask for more than the robot allows.
     pub fn weights_within_limits(
         &self,
         context: &[T; C],
@@ -337,13 +361,9 @@ impl<
         limits: &JointLimits<T, D>,
         weights: &mut [T; W],
     ) -> Result<usize, InputError> {
-        for &(o, _) in self.mixture.ranked_by(context, rule)?.iter() {
-            self.mixture.expert_mean(o, context, weights)?;
-            if self.promp.first_violation(weights, duration, steps, limits)?.is_none() {
-                return Ok(o);
-            }
-        }
-        Err(InputError::NoComponentWithinLimits)
+        self.weights_passing(context, rule, duration, steps, weights, |_, state| {
+            limits.first_broken(state).is_none()
+        })
     }
 }
 

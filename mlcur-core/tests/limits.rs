@@ -84,7 +84,7 @@ proptest! {
                     prop_assert!((w[j] - mean[j]).abs() <= 1e-9 * (1.0 + mean[j].abs()));
                 }
             }
-            (Err(InputError::NoComponentWithinLimits), None) => {}
+            (Err(InputError::NoComponentPasses), None) => {}
             other => prop_assert!(false, "{other:?}"),
         }
     }
@@ -103,7 +103,7 @@ fn wide_limits_keep_the_rules_choice_and_impossible_ones_refuse() {
             assert_eq!(a, b);
             assert_eq!(
                 m.weights_within_limits(&ctx, rule, None, 40, &none, &mut b),
-                Err(InputError::NoComponentWithinLimits)
+                Err(InputError::NoComponentPasses)
             );
         }
     }
@@ -184,4 +184,38 @@ fn bad_contexts_are_errors_before_any_trajectory() {
         Err(InputError::NonFiniteContext { index: 0 })
     );
     assert_eq!(w, [7.0; 8]);
+}
+
+#[test]
+fn a_callers_check_sees_every_step_and_rejects_into_the_next_component() {
+    let (_, m) = host(21);
+    let ctx = [0.4, -1.1];
+    for rule in [Rule::MostLikely, Rule::HighestPeak] {
+        let ranked = m.mixture().ranked_by(&ctx, rule).unwrap();
+        let (first, second) = (ranked[0].0, ranked[1].0);
+        let mut w = [0.0; 8];
+        m.mixture().expert_mean(first, &ctx, &mut w).unwrap();
+        let first_start = m.promp().steps(&w, None, 1).unwrap().next().unwrap().position;
+        // A check that refuses the first choice's start (a "known obstacle" there) and records
+        // the steps it is shown.
+        let mut seen = Vec::new();
+        let got = m.weights_passing(&ctx, rule, None, 12, &mut w, |step, state| {
+            seen.push(step);
+            state.position != first_start
+        });
+        assert_eq!(got, Ok(second), "{rule:?}");
+        // The first component stops at its first step; the second is shown all 12.
+        assert_eq!(seen, [0].into_iter().chain(0..12).collect::<Vec<_>>());
+        let mut mean = [0.0; 8];
+        m.mixture().expert_mean(second, &ctx, &mut mean).unwrap();
+        assert_eq!(w, mean);
+        // A check nothing passes.
+        let mut calls = 0;
+        let none = m.weights_passing(&ctx, rule, None, 12, &mut w, |_, _| {
+            calls += 1;
+            false
+        });
+        assert_eq!(none, Err(InputError::NoComponentPasses));
+        assert_eq!(calls, 3, "one step of each of the 3 components");
+    }
 }

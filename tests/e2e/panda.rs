@@ -5,8 +5,9 @@
 use mlcur_core::{Rule, ScalarType};
 use mlcur_sim::panda::demonstrator::PandaDemonstrator;
 use mlcur_sim::panda::experiment::{
-    FirmwareModel, HostModel, PandaConfig, WEIGHTS, core_trajectory, firmware_limits,
-    firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play, projection, track,
+    FirmwareModel, HostModel, PandaConfig, WEIGHTS, checked_trajectory, core_trajectory,
+    firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play,
+    projection, track,
 };
 use mlcur_sim::panda::scene::{JOINTS, Scene};
 
@@ -129,6 +130,29 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
         "the guard lost safe contexts: {guarded_free} < {peak_free}"
     );
     assert!(refused <= 1, "the guard refused to move at {refused} training contexts");
+    // With a check of the controller's own on top (the scene stands in for the robot's collision
+    // test), the core falls back until a trajectory passes: every one it returns is collision-free
+    // in playback, and it finds one at most contexts (the rest have no safe component).
+    let (mut checked_free, mut checked_moved) = (0, 0);
+    for d in demos.iter().take(60) {
+        let rule = Rule::HighestPeak;
+        let Some((_, traj)) = checked_trajectory(&scene, &fw, &d.context, rule, &limits, cfg.rate)
+        else {
+            continue;
+        };
+        checked_moved += 1;
+        let r = play(&scene, &d.context, &traj, cfg.rate);
+        assert!(!r.out_of_range && r.peak_speed <= 1.0, "limits at {:?}: {r:?}", d.context);
+        if !r.obstacle_contact && r.distance < 0.02 {
+            checked_free += 1;
+        }
+    }
+    eprintln!(
+        "with the controller's collision check: moves at {checked_moved} of 60, \
+         {checked_free} of them collision-free and on the goal"
+    );
+    assert_eq!(checked_free, checked_moved, "a checked trajectory collides in playback");
+    assert!(checked_moved >= 54, "only {checked_moved} of 60 pass the check (measured 56)");
     // The Panda's position actuators execute them too: tracked in the physics, they follow
     // within a few mrad and stay safe (a trajectory that passes an obstacle within the lag may
     // touch it).

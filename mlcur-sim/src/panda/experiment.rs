@@ -197,9 +197,7 @@ pub fn play(
         last = Some(c.ee);
     }
     if let Some(e) = last {
-        out.distance =
-            ((e[0] - GOAL_X).powi(2) + (e[1] - context[3]).powi(2) + (e[2] - HEIGHT).powi(2))
-                .sqrt();
+        out.distance = goal_distance(&e, context);
     }
     out
 }
@@ -292,9 +290,7 @@ pub fn track(
             }
         }
     }
-    let e = data.site_xpos()[scene.ee];
-    out.distance =
-        ((e[0] - GOAL_X).powi(2) + (e[1] - context[3]).powi(2) + (e[2] - HEIGHT).powi(2)).sqrt();
+    out.distance = goal_distance(&data.site_xpos()[scene.ee], context);
     out
 }
 
@@ -356,6 +352,37 @@ pub fn guarded_trajectory(
     let o =
         model.weights_within_limits(&context32(context), rule, None, steps, limits, &mut w).ok()?;
     Some((o, core_trajectory(model, &w, rate)))
+}
+
+/// The trajectory firmware runs when the controller checks every state before it moves
+/// ([`ProMpModel::weights_passing`]), with the scene standing in for the robot's own check: each
+/// state within `limits` and free of the obstacles, the last one within 2 cm of the goal. The
+/// first component in `rule`'s order that passes, and its trajectory; `None` when none does.
+pub fn checked_trajectory(
+    scene: &Scene,
+    model: &FirmwareModel,
+    context: &[f64; 4],
+    rule: Rule,
+    limits: &JointLimits<f32, JOINTS>,
+    rate: f64,
+) -> Option<(usize, Vec<[f64; JOINTS]>)> {
+    let steps = steps_at(model, rate);
+    let mut data = scene.data();
+    scene.place(&mut data, context);
+    let mut w = [0.0f32; WEIGHTS];
+    let o = model
+        .weights_passing(&context32(context), rule, None, steps, &mut w, |step, state| {
+            let c = scene.check(&mut data, &state.position.map(f64::from));
+            let on_goal = step + 1 < steps || goal_distance(&c.ee, context) < 0.02;
+            limits.first_broken(state).is_none() && !c.obstacle_contact && on_goal
+        })
+        .ok()?;
+    Some((o, core_trajectory(model, &w, rate)))
+}
+
+/// Distance of an end-effector position to the goal of `context` (m).
+fn goal_distance(ee: &[f64; 3], context: &[f64; 4]) -> f64 {
+    ((ee[0] - GOAL_X).powi(2) + (ee[1] - context[3]).powi(2) + (ee[2] - HEIGHT).powi(2)).sqrt()
 }
 
 fn weights32(w: &[f64]) -> [f32; WEIGHTS] {
