@@ -347,11 +347,9 @@ pub fn guarded_trajectory(
     limits: &JointLimits<f32, JOINTS>,
     rate: f64,
 ) -> Option<(usize, Vec<[f64; JOINTS]>)> {
-    let steps = steps_at(model, rate);
-    let mut w = [0.0f32; WEIGHTS];
-    let o =
-        model.weights_within_limits(&context32(context), rule, None, steps, limits, &mut w).ok()?;
-    Some((o, core_trajectory(model, &w, rate)))
+    picked_trajectory(model, context, rate, |c, steps, w| {
+        model.weights_within_limits(c, rule, None, steps, limits, w)
+    })
 }
 
 /// The trajectory firmware runs when the controller checks every state before it moves
@@ -366,17 +364,27 @@ pub fn checked_trajectory(
     limits: &JointLimits<f32, JOINTS>,
     rate: f64,
 ) -> Option<(usize, Vec<[f64; JOINTS]>)> {
-    let steps = steps_at(model, rate);
     let mut data = scene.data();
     scene.place(&mut data, context);
-    let mut w = [0.0f32; WEIGHTS];
-    let o = model
-        .weights_passing(&context32(context), rule, None, steps, &mut w, |step, state| {
-            let c = scene.check(&mut data, &state.position.map(f64::from));
-            let on_goal = step + 1 < steps || goal_distance(&c.ee, context) < 0.02;
-            limits.first_broken(state).is_none() && !c.obstacle_contact && on_goal
+    picked_trajectory(model, context, rate, |c, steps, w| {
+        model.weights_passing(c, rule, None, steps, w, |step, state| {
+            let check = scene.check(&mut data, &state.position.map(f64::from));
+            let on_goal = step + 1 < steps || goal_distance(&check.ee, context) < 0.02;
+            limits.first_broken(state).is_none() && !check.obstacle_contact && on_goal
         })
-        .ok()?;
+    })
+}
+
+/// The component `pick` chooses for `context` over the movement's steps (writing its weights),
+/// and the core's trajectory of it; `None` when `pick` refuses.
+fn picked_trajectory(
+    model: &FirmwareModel,
+    context: &[f64; 4],
+    rate: f64,
+    pick: impl FnOnce(&[f32; 4], usize, &mut [f32; WEIGHTS]) -> Result<usize, InputError>,
+) -> Option<(usize, Vec<[f64; JOINTS]>)> {
+    let mut w = [0.0f32; WEIGHTS];
+    let o = pick(&context32(context), steps_at(model, rate), &mut w).ok()?;
     Some((o, core_trajectory(model, &w, rate)))
 }
 
