@@ -2,6 +2,7 @@
 
 use core::fmt;
 
+use crate::clearance::ChainPart;
 use crate::format::{Dimension, ModelKind};
 use crate::real::ScalarType;
 
@@ -353,6 +354,18 @@ pub enum InputError {
     /// No component's trajectory passes the check (the joint limits, or the caller's) at this
     /// context.
     NoComponentPasses,
+    /// A [`crate::Chain`] description with an invalid part.
+    InvalidChain {
+        /// The first invalid part.
+        part: ChainPart,
+    },
+    /// An obstacle with a value that is not finite, a negative radius or `bottom > top`.
+    InvalidObstacle,
+    /// A joint position given to [`crate::Chain`] is NaN or infinite.
+    NonFinitePosition {
+        /// The first such joint.
+        joint: usize,
+    },
 }
 
 impl fmt::Display for InputError {
@@ -389,6 +402,26 @@ impl fmt::Display for InputError {
                 "no component's trajectory passes the check (the joint limits, or the caller's) at \
                  this context; do not start the movement",
             ),
+            InputError::InvalidChain { part } => match part {
+                ChainPart::Base => f.write_str("chain base: not a finite rotation and translation"),
+                ChainPart::Joint(j) => {
+                    write!(f, "chain joint {j}: not a finite rotation and translation")
+                }
+                ChainPart::Solid(s) => write!(
+                    f,
+                    "chain solid {s}: values must be finite, the frame at most the joint count, \
+                     the radius >= 0 and the box edges orthogonal"
+                ),
+                ChainPart::Tool => f.write_str(
+                    "chain tool: the point must be finite and its frame at most the joint count",
+                ),
+            },
+            InputError::InvalidObstacle => {
+                f.write_str("obstacle: values must be finite, with radius >= 0 and bottom <= top")
+            }
+            InputError::NonFinitePosition { joint } => {
+                write!(f, "joint position {joint} is not finite")
+            }
         }
     }
 }

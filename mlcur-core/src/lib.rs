@@ -10,6 +10,8 @@
 //!   random numbers;
 //! - [`ProMp`] / [`Basis`]: normalised Gaussian radial basis functions and the joint positions and
 //!   velocities they give;
+//! - [`Chain`] / [`Cylinder`]: the robot's collision geometry and the task's obstacles, for the
+//!   check a controller runs before it moves ([`ProMpModel::weights_passing`]);
 //! - [`ProMpModel`]: both, decoded from a model file (format in `docs/model-format.md`);
 //! - [`encode`] and [`read`]: the encoder the trainer writes files with and the run-time-sized
 //!   reader host tools use, so there is one definition of the format.
@@ -62,6 +64,7 @@
 extern crate std;
 
 pub mod basis;
+mod clearance;
 mod decode;
 mod encode;
 mod error;
@@ -74,6 +77,7 @@ mod real;
 mod source;
 
 pub use basis::Basis;
+pub use clearance::{Chain, ChainPart, Contact, Cylinder, Pose, Solid};
 pub use decode::{read, read_f64, read_header};
 pub use encode::{encode, encoded_len};
 pub use error::{DecodeError, EncodeError, Field, InputError, ModelError};

@@ -102,6 +102,10 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// Absolute value.
     fn abs(self) -> Self;
+    /// Sine (radians).
+    fn sin(self) -> Self;
+    /// Cosine (radians).
+    fn cos(self) -> Self;
     /// Neither NaN nor infinite.
     fn is_finite(self) -> bool;
     /// Nearest representable value of an `f64`.
@@ -139,6 +143,14 @@ impl Real for f32 {
     #[inline]
     fn abs(self) -> Self {
         libm::fabsf(self)
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        libm::sinf(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        libm::cosf(self)
     }
     #[inline]
     fn is_finite(self) -> bool {
@@ -187,6 +199,14 @@ impl Real for f64 {
     #[inline]
     fn abs(self) -> Self {
         libm::fabs(self)
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        libm::sin(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        libm::cos(self)
     }
     #[inline]
     fn is_finite(self) -> bool {

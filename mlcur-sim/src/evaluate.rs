@@ -13,6 +13,15 @@ pub struct Outcome {
     pub distance: f64,
     /// Whether the answer collides (or is otherwise not executable).
     pub collided: bool,
+    /// Whether the controller declined to move (its check found no safe answer): neither a
+    /// collision nor a success.
+    pub refused: bool,
+}
+
+impl Outcome {
+    /// The controller did not move.
+    pub const REFUSED: Outcome =
+        Outcome { distance: f64::INFINITY, collided: false, refused: true };
 }
 
 /// Summary of many outcomes.
@@ -24,14 +33,16 @@ pub struct Metrics {
     pub mean_distance: f64,
     /// Median distance to the goal over all answers.
     pub median_distance: f64,
-    /// Mean distance over the collision-free answers (NaN if there are none).
+    /// Mean distance over the collision-free answers that moved (NaN if there are none).
     pub mean_distance_collision_free: f64,
     /// Share of answers that collide.
     pub collision_rate: f64,
+    /// Share of contexts where the controller declined to move.
+    pub refusal_rate: f64,
 }
 
 impl Metrics {
-    /// Summarises `outcomes`; non-finite distances count as collisions and as infinitely far.
+    /// Summarises `outcomes`; non-finite distances count as infinitely far, refusals too.
     pub fn from_outcomes(outcomes: &[Outcome]) -> Metrics {
         let n = outcomes.len();
         let mut d: Vec<f64> = outcomes
@@ -44,7 +55,8 @@ impl Metrics {
             _ if n % 2 == 1 => d[n / 2],
             _ => 0.5 * (d[n / 2 - 1] + d[n / 2]),
         };
-        let free: Vec<f64> = outcomes.iter().filter(|o| !o.collided).map(|o| o.distance).collect();
+        let free: Vec<f64> =
+            outcomes.iter().filter(|o| !o.collided && !o.refused).map(|o| o.distance).collect();
         Metrics {
             n,
             mean_distance: d.iter().sum::<f64>() / n.max(1) as f64,
@@ -55,6 +67,7 @@ impl Metrics {
                 free.iter().sum::<f64>() / free.len() as f64
             },
             collision_rate: outcomes.iter().filter(|o| o.collided).count() as f64 / n.max(1) as f64,
+            refusal_rate: outcomes.iter().filter(|o| o.refused).count() as f64 / n.max(1) as f64,
         }
     }
 }
@@ -105,12 +118,19 @@ pub fn evaluate(
     }
 }
 
-/// The rows as an aligned text table.
+/// The rows as an aligned text table (with a column of refusals if a method refuses).
 pub fn table(rows: &[Row], unit: &str) -> String {
     let w = rows.iter().map(|r| r.method.len()).fold(22, usize::max);
+    let refusals = rows.iter().any(|r| r.mode.refusal_rate > 0.0);
+    let refused = |r: Option<&Row>| match (refusals, r) {
+        (false, _) => String::new(),
+        (true, None) => format!(" {:>8}", "refused"),
+        (true, Some(r)) => format!(" {:>8.3}", r.mode.refusal_rate),
+    };
     let mut s = format!(
-        "{:<w$} {:>10} {:>12} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
+        "{:<w$}{} {:>10} {:>12} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
         "method",
+        refused(None),
         "collisions",
         format!("mean d ({unit})"),
         "median d",
@@ -120,16 +140,20 @@ pub fn table(rows: &[Row], unit: &str) -> String {
         "fit (s)"
     );
     s.push_str(&format!(
-        "{:<w$} {:^49} | {:^23} |\n",
-        "", "mode prediction", "one sample per context"
+        "{:<w$}{} {:^49} | {:^23} |\n",
+        "",
+        if refusals { " ".repeat(9) } else { String::new() },
+        "mode prediction",
+        "one sample per context"
     ));
     for r in rows {
         let (sc, sd) = r.sample.map_or(("-".to_string(), "-".to_string()), |m| {
             (format!("{:.3}", m.collision_rate), format!("{:.3}", m.mean_distance))
         });
         s.push_str(&format!(
-            "{:<w$} {:>10.3} {:>12.4} {:>12.4} {:>12.4} | {:>10} {:>12} | {:>8}\n",
+            "{:<w$}{} {:>10.3} {:>12.4} {:>12.4} {:>12.4} | {:>10} {:>12} | {:>8}\n",
             r.method,
+            refused(Some(r)),
             r.mode.collision_rate,
             r.mode.mean_distance,
             r.mode.median_distance,
@@ -148,16 +172,18 @@ mod tests {
 
     #[test]
     fn metrics_summarise_outcomes() {
-        let o = |distance, collided| Outcome { distance, collided };
+        let o = |distance, collided| Outcome { distance, collided, refused: false };
         let m = Metrics::from_outcomes(&[
             o(1.0, false),
             o(3.0, true),
             o(2.0, false),
             o(f64::NAN, true),
+            Outcome::REFUSED,
         ]);
-        assert_eq!(m.n, 4);
-        assert_eq!(m.collision_rate, 0.5);
-        assert_eq!(m.median_distance, 2.5);
+        assert_eq!(m.n, 5);
+        assert_eq!(m.collision_rate, 0.4);
+        assert_eq!(m.refusal_rate, 0.2);
+        assert_eq!(m.median_distance, 3.0);
         assert_eq!(m.mean_distance, f64::INFINITY);
         assert_eq!(m.mean_distance_collision_free, 1.5);
     }

@@ -3,12 +3,13 @@
 //! as firmware would, and played back in MuJoCo; the same model in f64 on the host agrees.
 
 use mlcur_core::{Rule, ScalarType};
-use mlcur_sim::panda::demonstrator::PandaDemonstrator;
+use mlcur_sim::panda::demonstrator::{PandaDemo, PandaDemonstrator};
 use mlcur_sim::panda::experiment::{
-    FirmwareModel, HostModel, PandaConfig, WEIGHTS, checked_trajectory, core_trajectory,
-    firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play,
-    projection, track,
+    FirmwareModel, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig, PandaModel, SAFETY, WEIGHTS,
+    checked_trajectory, core_trajectory, firmware_checked_trajectory, firmware_limits,
+    firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play, projection, track,
 };
+use mlcur_sim::panda::geometry::panda_chain;
 use mlcur_sim::panda::scene::{JOINTS, Scene};
 
 #[test]
@@ -253,6 +254,88 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     }
     eprintln!("single-way components answer {single} of 60 contexts, {single_free} collision-free");
     assert!(single >= 25 && single_free * 10 >= single * 9, "{single_free} of {single}");
+}
+
+/// Runs the firmware's own check (limits, the Panda's chain clear of the obstacles, the goal) at
+/// every context of `demos` and plays what it returns in MuJoCo; every trajectory it moves on must
+/// be collision-free, within the limits and on the goal. Returns the trajectories it moved on,
+/// with their contexts.
+fn firmware_checked<const K: usize>(
+    scene: &Scene,
+    model: &PandaModel<f32, K>,
+    demos: &[PandaDemo],
+    rate: f64,
+) -> Vec<([f64; 4], Vec<[f64; JOINTS]>)> {
+    let chain = panda_chain(scene).unwrap();
+    let limits = firmware_limits(scene).unwrap();
+    let mut moved = Vec::new();
+    for d in demos {
+        let rule = Rule::HighestPeak;
+        let Some((_, traj)) =
+            firmware_checked_trajectory(model, &chain, &d.context, rule, &limits, SAFETY, rate)
+        else {
+            continue;
+        };
+        let r = play(scene, &d.context, &traj, rate);
+        assert!(
+            !r.obstacle_contact && !r.out_of_range && r.peak_speed <= 1.0 && r.distance < 0.02,
+            "the firmware check let an unsafe trajectory through at {:?} (K = {K}): {r:?}",
+            d.context
+        );
+        moved.push((d.context, traj));
+    }
+    moved
+}
+
+#[test]
+fn the_firmware_check_moves_only_on_safe_trajectories() {
+    // The controller checks every state itself before it moves, with the core in f32 and no
+    // MuJoCo: the joint limits, the Panda's collision hulls against the context's cylinders, the
+    // last state on the goal. MuJoCo then plays what it accepted.
+    let scene = Scene::load().expect("MuJoCo and the Panda: run bash tests/scripts/setup.sh");
+    let cfg = PandaConfig::default();
+    let demonstrator = PandaDemonstrator::default();
+    let demos = demonstrator.generate(&scene, cfg.n_train, 7);
+    let test = demonstrator.generate(&scene, cfg.n_test, 7 + 0x5EED_0000);
+    let p = projection(&demos, cfg.rate).unwrap();
+    // The paper's model.
+    let paper = fit_ml_cur(&p, &cfg).unwrap().model.to_bytes(ScalarType::F32).unwrap();
+    let paper: Box<FirmwareModel> = firmware_model(&paper).unwrap();
+    // The model made for the check: more components on fewer demonstrations each, since the check
+    // throws out the ones that do not fit a context.
+    let wide = PandaConfig { components: K_CHECKED, n_eff: N_EFF_CHECKED, ..cfg.clone() };
+    let wide = fit_ml_cur(&p, &wide).unwrap().model.to_bytes(ScalarType::F32).unwrap();
+    let wide: Box<PandaModel<f32, K_CHECKED>> = firmware_model(&wide).unwrap();
+
+    let paper_train = firmware_checked(&scene, &paper, &demos, cfg.rate).len();
+    let moved = firmware_checked(&scene, &wide, &demos, cfg.rate);
+    let wide_train = moved.len();
+    let wide_test = firmware_checked(&scene, &wide, &test, cfg.rate).len();
+    eprintln!(
+        "the firmware check moves, always collision-free and on the goal: K = 12 at \
+         {paper_train} of 228 training contexts, K = {K_CHECKED} at {wide_train} of 228 and at \
+         {wide_test} of 50 test contexts"
+    );
+    // Measured 215, 225 and 49 (without the check, the highest peak of K = 12 is safe at 184).
+    assert!(paper_train >= 205, "K = 12: moves at only {paper_train} of 228");
+    assert!(wide_train >= 222, "K = {K_CHECKED}: moves at only {wide_train} of 228");
+    assert!(wide_test >= 47, "K = {K_CHECKED}: moves at only {wide_test} of 50 test contexts");
+    // The actuators execute them too (the first 60): within 10 mrad (measured 9.3), so a
+    // trajectory that passes an obstacle within the lag may touch it (measured: none does).
+    let (mut tracked_free, mut worst_lag) = (0, 0.0f64);
+    for (context, traj) in moved.iter().take(60) {
+        let r = track(&scene, context, traj, cfg.rate);
+        assert!(!r.out_of_range && r.peak_speed <= 1.0, "limits at {context:?}: {r:?}");
+        tracked_free += usize::from(!r.obstacle_contact && r.distance < 0.02);
+        worst_lag = worst_lag.max(r.lag);
+    }
+    eprintln!(
+        "tracked in the physics: {tracked_free} of 60 collision-free, lag {worst_lag:.4} rad"
+    );
+    assert!(
+        worst_lag < 0.015 && tracked_free >= 57,
+        "{tracked_free} of 60 tracked, lag {worst_lag}"
+    );
 }
 
 #[test]

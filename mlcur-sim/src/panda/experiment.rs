@@ -16,6 +16,7 @@ use mlcur_train::{
 use serde::Serialize;
 
 use super::demonstrator::{PandaDemo, PandaDemonstrator};
+use super::geometry::{self, PandaChain};
 use super::scene::{GOAL_X, HEIGHT, JOINTS, Scene, SceneError, VELOCITY_LIMIT};
 use crate::evaluate::{Metrics, Outcome, Row};
 
@@ -25,17 +26,31 @@ pub const K: usize = 12;
 pub const BASIS: usize = 20;
 /// ProMP weights per trajectory.
 pub const WEIGHTS: usize = JOINTS * BASIS;
-/// The model type firmware embeds: f32, 12 components, 4-D context, 7 joints x 20 basis
-/// functions, no expert covariances.
-pub type FirmwareModel = ProMpModel<f32, K, 4, 5, JOINTS, BASIS, WEIGHTS, 0>;
+/// Distance (m) the firmware check keeps from the obstacles: half a millimetre, for the f32
+/// rounding of the kinematics and of the obstacles' positions.
+pub const SAFETY: f64 = 5e-4;
+/// Components of the model behind the firmware's collision check. The check discards every
+/// component whose trajectory does not fit the context, so more, narrower components pay off
+/// (BENCHMARKS.md: a safe one at 99 % of the training contexts, against 93 to 97 % with 12).
+pub const K_CHECKED: usize = 24;
+/// Minimum effective samples per component of that model (0.9 N / K = 8.6 is the most the
+/// entropy constraint allows with 228 demonstrations).
+pub const N_EFF_CHECKED: usize = 8;
+/// A Panda model in the core: `T`, `K` components, 4-D context, 7 joints x 20 basis functions, no
+/// expert covariances.
+pub type PandaModel<T, const K: usize> = ProMpModel<T, K, 4, 5, JOINTS, BASIS, WEIGHTS, 0>;
+/// The model type firmware embeds: f32, the paper's 12 components.
+pub type FirmwareModel = PandaModel<f32, K>;
 /// The same model in f64, for the host comparison.
-pub type HostModel = ProMpModel<f64, K, 4, 5, JOINTS, BASIS, WEIGHTS, 0>;
+pub type HostModel = PandaModel<f64, K>;
 
 /// Sizes and seeds of one run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PandaConfig {
     /// Training demonstrations (the paper: 228).
     pub n_train: usize,
+    /// Components of the mixtures (the paper: 12).
+    pub components: usize,
     /// Test contexts (the paper: 50).
     pub n_test: usize,
     /// Seed of the demonstrations and the fits.
@@ -54,6 +69,7 @@ impl Default for PandaConfig {
     fn default() -> Self {
         PandaConfig {
             n_train: 228,
+            components: K,
             n_test: 50,
             seed: 0,
             n_eff: 15,
@@ -112,9 +128,9 @@ impl Trained {
     }
 }
 
-/// ML-Cur with K components, autotuned alpha from `n_eff`.
+/// ML-Cur with `cfg.components` components, autotuned alpha from `n_eff`.
 pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
-    let params = MlCurParams::new(K)
+    let params = MlCurParams::new(cfg.components)
         .alpha(Alpha::Auto(EffectiveSamples::Count(cfg.n_eff)))
         .overcommit(Overcommit::Adjust)
         .max_iter(cfg.max_iter)
@@ -126,17 +142,17 @@ pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> 
     Ok(Trained::new(fit.model, p, fit_seconds, fit.weights))
 }
 
-/// EM for the softmax-gated mixture with K components.
+/// EM for the softmax-gated mixture with `cfg.components` components.
 pub fn fit_em(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
-    let params = EmParams::new(K).max_iter(cfg.max_iter).seed(cfg.seed).check()?;
+    let params = EmParams::new(cfg.components).max_iter(cfg.max_iter).seed(cfg.seed).check()?;
     let t = Instant::now();
     let model = em::fit(&p.samples, &params)?.model;
     Ok(Trained::new(model, p, t.elapsed().as_secs_f64(), Vec::new()))
 }
 
-/// Decodes a model file into the firmware's type.
-pub fn firmware_model(bytes: &[u8]) -> anyhow::Result<Box<FirmwareModel>> {
-    let mut m = Box::new(FirmwareModel::zeroed());
+/// Decodes a model file into the firmware's type (f32, `K` components).
+pub fn firmware_model<const K: usize>(bytes: &[u8]) -> anyhow::Result<Box<PandaModel<f32, K>>> {
+    let mut m = Box::new(PandaModel::<f32, K>::zeroed());
     m.decode_into(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(m)
 }
@@ -169,7 +185,11 @@ impl Playback {
 
     /// The task's outcome: a collision is an obstacle contact or a joint-limit violation.
     pub fn outcome(&self) -> Outcome {
-        Outcome { distance: self.distance, collided: self.obstacle_contact || self.out_of_range }
+        Outcome {
+            distance: self.distance,
+            collided: self.obstacle_contact || self.out_of_range,
+            refused: false,
+        }
     }
 }
 
@@ -296,7 +316,11 @@ pub fn track(
 
 /// The trajectory of ProMP weights `w` as firmware evaluates it: the core's f32 ProMP, step by
 /// step, over the model's duration at `rate` Hz. Non-finite weights give NaN positions.
-pub fn core_trajectory(model: &FirmwareModel, w: &[f32; WEIGHTS], rate: f64) -> Vec<[f64; JOINTS]> {
+pub fn core_trajectory<const K: usize>(
+    model: &PandaModel<f32, K>,
+    w: &[f32; WEIGHTS],
+    rate: f64,
+) -> Vec<[f64; JOINTS]> {
     let steps = steps_at(model, rate);
     match model.promp().steps(w, None, steps) {
         Ok(it) => it.map(|s| s.position.map(f64::from)).collect(),
@@ -305,15 +329,15 @@ pub fn core_trajectory(model: &FirmwareModel, w: &[f32; WEIGHTS], rate: f64) -> 
 }
 
 /// Samples of a movement over the model's duration at `rate` Hz, both ends included.
-fn steps_at(model: &FirmwareModel, rate: f64) -> usize {
+fn steps_at<const K: usize>(model: &PandaModel<f32, K>, rate: f64) -> usize {
     let duration = model.promp().duration().unwrap_or(1.0) as f64;
     (duration * rate).round() as usize + 1
 }
 
 /// The trajectory firmware computes for `context`: the core's f32 gating picks the component by
 /// `rule`, then [`core_trajectory`]. A rejected input gives NaN positions.
-pub fn firmware_trajectory(
-    model: &FirmwareModel,
+pub fn firmware_trajectory<const K: usize>(
+    model: &PandaModel<f32, K>,
     context: &[f64; 4],
     rule: Rule,
     rate: f64,
@@ -340,8 +364,8 @@ pub fn firmware_limits(scene: &Scene) -> Result<JointLimits<f32, JOINTS>, InputE
 /// ([`ProMpModel::weights_within_limits`]): the first component in `rule`'s order whose
 /// trajectory stays within `limits`, and that trajectory; `None` when no component's does (the
 /// controller does not move).
-pub fn guarded_trajectory(
-    model: &FirmwareModel,
+pub fn guarded_trajectory<const K: usize>(
+    model: &PandaModel<f32, K>,
     context: &[f64; 4],
     rule: Rule,
     limits: &JointLimits<f32, JOINTS>,
@@ -356,9 +380,9 @@ pub fn guarded_trajectory(
 /// ([`ProMpModel::weights_passing`]), with the scene standing in for the robot's own check: each
 /// state within `limits` and free of the obstacles, the last one within 2 cm of the goal. The
 /// first component in `rule`'s order that passes, and its trajectory; `None` when none does.
-pub fn checked_trajectory(
+pub fn checked_trajectory<const K: usize>(
     scene: &Scene,
-    model: &FirmwareModel,
+    model: &PandaModel<f32, K>,
     context: &[f64; 4],
     rule: Rule,
     limits: &JointLimits<f32, JOINTS>,
@@ -375,10 +399,39 @@ pub fn checked_trajectory(
     })
 }
 
+/// The trajectory firmware runs when it checks every state itself before it moves: within
+/// `limits`, the Panda's [`PandaChain`] clear of the context's obstacles grown by `safety` (m),
+/// and the last state's tool point within 2 cm of the goal. All of it is the core's f32 code, as
+/// on the controller. The first component in `rule`'s order that passes, and its trajectory;
+/// `None` when none does.
+pub fn firmware_checked_trajectory<const K: usize>(
+    model: &PandaModel<f32, K>,
+    chain: &PandaChain,
+    context: &[f64; 4],
+    rule: Rule,
+    limits: &JointLimits<f32, JOINTS>,
+    safety: f64,
+    rate: f64,
+) -> Option<(usize, Vec<[f64; JOINTS]>)> {
+    let obstacles = geometry::obstacles(context, safety).ok()?;
+    let goal = geometry::goal(context);
+    picked_trajectory(model, context, rate, |c, steps, w| {
+        model.weights_passing(c, rule, None, steps, w, |step, state| {
+            let clear = matches!(chain.first_contact(&state.position, &obstacles), Ok(None));
+            let on_goal = step + 1 < steps || {
+                let tool = chain.tool(&state.position);
+                let gap: f32 = (0..3).map(|a| (tool[a] - goal[a]) * (tool[a] - goal[a])).sum();
+                gap < 0.02 * 0.02
+            };
+            limits.first_broken(state).is_none() && clear && on_goal
+        })
+    })
+}
+
 /// The component `pick` chooses for `context` over the movement's steps (writing its weights),
 /// and the core's trajectory of it; `None` when `pick` refuses.
-fn picked_trajectory(
-    model: &FirmwareModel,
+fn picked_trajectory<const K: usize>(
+    model: &PandaModel<f32, K>,
     context: &[f64; 4],
     rate: f64,
     pick: impl FnOnce(&[f32; 4], usize, &mut [f32; WEIGHTS]) -> Result<usize, InputError>,
@@ -416,6 +469,8 @@ pub struct PandaRun {
     pub rows: Vec<Row>,
     /// ML-Cur's model file (f32, firmware type).
     pub ml_cur: Vec<u8>,
+    /// The model file behind the firmware check ([`K_CHECKED`] components, f32).
+    pub ml_cur_checked: Vec<u8>,
     /// EM's model file (f32, firmware type).
     pub em: Vec<u8>,
     /// RMSE of the ProMP reconstruction of the training demonstrations (rad).
@@ -436,19 +491,23 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
     let em_fit = fit_em(&p, cfg)?;
     let ml_cur = cur.model.to_bytes(ScalarType::F32)?;
     let em_bytes = em_fit.model.to_bytes(ScalarType::F32)?;
-    let cur_core = firmware_model(&ml_cur)?;
-    let em_core = firmware_model(&em_bytes)?;
-    // Every method's trajectory at every test context, executed in the scene.
-    let outcomes = |trajectory: &dyn Fn(&PandaDemo) -> Vec<[f64; JOINTS]>| -> Vec<Outcome> {
+    let cur_core = firmware_model::<K>(&ml_cur)?;
+    let em_core = firmware_model::<K>(&em_bytes)?;
+    // Every method's trajectory at every test context, executed in the scene; `None` where the
+    // controller declines to move.
+    let outcomes = |trajectory: &dyn Fn(&PandaDemo) -> Option<Vec<[f64; JOINTS]>>| -> Vec<Outcome> {
         test.iter()
-            .map(|d| execute(scene, &d.context, &trajectory(d), cfg.rate, cfg.execution).outcome())
+            .map(|d| match trajectory(d) {
+                Some(t) => execute(scene, &d.context, &t, cfg.rate, cfg.execution).outcome(),
+                None => Outcome::REFUSED,
+            })
             .collect()
     };
-    let mut rows = vec![row("demonstrations", &outcomes(&|d| d.trajectory.clone()), None)];
+    let mut rows = vec![row("demonstrations", &outcomes(&|d| Some(d.trajectory.clone())), None)];
     for k in [1, 10] {
         let knn = Knn::fit(&p.samples, k)?;
         let o = outcomes(&|d| {
-            core_trajectory(&cur_core, &weights32(&knn.predict(&d.context)), cfg.rate)
+            Some(core_trajectory(&cur_core, &weights32(&knn.predict(&d.context)), cfg.rate))
         });
         rows.push(row(&format!("{k}-NN"), &o, None));
     }
@@ -460,18 +519,63 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
         (format!("EM K={K} peak"), &em_core, Rule::HighestPeak, None),
         (format!("ML-Cur K={K} peak"), &cur_core, Rule::HighestPeak, None),
     ] {
-        let o = outcomes(&|d| firmware_trajectory(model, &d.context, rule, cfg.rate));
+        let o = outcomes(&|d| Some(firmware_trajectory(model, &d.context, rule, cfg.rate)));
         rows.push(row(&name, &o, fit));
     }
     // The peak rule behind the firmware's limits guard; where no component is within the limits
-    // the robot does not move, which counts as a failure (NaN positions, as for a rejected input).
+    // the robot does not move.
     let limits = firmware_limits(scene)?;
     let o = outcomes(&|d| {
         guarded_trajectory(&cur_core, &d.context, Rule::HighestPeak, &limits, cfg.rate)
-            .map_or_else(|| vec![[f64::NAN; JOINTS]], |(_, t)| t)
+            .map(|(_, t)| t)
     });
     rows.push(row(&format!("ML-Cur K={K} peak, limits guard"), &o, None));
-    Ok(PandaRun { train, test, rows, ml_cur, em: em_bytes, projection_rmse: p.rmse_overall() })
+    // The firmware's own check of every state (limits, the chain clear of the obstacles, the
+    // goal): with the paper's model, and with the model made for it.
+    let chain = geometry::panda_chain(scene)?;
+    let o = outcomes(&|d| {
+        firmware_checked_trajectory(
+            &cur_core,
+            &chain,
+            &d.context,
+            Rule::HighestPeak,
+            &limits,
+            SAFETY,
+            cfg.rate,
+        )
+        .map(|(_, t)| t)
+    });
+    rows.push(row(&format!("ML-Cur K={K} peak, firmware check"), &o, None));
+    let wide = PandaConfig { components: K_CHECKED, n_eff: N_EFF_CHECKED, ..cfg.clone() };
+    let checked_fit = fit_ml_cur(&p, &wide)?;
+    let ml_cur_checked = checked_fit.model.to_bytes(ScalarType::F32)?;
+    let checked_core = firmware_model::<K_CHECKED>(&ml_cur_checked)?;
+    let o = outcomes(&|d| {
+        firmware_checked_trajectory(
+            &checked_core,
+            &chain,
+            &d.context,
+            Rule::HighestPeak,
+            &limits,
+            SAFETY,
+            cfg.rate,
+        )
+        .map(|(_, t)| t)
+    });
+    rows.push(row(
+        &format!("ML-Cur K={K_CHECKED} peak, firmware check"),
+        &o,
+        Some(checked_fit.fit_seconds),
+    ));
+    Ok(PandaRun {
+        train,
+        test,
+        rows,
+        ml_cur,
+        ml_cur_checked,
+        em: em_bytes,
+        projection_rmse: p.rmse_overall(),
+    })
 }
 
 /// Loads the scene, with the setup hint if MuJoCo or the model is missing.
@@ -493,6 +597,8 @@ pub struct SeedSummary {
     pub seeds: usize,
     /// Collision rate, mean and std over seeds.
     pub collision_rate: [f64; 2],
+    /// Share of contexts where the controller declined to move, mean and std over seeds.
+    pub refusal_rate: [f64; 2],
     /// Mean distance of collision-free trajectories (m), mean and std over seeds.
     pub distance_collision_free: [f64; 2],
 }
@@ -503,20 +609,30 @@ pub fn compare(
     base: &PandaConfig,
     seeds: usize,
 ) -> anyhow::Result<Vec<SeedSummary>> {
-    let mut per: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
+    /// One method's figures, one per seed.
+    #[derive(Default)]
+    struct PerSeed {
+        method: String,
+        collision: Vec<f64>,
+        refusal: Vec<f64>,
+        distance: Vec<f64>,
+    }
+    let mut per: Vec<PerSeed> = Vec::new();
     for s in 0..seeds as u64 {
         let r = run(scene, &PandaConfig { seed: base.seed.wrapping_add(s), ..base.clone() })?;
         for row in r.rows {
-            let entry = match per.iter_mut().position(|e| e.0 == row.method) {
-                Some(i) => &mut per[i],
+            let i = match per.iter().position(|e| e.method == row.method) {
+                Some(i) => i,
                 None => {
-                    per.push((row.method.clone(), Vec::new(), Vec::new()));
-                    per.last_mut().ok_or_else(|| anyhow::anyhow!("empty"))?
+                    per.push(PerSeed { method: row.method.clone(), ..PerSeed::default() });
+                    per.len() - 1
                 }
             };
-            entry.1.push(row.mode.collision_rate);
+            let entry = &mut per[i];
+            entry.collision.push(row.mode.collision_rate);
+            entry.refusal.push(row.mode.refusal_rate);
             if row.mode.mean_distance_collision_free.is_finite() {
-                entry.2.push(row.mode.mean_distance_collision_free);
+                entry.distance.push(row.mode.mean_distance_collision_free);
             }
         }
     }
@@ -526,11 +642,12 @@ pub fn compare(
     };
     Ok(per
         .into_iter()
-        .map(|(method, c, d)| SeedSummary {
-            method,
+        .map(|e| SeedSummary {
+            method: e.method,
             seeds,
-            collision_rate: stats(&c),
-            distance_collision_free: stats(&d),
+            collision_rate: stats(&e.collision),
+            refusal_rate: stats(&e.refusal),
+            distance_collision_free: stats(&e.distance),
         })
         .collect())
 }

@@ -2,4 +2,5 @@
 
 pub mod demonstrator;
 pub mod experiment;
+pub mod geometry;
 pub mod scene;

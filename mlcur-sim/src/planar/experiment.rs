@@ -96,10 +96,14 @@ pub fn fit_em(set: &SampleSet, cfg: &PlanarConfig) -> anyhow::Result<Fitted> {
 /// of the wrong length or with non-finite values collides.
 pub fn score(target: &[f64], q: &[f64]) -> Outcome {
     let Ok(q) = <[f64; LINKS]>::try_from(q) else {
-        return Outcome { distance: f64::INFINITY, collided: true };
+        return Outcome { distance: f64::INFINITY, collided: true, refused: false };
     };
     let e = end_effector(&q);
-    Outcome { distance: (e[0] - target[0]).hypot(e[1] - target[1]), collided: collides(&q, 0.0) }
+    Outcome {
+        distance: (e[0] - target[0]).hypot(e[1] - target[1]),
+        collided: collides(&q, 0.0),
+        refused: false,
+    }
 }
 
 /// A model file answering through `mlcur-core`; an input the core rejects gives NaN (a

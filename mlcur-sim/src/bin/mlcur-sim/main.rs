@@ -158,6 +158,10 @@ fn panda(
     write(&out.join("test-demos.npz"), &npz(&panda_experiment::to_demonstrations(&run.test)))?;
     write(&out.join("ml-cur-k12.mlcur"), &run.ml_cur)?;
     write(&out.join("em-k12.mlcur"), &run.em)?;
+    write(
+        &out.join(format!("ml-cur-k{}.mlcur", panda_experiment::K_CHECKED)),
+        &run.ml_cur_checked,
+    )?;
     if let Some(path) = ship {
         write(path, &run.ml_cur)?;
     }
@@ -185,15 +189,17 @@ fn panda(
         println!("\nover {seeds} seeds (mean +- std):");
         let w = rows.iter().map(|r| r.method.len()).fold(16, usize::max);
         println!(
-            "{:<w$} {:>20} {:>34}",
-            "method", "collision rate", "distance, collision-free (m)"
+            "{:<w$} {:>20} {:>20} {:>34}",
+            "method", "collision rate", "refused", "distance, collision-free (m)"
         );
         for r in &rows {
             println!(
-                "{:<w$} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}",
+                "{:<w$} {:>9.3} +- {:<7.3} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}",
                 r.method,
                 r.collision_rate[0],
                 r.collision_rate[1],
+                r.refusal_rate[0],
+                r.refusal_rate[1],
                 r.distance_collision_free[0],
                 r.distance_collision_free[1]
             );

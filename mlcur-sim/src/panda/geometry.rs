@@ -1,0 +1,293 @@
+//! The Panda as firmware sees it: a [`Chain`] (`mlcur-core`'s forward kinematics and collision
+//! enclosures) built from the MuJoCo model, and the obstacles of a context as [`Cylinder`]s. With
+//! these the controller checks a trajectory against the obstacles itself, in f32, before it moves;
+//! MuJoCo only verifies the result.
+//!
+//! Each collision geom of the arm, the hand and the fingers becomes one [`Solid`]: the vertices of
+//! MuJoCo's convex hull of it (MuJoCo collides meshes by these hulls; a box by its corners), with
+//! [`Solid::around`]'s box along the geom's own axes (MuJoCo aligns a mesh geom with its principal
+//! axes) and capsule as the quick test in front, padded by [`PAD`]. The hand and fingers move
+//! with link 7 (the fingers stay open at [`super::scene::FINGERS`], the opening every movement keeps).
+
+use mlcur_core::{Chain, Cylinder, InputError, Pose, Solid};
+use mujoco_rs::prelude::*;
+
+use super::scene::{GOAL_X, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, Scene};
+
+/// Collision geoms of the Menagerie Panda: 10 on the links, 1 on the hand, 6 on each finger.
+pub const SOLIDS: usize = 23;
+
+/// Hull vertices of those geoms (the meshes' vertices and the boxes' corners).
+pub const VERTICES: usize = 1363;
+
+/// The Panda's chain as firmware stores it.
+pub type PandaChain = Chain<f32, JOINTS, SOLIDS, VERTICES>;
+
+/// Padding of every enclosure (m): covers the f32 rounding of the forward kinematics (about a
+/// micrometre) with a wide margin.
+pub const PAD: f64 = 5e-4;
+
+/// Why the chain could not be built from the model.
+#[derive(Debug, thiserror::Error)]
+pub enum GeometryError {
+    /// An element the chain needs is not in the model.
+    #[error("the Panda model has no {0}")]
+    Missing(String),
+    /// The model's structure is not the one the chain describes.
+    #[error("the Panda model does not fit the chain: {0}")]
+    Shape(String),
+    /// The core rejected the description.
+    #[error("the core rejected the Panda chain: {0}")]
+    Core(#[from] InputError),
+}
+
+type Frame = ([[f64; 3]; 3], [f64; 3]);
+
+fn frame(pos: &[f64; 3], mat: &[f64; 9]) -> Frame {
+    ([[mat[0], mat[1], mat[2]], [mat[3], mat[4], mat[5]], [mat[6], mat[7], mat[8]]], *pos)
+}
+
+/// `p` (world) in the frame `f`.
+fn into_frame(f: &Frame, p: &[f64; 3]) -> [f64; 3] {
+    let d = [p[0] - f.1[0], p[1] - f.1[1], p[2] - f.1[2]];
+    std::array::from_fn(|c| (0..3).map(|r| f.0[r][c] * d[r]).sum())
+}
+
+/// Direction `v` (world) in the frame `f`.
+fn vector_into_frame(f: &Frame, v: &[f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|c| (0..3).map(|r| f.0[r][c] * v[r]).sum())
+}
+
+/// `child` (world) relative to `parent` (world), as a core pose.
+fn relative(parent: &Frame, child: &Frame) -> Pose<f32> {
+    let columns: [[f64; 3]; 3] = std::array::from_fn(|c| {
+        vector_into_frame(parent, &[child.0[0][c], child.0[1][c], child.0[2][c]])
+    });
+    Pose {
+        rotation: std::array::from_fn(|r| std::array::from_fn(|c| columns[c][r] as f32)),
+        translation: into_frame(parent, &child.1).map(|v| v as f32),
+    }
+}
+
+/// The Panda's chain from the scene's model: link0 as the base, joints 1 to 7 about their bodies'
+/// z axes, one solid per collision geom, the tool at the `ee` site.
+pub fn panda_chain(scene: &Scene) -> Result<PandaChain, GeometryError> {
+    let model = &scene.model;
+    let body = |name: &str| {
+        model
+            .name_to_id(MjtObjBase::mjOBJ_BODY, name)
+            .ok_or_else(|| GeometryError::Missing(format!("body {name}")))
+    };
+    let links: Vec<usize> =
+        (0..=JOINTS).map(|k| body(&format!("link{k}"))).collect::<Result<_, _>>()?;
+    // The reference configuration: every joint at 0, so a link's pose relative to the one before
+    // is the fixed part of its joint.
+    let mut data = scene.data();
+    scene.check(&mut data, &[0.0; JOINTS]);
+    for j in 1..=JOINTS {
+        let joint = model
+            .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("joint{j}"))
+            .ok_or_else(|| GeometryError::Missing(format!("joint{j}")))?;
+        let (axis, pos) = (model.jnt_axis()[joint], model.jnt_pos()[joint]);
+        if axis != [0.0, 0.0, 1.0]
+            || pos != [0.0; 3]
+            || model.jnt_bodyid()[joint] as usize != links[j]
+        {
+            return Err(GeometryError::Shape(format!(
+                "joint{j} does not turn about link{j}'s z axis"
+            )));
+        }
+    }
+    let world: Vec<Frame> =
+        links.iter().map(|&b| frame(&data.xpos()[b], &data.xmat()[b])).collect();
+    let identity = ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]);
+    let base = relative(&identity, &world[0]);
+    let joints: [Pose<f32>; JOINTS] = std::array::from_fn(|j| relative(&world[j], &world[j + 1]));
+    // The frame a body moves with: its nearest ancestor among the links (the hand and the fingers
+    // move with link 7).
+    let frame_of = |mut b: usize| loop {
+        if let Some(k) = links.iter().position(|&l| l == b) {
+            return Some(k);
+        }
+        if b == 0 {
+            return None;
+        }
+        b = model.body_parentid()[b] as usize;
+    };
+    let mut solids = Vec::new();
+    let mut vertices: Vec<[f32; 3]> = Vec::new();
+    for g in 0..model.ffi().ngeom as usize {
+        let collides = model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0;
+        let Some(k) = frame_of(model.geom_bodyid()[g] as usize) else { continue };
+        if !collides || scene.obstacles.contains(&g) {
+            continue;
+        }
+        let gf = frame(&data.geom_xpos()[g], &data.geom_xmat()[g]);
+        let local: Vec<[f64; 3]> = match MjtGeom::from(model.geom_type()[g]) {
+            MjtGeom::mjGEOM_MESH => {
+                let mesh = model.geom_dataid()[g] as usize;
+                let start = model.mesh_vertadr()[mesh] as usize;
+                let count = model.mesh_vertnum()[mesh] as usize;
+                let all = &model.mesh_vert()[start..start + count];
+                // MuJoCo's convex hull of the mesh (qhull's, the one it collides with): numvert,
+                // numface, then vert_edgeadr[numvert], then vert_globalid[numvert].
+                match usize::try_from(model.mesh_graphadr()[mesh]) {
+                    Ok(at) => {
+                        let graph = &model.mesh_graph()[at..];
+                        let n = graph[0] as usize;
+                        graph[2 + n..2 + 2 * n]
+                            .iter()
+                            .map(|&i| all[i as usize].map(f64::from))
+                            .collect()
+                    }
+                    Err(_) => all.iter().map(|v| v.map(f64::from)).collect(),
+                }
+            }
+            MjtGeom::mjGEOM_BOX => {
+                let s = model.geom_size()[g];
+                (0..8)
+                    .map(|i| std::array::from_fn(|a| if i >> a & 1 == 1 { s[a] } else { -s[a] }))
+                    .collect()
+            }
+            other => {
+                return Err(GeometryError::Shape(format!("collision geom {g} is a {other:?}")));
+            }
+        };
+        // Into the link frame: vertices through the world, axes as the geom's.
+        let to_world = |p: &[f64; 3]| -> [f64; 3] {
+            std::array::from_fn(|r| gf.1[r] + (0..3).map(|c| gf.0[r][c] * p[c]).sum::<f64>())
+        };
+        let points: Vec<[f64; 3]> =
+            local.iter().map(|p| into_frame(&world[k], &to_world(p))).collect();
+        let axes: [[f64; 3]; 3] = std::array::from_fn(|c| {
+            vector_into_frame(&world[k], &[gf.0[0][c], gf.0[1][c], gf.0[2][c]])
+        });
+        let hull = [vertices.len(), vertices.len() + points.len()];
+        let points: Vec<[f32; 3]> = points.iter().map(|p| p.map(|v| v as f32)).collect();
+        let axes = axes.map(|a| a.map(|v| v as f32));
+        solids.push(Solid::around(k, &points, &axes, hull, PAD as f32));
+        vertices.extend(points);
+    }
+    let solids: [Solid<f32>; SOLIDS] = solids.try_into().map_err(|s: Vec<_>| {
+        GeometryError::Shape(format!(
+            "{} collision geoms on the robot, the chain has {SOLIDS}",
+            s.len()
+        ))
+    })?;
+    let vertices: Box<[[f32; 3]; VERTICES]> =
+        vertices.into_boxed_slice().try_into().map_err(|v: Box<[_]>| {
+            GeometryError::Shape(format!(
+                "{} hull vertices on the robot, the chain has {VERTICES}",
+                v.len()
+            ))
+        })?;
+    let ee = into_frame(&world[JOINTS], &data.site_xpos()[scene.ee]).map(|v| v as f32);
+    Ok(Chain::new(base, joints, solids, *vertices, JOINTS, ee)?)
+}
+
+/// The obstacles of `context` as firmware knows them: the three cylinders, their radius grown by
+/// `safety` (m).
+pub fn obstacles(context: &[f64; 4], safety: f64) -> Result<[Cylinder<f32>; 3], InputError> {
+    let x = super::scene::OBSTACLE_X;
+    let cylinder = |k: usize| {
+        Cylinder::new(
+            x[k] as f32,
+            context[k] as f32,
+            (OBSTACLE_RADIUS + safety) as f32,
+            0.0,
+            OBSTACLE_TOP as f32,
+        )
+    };
+    Ok([cylinder(0)?, cylinder(1)?, cylinder(2)?])
+}
+
+/// The goal of `context` (m).
+pub fn goal(context: &[f64; 4]) -> [f32; 3] {
+    [GOAL_X as f32, context[3] as f32, HEIGHT as f32]
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::rngs::ChaCha8Rng;
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+    use crate::panda::demonstrator::PandaDemonstrator;
+
+    fn random_q(scene: &Scene, rng: &mut ChaCha8Rng) -> [f64; JOINTS] {
+        std::array::from_fn(|j| rng.random_range(scene.range[j][0]..scene.range[j][1]))
+    }
+
+    #[test]
+    fn forward_kinematics_match_mujoco() {
+        let scene = Scene::load().unwrap();
+        let chain = panda_chain(&scene).unwrap();
+        let mut data = scene.data();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut worst = 0.0f64;
+        for _ in 0..200 {
+            let q = random_q(&scene, &mut rng);
+            let ee = scene.check(&mut data, &q).ee;
+            let tool = chain.tool(&q.map(|v| v as f32));
+            for a in 0..3 {
+                worst = worst.max((f64::from(tool[a]) - ee[a]).abs());
+            }
+        }
+        assert!(worst < 1e-5, "the chain's tool is {worst} m from MuJoCo's site");
+    }
+
+    #[test]
+    fn the_chain_finds_every_contact_mujoco_finds_and_passes_the_demonstrations() {
+        let scene = Scene::load().unwrap();
+        let chain = panda_chain(&scene).unwrap();
+        let demos = PandaDemonstrator::default().generate(&scene, 40, 11);
+        let mut data = scene.data();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (mut contacts, mut found, mut clear, mut false_alarms) = (0, 0, 0, 0);
+        let (mut states, mut flagged) = (0, 0);
+        for d in &demos {
+            let own = obstacles(&d.context, 0.0).unwrap();
+            for (i, q) in d.trajectory.iter().enumerate() {
+                let q32 = q.map(|v| v as f32);
+                // The demonstration's own scene, where MuJoCo found no contact (the demonstrator
+                // keeps only those), though it passes some obstacles within a millimetre.
+                states += 1;
+                flagged += usize::from(chain.first_contact(&q32, &own).unwrap().is_some());
+                if i % 3 != 0 {
+                    continue;
+                }
+                // Obstacles moved by up to 6 cm: many contacts and many near misses.
+                let mut c = d.context;
+                for v in c.iter_mut().take(3) {
+                    *v += rng.random_range(-0.06..0.06);
+                }
+                scene.place(&mut data, &c);
+                let mujoco = scene.check(&mut data, q).obstacle_contact;
+                let ours =
+                    chain.first_contact(&q32, &obstacles(&c, 0.0).unwrap()).unwrap().is_some();
+                if mujoco {
+                    contacts += 1;
+                    found += usize::from(ours);
+                } else {
+                    clear += 1;
+                    false_alarms += usize::from(ours);
+                }
+            }
+        }
+        eprintln!(
+            "MuJoCo contacts {contacts}, the chain finds {found}; MuJoCo clear {clear}, the chain \
+             reports {false_alarms}; demonstration states reported {flagged} of {states}"
+        );
+        assert!(contacts >= 50, "too few contacts to test: {contacts}");
+        assert_eq!(found, contacts, "the chain missed a contact");
+        // The hull test is exact up to rounding (measured: no false alarm at all).
+        assert!(false_alarms * 100 <= clear, "{false_alarms} false alarms of {clear}");
+        assert!(flagged * 1000 <= states, "{flagged} of {states} demonstration states reported");
+    }
+
+    #[test]
+    fn bad_obstacles_are_rejected() {
+        assert_eq!(obstacles(&[0.0, f64::NAN, 0.0, 0.0], 0.0), Err(InputError::InvalidObstacle));
+        assert_eq!(obstacles(&[0.0; 4], -1.0), Err(InputError::InvalidObstacle));
+    }
+}
