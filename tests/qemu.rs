@@ -149,6 +149,49 @@ pub fn parse(text: &str) -> Result<Report> {
     Ok(r)
 }
 
+/// What the collision-check firmware (`bin/clearance.rs`) printed, parsed.
+#[derive(Debug, Default)]
+pub struct ClearanceReport {
+    /// Control steps of each checked movement.
+    pub steps: usize,
+    /// Contexts, by index.
+    pub contexts: BTreeMap<usize, [f32; 4]>,
+    /// The component each context's check took (`None`: it refused), and the instructions the
+    /// whole pick took.
+    pub picks: BTreeMap<usize, (Option<usize>, u64)>,
+    /// Peak stack of one pick, bytes.
+    pub stack: u64,
+}
+
+/// Parses the collision-check firmware's output.
+pub fn parse_clearance(text: &str) -> Result<ClearanceReport> {
+    let mut r = ClearanceReport::default();
+    let mut done = false;
+    for line in text.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        let num = |i: usize| -> Result<u64> { Ok(w.get(i).context("short line")?.parse()?) };
+        match w.first().copied() {
+            Some("STEPS") => r.steps = num(1)? as usize,
+            Some("X") => {
+                let c = floats(&w[2..])?;
+                let c: [f32; 4] = c.try_into().map_err(|_| anyhow::anyhow!("context: {line}"))?;
+                r.contexts.insert(num(1)? as usize, c);
+            }
+            Some("K") => {
+                let o = if w.get(2) == Some(&"none") { None } else { Some(num(2)? as usize) };
+                r.picks.insert(num(1)? as usize, (o, num(3)?));
+            }
+            Some("STACK") => r.stack = num(2)?,
+            Some("DONE") => done = true,
+            _ => {}
+        }
+    }
+    if !done {
+        bail!("firmware output ended early:\n{text}");
+    }
+    Ok(r)
+}
+
 /// Section sizes of a firmware ELF, from `llvm-size -A` (rustup's llvm-tools).
 pub fn section_sizes(name: &str) -> Result<BTreeMap<String, u64>> {
     let tool = llvm_tool("llvm-size")?;

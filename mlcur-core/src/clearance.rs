@@ -15,6 +15,8 @@
 //! reported too.
 
 use crate::error::InputError;
+use crate::limits::JointLimits;
+use crate::promp::State;
 use crate::real::Real;
 
 /// A rigid transform: `rotation` (row-major, orthonormal) then `translation`.
@@ -247,24 +249,24 @@ pub struct Contact {
     pub obstacle: usize,
 }
 
-/// A serial chain of `J` revolute joints carrying `S` solids (with `V` hull vertices in all) and a
-/// tool point.
+/// A serial chain of `J` revolute joints carrying `S` solids and a tool point. The solids' hull
+/// vertices are borrowed, so firmware keeps them in flash.
 ///
 /// Frame 0 is the base, at `base` in the world. The frame of joint `j` sits at `joints[j]` in the
 /// frame before it and turns about its own z axis by the joint's position; solids and the tool
 /// move with the frame they name. This is how MuJoCo and URDF describe an arm whose joint axes are
 /// the bodies' z axes (the Panda's are).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Chain<T, const J: usize, const S: usize, const V: usize> {
+pub struct Chain<'v, T, const J: usize, const S: usize> {
     base: Pose<T>,
     joints: [Pose<T>; J],
     solids: [Solid<T>; S],
-    vertices: [[T; 3]; V],
+    vertices: &'v [[T; 3]],
     tool_frame: usize,
     tool: [T; 3],
 }
 
-impl<T: Real, const J: usize, const S: usize, const V: usize> Chain<T, J, S, V> {
+impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
     /// A chain from its description; [`InputError::InvalidChain`] names the first part that is
     /// not valid (a pose not finite or not a rotation, a frame past joint `J`, a negative radius,
     /// a hull range outside `vertices`, a vertex not finite).
@@ -272,7 +274,7 @@ impl<T: Real, const J: usize, const S: usize, const V: usize> Chain<T, J, S, V> 
         base: Pose<T>,
         joints: [Pose<T>; J],
         solids: [Solid<T>; S],
-        vertices: [[T; 3]; V],
+        vertices: &'v [[T; 3]],
         tool_frame: usize,
         tool: [T; 3],
     ) -> Result<Self, InputError> {
@@ -283,7 +285,7 @@ impl<T: Real, const J: usize, const S: usize, const V: usize> Chain<T, J, S, V> 
         if let Some(j) = joints.iter().position(|p| !p.is_valid()) {
             return invalid(ChainPart::Joint(j));
         }
-        if let Some(s) = solids.iter().position(|s| !solid_is_valid(s, J, &vertices)) {
+        if let Some(s) = solids.iter().position(|s| !solid_is_valid(s, J, vertices)) {
             return invalid(ChainPart::Solid(s));
         }
         if tool_frame > J || !tool.iter().all(|v| v.is_finite()) {
@@ -346,6 +348,50 @@ impl<T: Real, const J: usize, const S: usize, const V: usize> Chain<T, J, S, V> 
             }
         }
         Ok(None)
+    }
+}
+
+/// Where the last state of a movement must bring the tool: within `tolerance` of `point`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Goal<T> {
+    /// The target (world frame).
+    pub point: [T; 3],
+    /// Largest distance allowed.
+    pub tolerance: T,
+}
+
+/// Everything a controller checks a trajectory against before it moves: the joint limits at
+/// every state, the chain clear of the obstacles at every state, and optionally the goal at the
+/// last one. [`crate::ProMpModel::weights_clear`] falls back through the components with it.
+#[derive(Debug, Clone, Copy)]
+pub struct Clearance<'a, T, const D: usize, const S: usize> {
+    /// Position ranges and speed bounds.
+    pub limits: &'a JointLimits<T, D>,
+    /// The robot.
+    pub chain: &'a Chain<'a, T, D, S>,
+    /// The obstacles, grown by the controller's safety distance.
+    pub obstacles: &'a [Cylinder<T>],
+    /// The goal, if the movement must reach one.
+    pub goal: Option<Goal<T>>,
+}
+
+impl<T: Real, const D: usize, const S: usize> Clearance<'_, T, D, S> {
+    /// Whether `state`, step `step` of a movement of `steps` states, passes every check.
+    pub fn admits(&self, step: usize, steps: usize, state: &State<T, D>) -> bool {
+        if self.limits.first_broken(state).is_some() {
+            return false;
+        }
+        if !matches!(self.chain.first_contact(&state.position, self.obstacles), Ok(None)) {
+            return false;
+        }
+        match self.goal {
+            Some(goal) if step + 1 >= steps => {
+                let tool = self.chain.tool(&state.position);
+                let gap = sub(&tool, &goal.point);
+                dot(&gap, &gap) <= goal.tolerance * goal.tolerance
+            }
+            _ => true,
+        }
     }
 }
 

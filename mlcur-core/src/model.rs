@@ -3,6 +3,7 @@
 
 use nalgebra::SMatrix;
 
+use crate::clearance::Clearance;
 use crate::decode::decode_checked;
 use crate::error::{DecodeError, Field, InputError};
 use crate::format::{Dims, Gating, ModelKind, Slot};
@@ -363,6 +364,24 @@ impl<
     ) -> Result<usize, InputError> {
         self.weights_passing(context, rule, duration, steps, weights, |_, state| {
             limits.first_broken(state).is_none()
+        })
+    }
+
+    /// [`ProMpModel::weights_passing`] with every check of `clearance` ([`Clearance::admits`]):
+    /// the limits, the robot clear of the obstacles, the goal. The first component in `rule`'s
+    /// order whose whole trajectory of `steps` states passes; [`InputError::NoComponentPasses`]
+    /// when none does, and the controller should not move.
+    pub fn weights_clear<const N: usize>(
+        &self,
+        context: &[T; C],
+        rule: Rule,
+        duration: Option<T>,
+        steps: usize,
+        clearance: &Clearance<'_, T, D, N>,
+        weights: &mut [T; W],
+    ) -> Result<usize, InputError> {
+        self.weights_passing(context, rule, duration, steps, weights, |step, state| {
+            clearance.admits(step, steps, state)
         })
     }
 }

@@ -29,12 +29,12 @@ fn one_joint(
     joint_r: [[f64; 3]; 3],
     joint_t: [f64; 3],
     points: &[[f64; 3]; 8],
-) -> Chain<f64, 1, 1, 8> {
+) -> Chain<'_, f64, 1, 1> {
     let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     let base = Pose { rotation: identity, translation: base_t };
     let joint = Pose { rotation: joint_r, translation: joint_t };
     let solid = Solid::around(1, points, &identity, [0, 8], 0.0);
-    Chain::new(base, [joint], [solid], *points, 1, [0.0; 3]).unwrap()
+    Chain::new(base, [joint], [solid], points, 1, [0.0; 3]).unwrap()
 }
 
 /// The points in the world at joint position q, computed without the core.
@@ -171,8 +171,8 @@ fn frames_and_tool_follow_the_joints() {
         rotation: rotation([1.0, 0.0, 0.0], -std::f64::consts::FRAC_PI_2),
         translation: [1.0, 0.0, 0.0],
     };
-    let chain: Chain<f64, 2, 0, 0> =
-        Chain::new(base, [first, second], [], [], 2, [0.5, 0.0, 0.0]).unwrap();
+    let chain: Chain<f64, 2, 0> =
+        Chain::new(base, [first, second], [], &[], 2, [0.5, 0.0, 0.0]).unwrap();
     let close = |a: [f64; 3], b: [f64; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-12);
     // Straight: the tool 1.5 m along x.
     assert!(close(chain.tool(&[0.0, 0.0]), [1.5, 0.0, 0.5]), "{:?}", chain.tool(&[0.0, 0.0]));
@@ -202,8 +202,8 @@ fn the_first_touching_solid_is_reported() {
         Solid::around(1, &b, &identity, [8, 16], 0.0),
         Solid::around(0, &a, &identity, [0, 8], 0.0),
     ];
-    let chain: Chain<f64, 1, 2, 16> =
-        Chain::new(pose(0.0), [pose(0.0)], solids, vertices, 1, [0.0; 3]).unwrap();
+    let chain: Chain<f64, 1, 2> =
+        Chain::new(pose(0.0), [pose(0.0)], solids, &vertices, 1, [0.0; 3]).unwrap();
     let near_a = Cylinder::new(0.15, 0.05, 0.06, 0.0, 1.0).unwrap();
     let near_b = Cylinder::new(1.05, 0.05, 0.01, 0.0, 1.0).unwrap();
     let far = Cylinder::new(0.5, 0.5, 0.1, 0.0, 1.0).unwrap();
@@ -235,8 +235,8 @@ fn invalid_descriptions_name_the_part() {
     let pose = Pose { rotation: identity, translation: [0.0; 3] };
     let points = [[0.0, 0.0, 0.0], [0.1, 0.1, 0.1]];
     let solid = Solid::around(1, &points, &identity, [0, 2], 0.0);
-    let ok = |base, joint, solid, vertices, frame, tool| {
-        Chain::<f64, 1, 1, 2>::new(base, [joint], [solid], vertices, frame, tool)
+    let ok = |base, joint, solid, vertices: [[f64; 3]; 2], frame, tool| {
+        Chain::<f64, 1, 1>::new(base, [joint], [solid], &vertices, frame, tool).map(|_| ())
     };
     let err = |part| Err(InputError::InvalidChain { part });
     assert!(ok(pose, pose, solid, points, 1, [0.0; 3]).is_ok());

@@ -67,3 +67,79 @@ fn firmware_output_is_bit_identical_to_the_host() {
 fn bits(v: &[f32]) -> Vec<u32> {
     v.iter().map(|x| x.to_bits()).collect()
 }
+
+#[test]
+fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
+    use mlcur_sim::panda::experiment::{
+        K, SAFETY, core_trajectory, firmware_checked_trajectory, firmware_model, nearest_approach,
+        play, steps_at,
+    };
+    use mlcur_sim::panda::geometry::panda_geometry;
+    use mlcur_sim::panda::scene::Scene;
+
+    let scene = Scene::load().expect("MuJoCo and the Panda: run bash tests/scripts/setup.sh");
+    let geometry = panda_geometry(&scene).unwrap();
+    // The firmware's module is what the MuJoCo model gives today.
+    let module = mlcur_tests::root().join("tests/firmware/src/panda.rs");
+    assert!(
+        std::fs::read_to_string(&module).unwrap() == geometry.firmware_source(SAFETY),
+        "{} is out of date: cargo run -p mlcur-sim -- panda-firmware --rust {}",
+        module.display(),
+        module.display()
+    );
+    qemu::build().unwrap();
+    let report = qemu::parse_clearance(&qemu::run("clearance").unwrap()).unwrap();
+    let bytes = std::fs::read(mlcur_tests::root().join("models/panda-obstacles.mlcur")).unwrap();
+    let model = firmware_model::<K>(&bytes).unwrap();
+    assert_eq!(report.steps, steps_at(&model, 50.0));
+    let chain = geometry.chain().unwrap();
+    let rule = mlcur_core::Rule::HighestPeak;
+    let (mut fell_back, mut refused) = (0, 0);
+    assert_eq!(report.contexts.len(), 9);
+    for (i, ctx) in &report.contexts {
+        let c64 = ctx.map(f64::from);
+        let host =
+            firmware_checked_trajectory(&model, &chain, &c64, rule, &geometry.limits, SAFETY, 50.0);
+        let (fw, instructions) = report.picks[i];
+        assert_eq!(
+            fw,
+            host.as_ref().map(|h| h.0),
+            "context {i}: firmware and host pick differently"
+        );
+        assert!(instructions > 0);
+        match host {
+            Some((o, traj)) => {
+                let r = play(&scene, &c64, &traj, 50.0);
+                assert!(
+                    !r.obstacle_contact
+                        && !r.out_of_range
+                        && r.peak_speed <= 1.0
+                        && r.distance < 0.02,
+                    "context {i}: MuJoCo finds the firmware's pick unsafe: {r:?}"
+                );
+                fell_back += usize::from(o != model.mixture().choose(ctx, rule).unwrap());
+            }
+            None => {
+                refused += 1;
+                // Where the firmware refuses, MuJoCo finds every component unsafe too: a
+                // contact, a limit (the check keeps 5 % of the speed back), the goal missed, or
+                // an obstacle nearer than the check's safety distance.
+                for o in 0..K {
+                    let mut w = [0.0f32; 140];
+                    model.mixture().expert_mean(o, ctx, &mut w).unwrap();
+                    let traj = core_trajectory(&model, &w, 50.0);
+                    let r = play(&scene, &c64, &traj, 50.0);
+                    let unsafe_ = r.obstacle_contact
+                        || r.out_of_range
+                        || r.peak_speed > 0.95
+                        || r.distance >= 0.02
+                        || nearest_approach(&scene, &c64, &traj, 0.01) < SAFETY;
+                    assert!(unsafe_, "context {i}: MuJoCo finds component {o} safe: {r:?}");
+                }
+            }
+        }
+    }
+    // Both paths of the fallback run on the device.
+    assert!(fell_back >= 1 && refused >= 1, "{fell_back} fall back, {refused} refuse");
+    assert!(report.stack > 0);
+}

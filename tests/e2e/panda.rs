@@ -9,7 +9,7 @@ use mlcur_sim::panda::experiment::{
     checked_trajectory, core_trajectory, firmware_checked_trajectory, firmware_limits,
     firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play, projection, track,
 };
-use mlcur_sim::panda::geometry::panda_chain;
+use mlcur_sim::panda::geometry::panda_geometry;
 use mlcur_sim::panda::scene::{JOINTS, Scene};
 
 #[test]
@@ -266,7 +266,8 @@ fn firmware_checked<const K: usize>(
     demos: &[PandaDemo],
     rate: f64,
 ) -> Vec<([f64; 4], Vec<[f64; JOINTS]>)> {
-    let chain = panda_chain(scene).unwrap();
+    let geometry = panda_geometry(scene).unwrap();
+    let chain = geometry.chain().unwrap();
     let limits = firmware_limits(scene).unwrap();
     let mut moved = Vec::new();
     for d in demos {

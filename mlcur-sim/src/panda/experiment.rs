@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use faer::Mat;
-use mlcur_core::{InputError, JointLimits, ProMpModel, Rule, ScalarType};
+use mlcur_core::{Clearance, Goal, InputError, JointLimits, ProMpModel, Rule, ScalarType};
 use mlcur_train::knn::Knn;
 use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
 use mlcur_train::{
@@ -26,6 +26,9 @@ pub const K: usize = 12;
 pub const BASIS: usize = 20;
 /// ProMP weights per trajectory.
 pub const WEIGHTS: usize = JOINTS * BASIS;
+/// Distance from the goal (m) within which a movement must end, as the host test and the
+/// firmware check require it.
+pub const GOAL_TOLERANCE: f64 = 0.02;
 /// Distance (m) the firmware check keeps from the obstacles: half a millimetre, for the f32
 /// rounding of the kinematics and of the obstacles' positions.
 pub const SAFETY: f64 = 5e-4;
@@ -329,7 +332,7 @@ pub fn core_trajectory<const K: usize>(
 }
 
 /// Samples of a movement over the model's duration at `rate` Hz, both ends included.
-fn steps_at<const K: usize>(model: &PandaModel<f32, K>, rate: f64) -> usize {
+pub fn steps_at<const K: usize>(model: &PandaModel<f32, K>, rate: f64) -> usize {
     let duration = model.promp().duration().unwrap_or(1.0) as f64;
     (duration * rate).round() as usize + 1
 }
@@ -393,7 +396,7 @@ pub fn checked_trajectory<const K: usize>(
     picked_trajectory(model, context, rate, |c, steps, w| {
         model.weights_passing(c, rule, None, steps, w, |step, state| {
             let check = scene.check(&mut data, &state.position.map(f64::from));
-            let on_goal = step + 1 < steps || goal_distance(&check.ee, context) < 0.02;
+            let on_goal = step + 1 < steps || goal_distance(&check.ee, context) < GOAL_TOLERANCE;
             limits.first_broken(state).is_none() && !check.obstacle_contact && on_goal
         })
     })
@@ -406,7 +409,7 @@ pub fn checked_trajectory<const K: usize>(
 /// `None` when none does.
 pub fn firmware_checked_trajectory<const K: usize>(
     model: &PandaModel<f32, K>,
-    chain: &PandaChain,
+    chain: &PandaChain<'_>,
     context: &[f64; 4],
     rule: Rule,
     limits: &JointLimits<f32, JOINTS>,
@@ -414,17 +417,14 @@ pub fn firmware_checked_trajectory<const K: usize>(
     rate: f64,
 ) -> Option<(usize, Vec<[f64; JOINTS]>)> {
     let obstacles = geometry::obstacles(context, safety).ok()?;
-    let goal = geometry::goal(context);
+    let clearance = Clearance {
+        limits,
+        chain,
+        obstacles: &obstacles,
+        goal: Some(Goal { point: geometry::goal(context), tolerance: GOAL_TOLERANCE as f32 }),
+    };
     picked_trajectory(model, context, rate, |c, steps, w| {
-        model.weights_passing(c, rule, None, steps, w, |step, state| {
-            let clear = matches!(chain.first_contact(&state.position, &obstacles), Ok(None));
-            let on_goal = step + 1 < steps || {
-                let tool = chain.tool(&state.position);
-                let gap: f32 = (0..3).map(|a| (tool[a] - goal[a]) * (tool[a] - goal[a])).sum();
-                gap < 0.02 * 0.02
-            };
-            limits.first_broken(state).is_none() && clear && on_goal
-        })
+        model.weights_clear(c, rule, None, steps, &clearance, w)
     })
 }
 
@@ -439,6 +439,24 @@ fn picked_trajectory<const K: usize>(
     let mut w = [0.0f32; WEIGHTS];
     let o = pick(&context32(context), steps_at(model, rate), &mut w).ok()?;
     Some((o, core_trajectory(model, &w, rate)))
+}
+
+/// The smallest distance (m) between the robot and the obstacles over `trajectory` in the scene
+/// placed for `context`, by MuJoCo's distance query (up to `limit`).
+pub fn nearest_approach(
+    scene: &Scene,
+    context: &[f64; 4],
+    trajectory: &[[f64; JOINTS]],
+    limit: f64,
+) -> f64 {
+    let mut data = scene.data();
+    scene.place(&mut data, context);
+    let mut nearest = limit;
+    for q in trajectory {
+        scene.check(&mut data, q);
+        nearest = nearest.min(scene.obstacle_distance(&mut data, limit));
+    }
+    nearest
 }
 
 /// Distance of an end-effector position to the goal of `context` (m).
@@ -532,7 +550,8 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
     rows.push(row(&format!("ML-Cur K={K} peak, limits guard"), &o, None));
     // The firmware's own check of every state (limits, the chain clear of the obstacles, the
     // goal): with the paper's model, and with the model made for it.
-    let chain = geometry::panda_chain(scene)?;
+    let geometry = geometry::panda_geometry(scene)?;
+    let chain = geometry.chain()?;
     let o = outcomes(&|d| {
         firmware_checked_trajectory(
             &cur_core,

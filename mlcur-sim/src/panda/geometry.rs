@@ -9,7 +9,7 @@
 //! axes) and capsule as the quick test in front, padded by [`PAD`]. The hand and fingers move
 //! with link 7 (the fingers stay open at [`super::scene::FINGERS`], the opening every movement keeps).
 
-use mlcur_core::{Chain, Cylinder, InputError, Pose, Solid};
+use mlcur_core::{Chain, Cylinder, InputError, JointLimits, Pose, Solid};
 use mujoco_rs::prelude::*;
 
 use super::scene::{GOAL_X, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, Scene};
@@ -17,11 +17,25 @@ use super::scene::{GOAL_X, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, Scene}
 /// Collision geoms of the Menagerie Panda: 10 on the links, 1 on the hand, 6 on each finger.
 pub const SOLIDS: usize = 23;
 
-/// Hull vertices of those geoms (the meshes' vertices and the boxes' corners).
-pub const VERTICES: usize = 1363;
+/// The Panda's chain as firmware holds it, borrowing the hull vertices.
+pub type PandaChain<'v> = Chain<'v, f32, JOINTS, SOLIDS>;
 
-/// The Panda's chain as firmware stores it.
-pub type PandaChain = Chain<f32, JOINTS, SOLIDS, VERTICES>;
+/// Everything the Panda's [`PandaChain`] is made of, owned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PandaGeometry {
+    /// Pose of link 0 in the world.
+    pub base: Pose<f32>,
+    /// Fixed pose of each joint's frame in the frame before it.
+    pub joints: [Pose<f32>; JOINTS],
+    /// One solid per collision geom.
+    pub solids: [Solid<f32>; SOLIDS],
+    /// The hull vertices of every solid, in the frames they move with.
+    pub vertices: Vec<[f32; 3]>,
+    /// The `ee` site in link 7's frame.
+    pub tool: [f32; 3],
+    /// The joint limits firmware checks ([`super::experiment::firmware_limits`]).
+    pub limits: JointLimits<f32, JOINTS>,
+}
 
 /// Padding of every enclosure (m): covers the f32 rounding of the forward kinematics (about a
 /// micrometre) with a wide margin.
@@ -69,120 +83,241 @@ fn relative(parent: &Frame, child: &Frame) -> Pose<f32> {
     }
 }
 
-/// The Panda's chain from the scene's model: link0 as the base, joints 1 to 7 about their bodies'
-/// z axes, one solid per collision geom, the tool at the `ee` site.
-pub fn panda_chain(scene: &Scene) -> Result<PandaChain, GeometryError> {
-    let model = &scene.model;
-    let body = |name: &str| {
-        model
-            .name_to_id(MjtObjBase::mjOBJ_BODY, name)
-            .ok_or_else(|| GeometryError::Missing(format!("body {name}")))
-    };
-    let links: Vec<usize> =
-        (0..=JOINTS).map(|k| body(&format!("link{k}"))).collect::<Result<_, _>>()?;
-    // The reference configuration: every joint at 0, so a link's pose relative to the one before
-    // is the fixed part of its joint.
-    let mut data = scene.data();
-    scene.check(&mut data, &[0.0; JOINTS]);
-    for j in 1..=JOINTS {
-        let joint = model
-            .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("joint{j}"))
-            .ok_or_else(|| GeometryError::Missing(format!("joint{j}")))?;
-        let (axis, pos) = (model.jnt_axis()[joint], model.jnt_pos()[joint]);
-        if axis != [0.0, 0.0, 1.0]
-            || pos != [0.0; 3]
-            || model.jnt_bodyid()[joint] as usize != links[j]
-        {
-            return Err(GeometryError::Shape(format!(
-                "joint{j} does not turn about link{j}'s z axis"
-            )));
-        }
+/// The Panda's chain from the scene's model (see [`PandaGeometry::from_scene`]).
+pub fn panda_geometry(scene: &Scene) -> Result<PandaGeometry, GeometryError> {
+    PandaGeometry::from_scene(scene)
+}
+
+impl PandaGeometry {
+    /// The chain over these parts; the core checks them again.
+    pub fn chain(&self) -> Result<PandaChain<'_>, InputError> {
+        Chain::new(self.base, self.joints, self.solids, &self.vertices, JOINTS, self.tool)
     }
-    let world: Vec<Frame> =
-        links.iter().map(|&b| frame(&data.xpos()[b], &data.xmat()[b])).collect();
-    let identity = ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]);
-    let base = relative(&identity, &world[0]);
-    let joints: [Pose<f32>; JOINTS] = std::array::from_fn(|j| relative(&world[j], &world[j + 1]));
-    // The frame a body moves with: its nearest ancestor among the links (the hand and the fingers
-    // move with link 7).
-    let frame_of = |mut b: usize| loop {
-        if let Some(k) = links.iter().position(|&l| l == b) {
-            return Some(k);
+
+    /// The parts as a Rust module for firmware: constants for the poses, the solids and the
+    /// limits, the vertices as a static (kept in flash), `chain()` and `limits()`, and the task's
+    /// fixed geometry with `obstacles(context)` grown by `safety` (m) and `goal(context)`, as
+    /// [`obstacles`] and [`goal`] give them. Every f32 is written so that it reads back to the same
+    /// bits.
+    pub fn firmware_source(&self, safety: f64) -> String {
+        let v3 = |v: &[f32; 3]| format!("[{:?}, {:?}, {:?}]", v[0], v[1], v[2]);
+        let pose = |p: &Pose<f32>| {
+            format!(
+                "Pose {{ rotation: [{}, {}, {}], translation: {} }}",
+                v3(&p.rotation[0]),
+                v3(&p.rotation[1]),
+                v3(&p.rotation[2]),
+                v3(&p.translation)
+            )
+        };
+        let mut out = String::from(
+            "//! The Franka Panda (MuJoCo Menagerie model) as `mlcur_core::Chain` parts and joint limits,\n\
+             //! and the obstacle task's fixed geometry, for firmware. Generated by\n\
+             //! `cargo run -p mlcur-sim -- panda-firmware --rust <this file>`; do not edit.\n\n\
+             use mlcur_core::{Chain, Cylinder, Goal, InputError, JointLimits, Pose, Solid};\n\n",
+        );
+        out.push_str(&format!("/// Joints.\npub const JOINTS: usize = {JOINTS};\n"));
+        out.push_str(&format!("/// Solids.\npub const SOLIDS: usize = {SOLIDS};\n"));
+        out.push_str(&format!(
+            "/// Pose of link 0 in the world.\npub const BASE: Pose<f32> = {};\n",
+            pose(&self.base)
+        ));
+        out.push_str("/// Fixed pose of each joint's frame in the frame before it.\npub const JOINT_POSES: [Pose<f32>; JOINTS] = [\n");
+        for j in &self.joints {
+            out.push_str(&format!("    {},\n", pose(j)));
         }
-        if b == 0 {
-            return None;
+        out.push_str("];\n/// One solid per collision geom.\npub const SOLID_PARTS: [Solid<f32>; SOLIDS] = [\n");
+        for s in &self.solids {
+            out.push_str(&format!(
+                "    Solid {{ frame: {}, centre: {}, half_edges: [{}, {}, {}], ends: [{}, {}], radius: {:?}, hull: [{}, {}] }},\n",
+                s.frame,
+                v3(&s.centre),
+                v3(&s.half_edges[0]),
+                v3(&s.half_edges[1]),
+                v3(&s.half_edges[2]),
+                v3(&s.ends[0]),
+                v3(&s.ends[1]),
+                s.radius,
+                s.hull[0],
+                s.hull[1]
+            ));
         }
-        b = model.body_parentid()[b] as usize;
-    };
-    let mut solids = Vec::new();
-    let mut vertices: Vec<[f32; 3]> = Vec::new();
-    for g in 0..model.ffi().ngeom as usize {
-        let collides = model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0;
-        let Some(k) = frame_of(model.geom_bodyid()[g] as usize) else { continue };
-        if !collides || scene.obstacles.contains(&g) {
-            continue;
+        out.push_str(&format!(
+            "];\n/// The `ee` site in link 7's frame.\npub const TOOL: [f32; 3] = {};\n",
+            v3(&self.tool)
+        ));
+        out.push_str(&format!(
+            "/// Hull vertices of the solids, in the frames they move with.\n\
+             #[unsafe(link_section = \".rodata.mlcur_chain\")]\n\
+             pub static VERTICES: [[f32; 3]; {}] = [\n",
+            self.vertices.len()
+        ));
+        for v in &self.vertices {
+            out.push_str(&format!("    {},\n", v3(v)));
         }
-        let gf = frame(&data.geom_xpos()[g], &data.geom_xmat()[g]);
-        let local: Vec<[f64; 3]> = match MjtGeom::from(model.geom_type()[g]) {
-            MjtGeom::mjGEOM_MESH => {
-                let mesh = model.geom_dataid()[g] as usize;
-                let start = model.mesh_vertadr()[mesh] as usize;
-                let count = model.mesh_vertnum()[mesh] as usize;
-                let all = &model.mesh_vert()[start..start + count];
-                // MuJoCo's convex hull of the mesh (qhull's, the one it collides with): numvert,
-                // numface, then vert_edgeadr[numvert], then vert_globalid[numvert].
-                match usize::try_from(model.mesh_graphadr()[mesh]) {
-                    Ok(at) => {
-                        let graph = &model.mesh_graph()[at..];
-                        let n = graph[0] as usize;
-                        graph[2 + n..2 + 2 * n]
-                            .iter()
-                            .map(|&i| all[i as usize].map(f64::from))
-                            .collect()
+        out.push_str(
+            "];\n\n/// The chain over these parts.\n\
+             pub fn chain() -> Result<Chain<'static, f32, JOINTS, SOLIDS>, InputError> {\n    \
+             Chain::new(BASE, JOINT_POSES, SOLID_PARTS, &VERTICES, JOINTS, TOOL)\n}\n\n",
+        );
+        let list = |v: &[f32; JOINTS]| {
+            let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+            format!("[{}]", items.join(", "))
+        };
+        out.push_str(&format!(
+            "/// Joint limits: lower and upper positions (rad), speeds (rad/s).\n\
+             pub const LOWER: [f32; JOINTS] = {};\n\
+             /// Upper positions.\npub const UPPER: [f32; JOINTS] = {};\n\
+             /// Speed bounds.\npub const SPEED: [f32; JOINTS] = {};\n\n\
+             /// The limits.\n\
+             pub fn limits() -> Result<JointLimits<f32, JOINTS>, InputError> {{\n    \
+             JointLimits::new(LOWER, UPPER, SPEED)\n}}\n\n",
+            list(self.limits.lower()),
+            list(self.limits.upper()),
+            list(self.limits.speed())
+        ));
+        let x = super::scene::OBSTACLE_X.map(|v| v as f32);
+        out.push_str(&format!(
+            "/// x of the obstacles (m); their y is the context's.\n\
+             pub const OBSTACLE_X: [f32; 3] = {};\n\
+             /// Obstacle radius grown by the check's safety distance (m).\n\
+             pub const OBSTACLE_RADIUS: f32 = {:?};\n\
+             /// Obstacle top (m); they stand on the floor.\npub const OBSTACLE_TOP: f32 = {:?};\n\
+             /// x of the goal (m); its y is the context's.\npub const GOAL_X: f32 = {:?};\n\
+             /// Height of the goal (m).\npub const GOAL_HEIGHT: f32 = {:?};\n\
+             /// Distance from the goal a movement must end within (m).\n\
+             pub const GOAL_TOLERANCE: f32 = {:?};\n\n\
+             /// The obstacles of `context` = (y_1, y_2, y_3, y_goal).\n\
+             pub fn obstacles(context: &[f32; 4]) -> Result<[Cylinder<f32>; 3], InputError> {{\n    \
+             let c = |k: usize| Cylinder::new(OBSTACLE_X[k], context[k], OBSTACLE_RADIUS, 0.0, OBSTACLE_TOP);\n    \
+             Ok([c(0)?, c(1)?, c(2)?])\n}}\n\n\
+             /// The goal of `context`.\n\
+             pub fn goal(context: &[f32; 4]) -> Goal<f32> {{\n    \
+             Goal {{ point: [GOAL_X, context[3], GOAL_HEIGHT], tolerance: GOAL_TOLERANCE }}\n}}\n",
+            v3(&x),
+            (OBSTACLE_RADIUS + safety) as f32,
+            OBSTACLE_TOP as f32,
+            GOAL_X as f32,
+            HEIGHT as f32,
+            super::experiment::GOAL_TOLERANCE as f32
+        ));
+        out
+    }
+
+    /// The parts from the scene's model: link0 as the base, joints 1 to 7 about their bodies' z
+    /// axes, one solid per collision geom, the tool at the `ee` site.
+    pub fn from_scene(scene: &Scene) -> Result<PandaGeometry, GeometryError> {
+        let model = &scene.model;
+        let body = |name: &str| {
+            model
+                .name_to_id(MjtObjBase::mjOBJ_BODY, name)
+                .ok_or_else(|| GeometryError::Missing(format!("body {name}")))
+        };
+        let links: Vec<usize> =
+            (0..=JOINTS).map(|k| body(&format!("link{k}"))).collect::<Result<_, _>>()?;
+        // The reference configuration: every joint at 0, so a link's pose relative to the one before
+        // is the fixed part of its joint.
+        let mut data = scene.data();
+        scene.check(&mut data, &[0.0; JOINTS]);
+        for j in 1..=JOINTS {
+            let joint = model
+                .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("joint{j}"))
+                .ok_or_else(|| GeometryError::Missing(format!("joint{j}")))?;
+            let (axis, pos) = (model.jnt_axis()[joint], model.jnt_pos()[joint]);
+            if axis != [0.0, 0.0, 1.0]
+                || pos != [0.0; 3]
+                || model.jnt_bodyid()[joint] as usize != links[j]
+            {
+                return Err(GeometryError::Shape(format!(
+                    "joint{j} does not turn about link{j}'s z axis"
+                )));
+            }
+        }
+        let world: Vec<Frame> =
+            links.iter().map(|&b| frame(&data.xpos()[b], &data.xmat()[b])).collect();
+        let identity = ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0; 3]);
+        let base = relative(&identity, &world[0]);
+        let joints: [Pose<f32>; JOINTS] =
+            std::array::from_fn(|j| relative(&world[j], &world[j + 1]));
+        // The frame a body moves with: its nearest ancestor among the links (the hand and the fingers
+        // move with link 7).
+        let frame_of = |mut b: usize| loop {
+            if let Some(k) = links.iter().position(|&l| l == b) {
+                return Some(k);
+            }
+            if b == 0 {
+                return None;
+            }
+            b = model.body_parentid()[b] as usize;
+        };
+        let mut solids = Vec::new();
+        let mut vertices: Vec<[f32; 3]> = Vec::new();
+        for g in 0..model.ffi().ngeom as usize {
+            let collides = model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0;
+            let Some(k) = frame_of(model.geom_bodyid()[g] as usize) else { continue };
+            if !collides || scene.obstacles.contains(&g) {
+                continue;
+            }
+            let gf = frame(&data.geom_xpos()[g], &data.geom_xmat()[g]);
+            let local: Vec<[f64; 3]> = match MjtGeom::from(model.geom_type()[g]) {
+                MjtGeom::mjGEOM_MESH => {
+                    let mesh = model.geom_dataid()[g] as usize;
+                    let start = model.mesh_vertadr()[mesh] as usize;
+                    let count = model.mesh_vertnum()[mesh] as usize;
+                    let all = &model.mesh_vert()[start..start + count];
+                    // MuJoCo's convex hull of the mesh (qhull's, the one it collides with): numvert,
+                    // numface, then vert_edgeadr[numvert], then vert_globalid[numvert].
+                    match usize::try_from(model.mesh_graphadr()[mesh]) {
+                        Ok(at) => {
+                            let graph = &model.mesh_graph()[at..];
+                            let n = graph[0] as usize;
+                            graph[2 + n..2 + 2 * n]
+                                .iter()
+                                .map(|&i| all[i as usize].map(f64::from))
+                                .collect()
+                        }
+                        Err(_) => all.iter().map(|v| v.map(f64::from)).collect(),
                     }
-                    Err(_) => all.iter().map(|v| v.map(f64::from)).collect(),
                 }
-            }
-            MjtGeom::mjGEOM_BOX => {
-                let s = model.geom_size()[g];
-                (0..8)
-                    .map(|i| std::array::from_fn(|a| if i >> a & 1 == 1 { s[a] } else { -s[a] }))
-                    .collect()
-            }
-            other => {
-                return Err(GeometryError::Shape(format!("collision geom {g} is a {other:?}")));
-            }
-        };
-        // Into the link frame: vertices through the world, axes as the geom's.
-        let to_world = |p: &[f64; 3]| -> [f64; 3] {
-            std::array::from_fn(|r| gf.1[r] + (0..3).map(|c| gf.0[r][c] * p[c]).sum::<f64>())
-        };
-        let points: Vec<[f64; 3]> =
-            local.iter().map(|p| into_frame(&world[k], &to_world(p))).collect();
-        let axes: [[f64; 3]; 3] = std::array::from_fn(|c| {
-            vector_into_frame(&world[k], &[gf.0[0][c], gf.0[1][c], gf.0[2][c]])
-        });
-        let hull = [vertices.len(), vertices.len() + points.len()];
-        let points: Vec<[f32; 3]> = points.iter().map(|p| p.map(|v| v as f32)).collect();
-        let axes = axes.map(|a| a.map(|v| v as f32));
-        solids.push(Solid::around(k, &points, &axes, hull, PAD as f32));
-        vertices.extend(points);
-    }
-    let solids: [Solid<f32>; SOLIDS] = solids.try_into().map_err(|s: Vec<_>| {
-        GeometryError::Shape(format!(
-            "{} collision geoms on the robot, the chain has {SOLIDS}",
-            s.len()
-        ))
-    })?;
-    let vertices: Box<[[f32; 3]; VERTICES]> =
-        vertices.into_boxed_slice().try_into().map_err(|v: Box<[_]>| {
+                MjtGeom::mjGEOM_BOX => {
+                    let s = model.geom_size()[g];
+                    (0..8)
+                        .map(|i| {
+                            std::array::from_fn(|a| if i >> a & 1 == 1 { s[a] } else { -s[a] })
+                        })
+                        .collect()
+                }
+                other => {
+                    return Err(GeometryError::Shape(format!("collision geom {g} is a {other:?}")));
+                }
+            };
+            // Into the link frame: vertices through the world, axes as the geom's.
+            let to_world = |p: &[f64; 3]| -> [f64; 3] {
+                std::array::from_fn(|r| gf.1[r] + (0..3).map(|c| gf.0[r][c] * p[c]).sum::<f64>())
+            };
+            let points: Vec<[f64; 3]> =
+                local.iter().map(|p| into_frame(&world[k], &to_world(p))).collect();
+            let axes: [[f64; 3]; 3] = std::array::from_fn(|c| {
+                vector_into_frame(&world[k], &[gf.0[0][c], gf.0[1][c], gf.0[2][c]])
+            });
+            let hull = [vertices.len(), vertices.len() + points.len()];
+            let points: Vec<[f32; 3]> = points.iter().map(|p| p.map(|v| v as f32)).collect();
+            let axes = axes.map(|a| a.map(|v| v as f32));
+            solids.push(Solid::around(k, &points, &axes, hull, PAD as f32));
+            vertices.extend(points);
+        }
+        let solids: [Solid<f32>; SOLIDS] = solids.try_into().map_err(|s: Vec<_>| {
             GeometryError::Shape(format!(
-                "{} hull vertices on the robot, the chain has {VERTICES}",
-                v.len()
+                "{} collision geoms on the robot, the chain has {SOLIDS}",
+                s.len()
             ))
         })?;
-    let ee = into_frame(&world[JOINTS], &data.site_xpos()[scene.ee]).map(|v| v as f32);
-    Ok(Chain::new(base, joints, solids, *vertices, JOINTS, ee)?)
+        let ee = into_frame(&world[JOINTS], &data.site_xpos()[scene.ee]).map(|v| v as f32);
+        let limits = super::experiment::firmware_limits(scene)?;
+        let geometry = PandaGeometry { base, joints, solids, vertices, tool: ee, limits };
+        geometry.chain()?;
+        Ok(geometry)
+    }
 }
 
 /// The obstacles of `context` as firmware knows them: the three cylinders, their radius grown by
@@ -221,7 +356,8 @@ mod tests {
     #[test]
     fn forward_kinematics_match_mujoco() {
         let scene = Scene::load().unwrap();
-        let chain = panda_chain(&scene).unwrap();
+        let geometry = panda_geometry(&scene).unwrap();
+        let chain = geometry.chain().unwrap();
         let mut data = scene.data();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut worst = 0.0f64;
@@ -239,7 +375,8 @@ mod tests {
     #[test]
     fn the_chain_finds_every_contact_mujoco_finds_and_passes_the_demonstrations() {
         let scene = Scene::load().unwrap();
-        let chain = panda_chain(&scene).unwrap();
+        let geometry = panda_geometry(&scene).unwrap();
+        let chain = geometry.chain().unwrap();
         let demos = PandaDemonstrator::default().generate(&scene, 40, 11);
         let mut data = scene.data();
         let mut rng = ChaCha8Rng::seed_from_u64(5);

@@ -188,6 +188,24 @@ impl Scene {
         })
     }
 
+    /// The smallest distance (m) between the robot's collision geoms and the obstacles in the
+    /// current state, by MuJoCo's own distance query; `limit` where everything is farther.
+    pub fn obstacle_distance(&self, data: &mut MjData<&MjModel>, limit: f64) -> f64 {
+        let model = &self.model;
+        let mut nearest = limit;
+        for g in 0..model.ffi().ngeom as usize {
+            let collides = model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0;
+            // The robot's geoms: colliding ones on a body other than the world.
+            if !collides || self.obstacles.contains(&g) || model.geom_bodyid()[g] == 0 {
+                continue;
+            }
+            for &o in &self.obstacles {
+                nearest = nearest.min(data.geom_distance(g, o, limit, None));
+            }
+        }
+        nearest
+    }
+
     /// Whether an arm joint of `q` is outside its range (or not finite).
     pub fn out_of_range(&self, q: &[f64; JOINTS]) -> bool {
         q.iter().zip(&self.range).any(|(v, r)| !(v.is_finite() && *v >= r[0] && *v <= r[1]))

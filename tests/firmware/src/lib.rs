@@ -4,6 +4,9 @@
 
 use cortex_m::peripheral::{SYST, syst::SystClkSource};
 
+#[rustfmt::skip]
+pub mod panda;
+
 /// The Franka Panda model shape with f32 and no expert covariance, as a controller holds it.
 pub type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
 
@@ -13,6 +16,35 @@ const MODEL_LEN: usize = include_bytes!("../../../models/panda-synthetic-f32.mlc
 #[unsafe(link_section = ".rodata.mlcur_model")]
 pub static MODEL_FILE: [u8; MODEL_LEN] =
     *include_bytes!("../../../models/panda-synthetic-f32.mlcur");
+
+const SHIPPED_LEN: usize = include_bytes!("../../../models/panda-obstacles.mlcur").len();
+
+/// The shipped Panda model (trained on the MuJoCo demonstrations), for the collision check.
+#[unsafe(link_section = ".rodata.mlcur_model")]
+pub static SHIPPED_MODEL_FILE: [u8; SHIPPED_LEN] =
+    *include_bytes!("../../../models/panda-obstacles.mlcur");
+
+/// Contexts of the Panda task (test contexts of data seed 0) at which the collision check runs:
+/// the first choice passes at 0 to 2, the check falls back at 10, 14, 22 and 39, and refuses at
+/// 17 and 23.
+pub const TASK_CONTEXTS: [[f32; 4]; 9] = [
+    [0.09218428, -0.08883921, -0.013158798, 0.043799285],
+    [0.1032968, -0.037676036, -0.016257076, -0.090801775],
+    [0.071920276, -0.0107428245, 0.07820129, -0.08243255],
+    [-0.040084433, 0.10934577, 0.095307596, 0.019749599],
+    [0.02331924, 0.11580228, -0.0029194718, -0.023232017],
+    [-0.11929915, 0.06434867, 0.10449986, 0.079998374],
+    [0.11998096, -0.0696322, 0.09782198, -0.08760495],
+    [0.11559447, -0.08843622, 0.015936855, 0.13243653],
+    [0.10489058, -0.08756768, -0.00085107447, 0.02195717],
+];
+
+/// Control steps of a Panda movement at 50 Hz over the shipped model's duration (both ends).
+pub fn task_steps(model: &PandaModel) -> usize {
+    // As the host rounds it (f64, half away from zero; the value is positive).
+    let duration = model.promp().duration().unwrap_or(1.0) as f64;
+    (duration * 50.0 + 0.5) as usize + 1
+}
 
 /// Contexts the check evaluates (printed, so the host test evaluates the same ones). The last
 /// is far outside the training range.

@@ -66,6 +66,13 @@ enum Command {
         #[arg(long)]
         physics: bool,
     },
+    /// The Panda's kinematics, collision hulls and joint limits, and the task's fixed geometry,
+    /// as a Rust module for firmware (tests/firmware/src/panda.rs is this).
+    PandaFirmware {
+        /// The module file to write.
+        #[arg(long)]
+        rust: PathBuf,
+    },
 }
 
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
@@ -231,6 +238,10 @@ fn main() -> std::process::ExitCode {
                 PandaConfig { n_train: train, n_test: test, seed, execution, ..Default::default() };
             panda(&out, &cfg, ship.as_deref(), compare)
         }
+        Command::PandaFirmware { rust } => panda_experiment::scene()
+            .map_err(anyhow::Error::from)
+            .and_then(|scene| Ok(mlcur_sim::panda::geometry::panda_geometry(&scene)?))
+            .and_then(|g| write(&rust, g.firmware_source(panda_experiment::SAFETY).as_bytes())),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,89 @@
+//! Firmware check of the collision check: decodes the shipped Panda model, builds the Panda's
+//! chain with its hull vertices in flash, and at each task context takes the first component in
+//! the highest-peak order whose whole trajectory keeps the joint limits, stays clear of the
+//! context's obstacles and ends on the goal (`ProMpModel::weights_clear`). Prints each choice
+//! and its instruction count, so the host compares the choices and plays them in MuJoCo.
+#![no_std]
+#![no_main]
+
+use core::hint::black_box;
+
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprint, hprintln};
+use mlcur_core::{Clearance, Rule};
+use mlcur_firmware_check::*;
+use panic_semihosting as _;
+
+static mut MODEL: PandaModel = PandaModel::zeroed();
+
+#[entry]
+fn main() -> ! {
+    let mut cp = cortex_m::Peripherals::take().unwrap();
+    // SAFETY: the only reference to MODEL, taken once before anything else runs.
+    #[allow(clippy::deref_addrof)]
+    let model: &mut PandaModel = unsafe { &mut *(&raw mut MODEL) };
+    if model.decode_into(black_box(&SHIPPED_MODEL_FILE)).is_err() {
+        fail("DECODE error");
+    }
+    let (Ok(chain), Ok(limits)) = (panda::chain(), panda::limits()) else {
+        fail("CHAIN invalid");
+    };
+    let steps = task_steps(model);
+    hprintln!("STEPS {}", steps);
+    start_counter(&mut cp.SYST);
+    let mut w = [0.0f32; 140];
+    let mut sp_peak = 0;
+    for (i, ctx) in TASK_CONTEXTS.iter().enumerate() {
+        hprint!("X {}", i);
+        for v in ctx {
+            hprint!(" {:08x}", v.to_bits());
+        }
+        hprintln!();
+        let Ok(obstacles) = panda::obstacles(ctx) else {
+            fail("OBSTACLES invalid");
+        };
+        let clearance = Clearance {
+            limits: &limits,
+            chain: &chain,
+            obstacles: &obstacles,
+            goal: Some(panda::goal(ctx)),
+        };
+        let sp = paint_stack();
+        let t0 = cortex_m::peripheral::SYST::get_current();
+        let picked = pick(model, ctx, steps, &clearance, &mut w);
+        let ticks = ticks_since(t0);
+        sp_peak = sp_peak.max(stack_used(sp));
+        // Tens of millions of instructions per pick at most: the 24-bit SysTick (16.7 M ticks)
+        // wraps only after 670 M instructions.
+        match picked {
+            Ok(o) => hprintln!("K {} {} {}", i, o, ticks * INSTRUCTIONS_PER_TICK),
+            Err(_) => hprintln!("K {} none {}", i, ticks * INSTRUCTIONS_PER_TICK),
+        }
+    }
+    hprintln!("STACK clearance {}", sp_peak);
+    hprintln!("DONE");
+    debug::exit(debug::EXIT_SUCCESS);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+fn fail(message: &str) -> ! {
+    hprintln!("{}", message);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+/// Its own frame (never inlined into `main`), so the painted stack sees what it uses.
+#[inline(never)]
+fn pick(
+    model: &PandaModel,
+    ctx: &[f32; 4],
+    steps: usize,
+    clearance: &Clearance<'_, f32, 7, { panda::SOLIDS }>,
+    w: &mut [f32; 140],
+) -> Result<usize, mlcur_core::InputError> {
+    model.weights_clear(black_box(ctx), Rule::HighestPeak, None, steps, clearance, w)
+}
