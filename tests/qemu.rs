@@ -161,6 +161,13 @@ pub struct ClearanceReport {
     pub picks: BTreeMap<usize, (Option<usize>, u64)>,
     /// Peak stack of one pick, bytes.
     pub stack: u64,
+    /// Instructions per state: the forward kinematics to the tool point alone, the whole
+    /// collision test with the obstacles far away, and with them where they are.
+    pub instructions_tool: u64,
+    /// See `instructions_tool`.
+    pub instructions_state_far: u64,
+    /// See `instructions_tool`.
+    pub instructions_state_near: u64,
 }
 
 /// Parses the collision-check firmware's output.
@@ -182,6 +189,12 @@ pub fn parse_clearance(text: &str) -> Result<ClearanceReport> {
                 r.picks.insert(num(1)? as usize, (o, num(3)?));
             }
             Some("STACK") => r.stack = num(2)?,
+            Some("ICOUNT") => match w.get(1).copied() {
+                Some("tool") => r.instructions_tool = num(2)?,
+                Some("state-far") => r.instructions_state_far = num(2)?,
+                Some("state-near") => r.instructions_state_near = num(2)?,
+                _ => bail!("unknown count: {line}"),
+            },
             Some("DONE") => done = true,
             _ => {}
         }

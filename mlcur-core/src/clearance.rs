@@ -70,7 +70,7 @@ impl<T: Real> Pose<T> {
 
     /// This pose turned by `angle` (rad) about its own z axis: a revolute joint.
     fn turned(&self, angle: T) -> Pose<T> {
-        let (s, c) = (angle.sin(), angle.cos());
+        let (s, c) = angle.sin_cos();
         let mut out = *self;
         for row in out.rotation.iter_mut() {
             let (x, y) = (row[0], row[1]);
@@ -338,10 +338,20 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
                 if s.frame != f {
                     continue;
                 }
+                // The sphere around the box first: most solids are far from every obstacle.
+                let centre = pose.point(&s.centre);
+                let e = &s.half_edges;
+                let reach2 = dot(&e[0], &e[0]) + dot(&e[1], &e[1]) + dot(&e[2], &e[2]);
+                if !obstacles.iter().any(|c| sphere_may_touch(&centre, reach2, c)) {
+                    continue;
+                }
                 let placed = Placed::new(s, &pose);
                 let hull = &self.vertices[s.hull[0]..s.hull[1]];
-                let touches =
-                    |c: &Cylinder<T>| placed.encloses_contact(c) && hull_touches(hull, &pose, c);
+                let touches = |c: &Cylinder<T>| {
+                    sphere_may_touch(&centre, reach2, c)
+                        && placed.encloses_contact(c)
+                        && hull_touches(hull, &pose, &centre, c)
+                };
                 if let Some(obstacle) = obstacles.iter().position(touches) {
                     return Ok(Some(Contact { solid, obstacle }));
                 }
@@ -349,6 +359,23 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
         }
         Ok(None)
     }
+}
+
+/// Whether the sphere at `centre` with squared radius `reach2` may meet the cylinder: not apart
+/// in height, and not apart in the plane (compared squared, so no root).
+fn sphere_may_touch<T: Real>(centre: &[T; 3], reach2: T, c: &Cylinder<T>) -> bool {
+    let below = c.bottom - centre[2];
+    let above = centre[2] - c.top;
+    let apart_in_height =
+        (below > T::ZERO && below * below > reach2) || (above > T::ZERO && above * above > reach2);
+    let (dx, dy) = (c.x - centre[0], c.y - centre[1]);
+    let plane = dx * dx + dy * dy;
+    // Apart in the plane if sqrt(plane) > r + R, i.e. plane - r^2 - R^2 > 2 r R, squared when
+    // the left side is positive.
+    let r2 = c.radius * c.radius;
+    let left = plane - r2 - reach2;
+    let apart_in_plane = left > T::ZERO && left * left > (r2 + r2 + r2 + r2) * reach2;
+    !(apart_in_height || apart_in_plane)
 }
 
 /// Where the last state of a movement must bring the tool: within `tolerance` of `point`.
@@ -510,7 +537,12 @@ fn towards<T: Real>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
 /// Whether the hull of `vertices` (in the frame `pose` places) meets the cylinder: GJK on the
 /// Minkowski difference hull - cylinder, which holds the origin exactly when they meet. An empty
 /// hull meets everything (the enclosures decide).
-fn hull_touches<T: Real>(vertices: &[[T; 3]], pose: &Pose<T>, c: &Cylinder<T>) -> bool {
+fn hull_touches<T: Real>(
+    vertices: &[[T; 3]],
+    pose: &Pose<T>,
+    centre: &[T; 3],
+    c: &Cylinder<T>,
+) -> bool {
     if vertices.is_empty() {
         return true;
     }
@@ -540,7 +572,14 @@ fn hull_touches<T: Real>(vertices: &[[T; 3]], pose: &Pose<T>, c: &Cylinder<T>) -
         let qz = if d[2] > T::ZERO { c.bottom } else { c.top };
         [p[0] - qx, p[1] - qy, p[2] - qz]
     };
-    let first = support(&[T::ONE, T::ZERO, T::ZERO]);
+    // Start along the line between the two centres: the difference's far side that way, then
+    // back towards the origin.
+    let middle = T::HALF * (c.bottom + c.top);
+    let mut start = [centre[0] - c.x, centre[1] - c.y, centre[2] - middle];
+    if dot(&start, &start) <= T::ZERO {
+        start = [T::ONE, T::ZERO, T::ZERO];
+    }
+    let first = support(&start);
     let mut simplex = [first; 4];
     let mut n = 1;
     let mut d = neg(&first);

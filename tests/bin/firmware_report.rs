@@ -4,6 +4,12 @@
 use anyhow::Result;
 use mlcur_tests::qemu;
 
+/// The firmware's generated Panda module, for the size of its vertex table.
+#[allow(dead_code)]
+#[path = "../firmware/src/panda.rs"]
+#[rustfmt::skip]
+mod panda;
+
 fn main() -> Result<()> {
     qemu::build()?;
     let r = qemu::parse(&qemu::run("mlcur-firmware-check")?)?;
@@ -49,5 +55,40 @@ fn main() -> Result<()> {
     println!("| peak stack, decode | {} B | <= 8 KiB |", r.stack_decode);
     println!("| peak stack, inference | {} B | <= 4 KiB |", r.stack_inference);
     println!("| model file (flash) / decoded model (RAM, static) | {model} B / {ram} B | |");
+
+    // The collision check on the shipped Panda model (bin/clearance.rs).
+    let c = qemu::parse_clearance(&qemu::run("clearance")?)?;
+    let sizes = qemu::section_sizes("clearance")?;
+    let shipped = qemu::file_len(&mlcur_tests::root().join("models/panda-obstacles.mlcur"))?;
+    println!();
+    println!(
+        "Collision check (ProMpModel::weights_clear: joint limits, the Panda's 23 hulls against 3 cylinders, the goal) on models/panda-obstacles.mlcur, {} states per trajectory",
+        c.steps
+    );
+    println!();
+    println!("| figure | measured |");
+    println!("|---|---|");
+    println!(
+        "| instructions per state, forward kinematics to the tool | {} |",
+        c.instructions_tool
+    );
+    println!(
+        "| instructions per state, whole test, obstacles far | {} |",
+        c.instructions_state_far
+    );
+    println!(
+        "| instructions per state, whole test, obstacles near | {} |",
+        c.instructions_state_near
+    );
+    for (i, (o, n)) in &c.picks {
+        let what = o.map_or("refused".to_string(), |o| format!("component {o}"));
+        println!("| instructions per pick, task context {i} ({what}) | {n} |");
+    }
+    println!("| peak stack, one pick | {} B |", c.stack);
+    println!(
+        "| flash of the check's firmware (model file {shipped} B, hull vertices {} B included) | {} B |",
+        std::mem::size_of_val(&panda::VERTICES),
+        qemu::flash(&sizes)
+    );
     Ok(())
 }

@@ -148,7 +148,6 @@ impl PandaGeometry {
         ));
         out.push_str(&format!(
             "/// Hull vertices of the solids, in the frames they move with.\n\
-             #[unsafe(link_section = \".rodata.mlcur_chain\")]\n\
              pub static VERTICES: [[f32; 3]; {}] = [\n",
             self.vertices.len()
         ));

@@ -49,7 +49,6 @@ pub const SOLID_PARTS: [Solid<f32>; SOLIDS] = [
 /// The `ee` site in link 7's frame.
 pub const TOOL: [f32; 3] = [0.0, 0.0, 0.2104];
 /// Hull vertices of the solids, in the frames they move with.
-#[unsafe(link_section = ".rodata.mlcur_chain")]
 pub static VERTICES: [[f32; 3]; 1363] = [
     [-0.13161209, 0.068847224, 7.5006295e-7],
     [-0.021852847, 0.050684858, 0.13999973],

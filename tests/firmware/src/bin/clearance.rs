@@ -60,12 +60,42 @@ fn main() -> ! {
             Err(_) => hprintln!("K {} none {}", i, ticks * INSTRUCTIONS_PER_TICK),
         }
     }
+    // Per state, over the trajectory of the first context's pick: the kinematics alone (the
+    // tool point), and the whole check with the obstacles far away and where they are.
+    let _ = pick(model, &TASK_CONTEXTS[0], steps, &clearance_of(&limits, &chain, &[]), &mut w);
+    let mut states = [[0.0f32; 7]; 137];
+    let n = steps.min(states.len());
+    for (t, s) in model.promp().steps(&w, None, steps).unwrap().take(n).enumerate() {
+        states[t] = s.position;
+    }
+    let far = panda::obstacles(&[5.0, 5.0, 5.0, 0.0]).unwrap_or_else(|_| fail("OBSTACLES invalid"));
+    let near = panda::obstacles(&TASK_CONTEXTS[0]).unwrap_or_else(|_| fail("OBSTACLES invalid"));
+    let t0 = cortex_m::peripheral::SYST::get_current();
+    for q in &states[..n] {
+        black_box(chain.tool(black_box(q)));
+    }
+    hprintln!("ICOUNT tool {}", ticks_since(t0) * INSTRUCTIONS_PER_TICK / n as u32);
+    for (name, obstacles) in [("far", &far), ("near", &near)] {
+        let t0 = cortex_m::peripheral::SYST::get_current();
+        for q in &states[..n] {
+            let _ = black_box(chain.first_contact(black_box(q), obstacles));
+        }
+        hprintln!("ICOUNT state-{} {}", name, ticks_since(t0) * INSTRUCTIONS_PER_TICK / n as u32);
+    }
     hprintln!("STACK clearance {}", sp_peak);
     hprintln!("DONE");
     debug::exit(debug::EXIT_SUCCESS);
     loop {
         cortex_m::asm::wfi();
     }
+}
+
+fn clearance_of<'a>(
+    limits: &'a mlcur_core::JointLimits<f32, 7>,
+    chain: &'a mlcur_core::Chain<'a, f32, 7, { panda::SOLIDS }>,
+    obstacles: &'a [mlcur_core::Cylinder<f32>],
+) -> Clearance<'a, f32, 7, { panda::SOLIDS }> {
+    Clearance { limits, chain, obstacles, goal: None }
 }
 
 fn fail(message: &str) -> ! {
