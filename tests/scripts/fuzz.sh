@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 seconds="${FUZZ_SECONDS:-12}"
-targets=(decode_model decode_payload read_npy read_npz read_csv)
+targets=(decode_model decode_payload read_npy read_npz read_csv check_clearance)
 mkdir -p .mlcur/fuzz
 if ! cargo +nightly fuzz build --fuzz-dir tests/fuzz --sanitizer none >.mlcur/fuzz/build.log 2>&1; then
   tail -40 .mlcur/fuzz/build.log
