@@ -127,6 +127,8 @@ pub fn table(rows: &[Row], unit: &str) -> String {
         (true, None) => format!(" {:>8}", "refused"),
         (true, Some(r)) => format!(" {:>8.3}", r.mode.refusal_rate),
     };
+    // A distance over answers that include refusals is infinite: shown as "-".
+    let metres = |d: f64| if d.is_finite() { format!("{d:.4}") } else { "-".to_string() };
     let mut s = format!(
         "{:<w$}{} {:>10} {:>12} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
         "method",
@@ -151,13 +153,13 @@ pub fn table(rows: &[Row], unit: &str) -> String {
             (format!("{:.3}", m.collision_rate), format!("{:.3}", m.mean_distance))
         });
         s.push_str(&format!(
-            "{:<w$}{} {:>10.3} {:>12.4} {:>12.4} {:>12.4} | {:>10} {:>12} | {:>8}\n",
+            "{:<w$}{} {:>10.3} {:>12} {:>12} {:>12} | {:>10} {:>12} | {:>8}\n",
             r.method,
             refused(Some(r)),
             r.mode.collision_rate,
-            r.mode.mean_distance,
-            r.mode.median_distance,
-            r.mode.mean_distance_collision_free,
+            metres(r.mode.mean_distance),
+            metres(r.mode.median_distance),
+            metres(r.mode.mean_distance_collision_free),
             sc,
             sd,
             r.fit_seconds.map_or("-".to_string(), |t| format!("{t:.3}"))

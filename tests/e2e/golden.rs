@@ -16,12 +16,16 @@ fn panda_obstacle_model_is_reproducible() {
     // The main command's model: generated demonstrations in MuJoCo, ProMPs, ML-Cur, f32.
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/panda-obstacles.mlcur");
-    let shipped = std::fs::read(&path).unwrap();
     let scene = mlcur_sim::panda::scene::Scene::load().expect("run bash tests/scripts/setup.sh");
     let run = mlcur_sim::panda::experiment::run(&scene, &Default::default()).unwrap();
-    assert!(
-        shipped == run.ml_cur,
-        "{} differs from what `bash tests/scripts/main.sh` writes now: run it and commit the file",
-        path.display()
-    );
+    // And the model behind the firmware's collision check.
+    let checked = path.with_file_name("panda-obstacles-k24.mlcur");
+    for (path, bytes) in [(&path, &run.ml_cur), (&checked, &run.ml_cur_checked)] {
+        let shipped = std::fs::read(path).unwrap();
+        assert!(
+            &shipped == bytes,
+            "{} differs from what `bash tests/scripts/main.sh` writes now: run it and commit the file",
+            path.display()
+        );
+    }
 }

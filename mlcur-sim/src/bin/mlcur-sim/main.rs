@@ -59,6 +59,10 @@ enum Command {
         /// Also copy the ML-Cur model file here (e.g. models/panda-obstacles.mlcur).
         #[arg(long)]
         ship: Option<PathBuf>,
+        /// Also copy the model behind the firmware check (24 components) here (e.g.
+        /// models/panda-obstacles-k24.mlcur).
+        #[arg(long)]
+        ship_checked: Option<PathBuf>,
         /// Also run this many seeds and summarise them (mean +- std) into results.json.
         #[arg(long)]
         compare: Option<usize>,
@@ -153,6 +157,7 @@ fn panda(
     out: &Path,
     cfg: &PandaConfig,
     ship: Option<&Path>,
+    ship_checked: Option<&Path>,
     compare: Option<usize>,
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -171,6 +176,9 @@ fn panda(
     )?;
     if let Some(path) = ship {
         write(path, &run.ml_cur)?;
+    }
+    if let Some(path) = ship_checked {
+        write(path, &run.ml_cur_checked)?;
     }
     println!(
         "Franka Panda obstacle task (MuJoCo 3.17.0): {} training demonstrations, {} test contexts, seed {}, \
@@ -232,11 +240,11 @@ fn main() -> std::process::ExitCode {
             };
             planar(&out, &cfg, sweep)
         }
-        Command::Panda { out, train, test, seed, ship, compare, physics } => {
+        Command::Panda { out, train, test, seed, ship, ship_checked, compare, physics } => {
             let execution = if physics { Execution::Tracked } else { Execution::Kinematic };
             let cfg =
                 PandaConfig { n_train: train, n_test: test, seed, execution, ..Default::default() };
-            panda(&out, &cfg, ship.as_deref(), compare)
+            panda(&out, &cfg, ship.as_deref(), ship_checked.as_deref(), compare)
         }
         Command::PandaFirmware { rust } => panda_experiment::scene()
             .map_err(anyhow::Error::from)
