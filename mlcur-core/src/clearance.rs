@@ -17,7 +17,7 @@
 use crate::error::InputError;
 use crate::limits::JointLimits;
 use crate::promp::State;
-use crate::real::Real;
+use crate::real::{MAX_ANGLE, Real};
 
 /// A rigid transform: `rotation` (row-major, orthonormal) then `translation`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -300,7 +300,7 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
     }
 
     /// The pose of `frame` (0 = base, up to `J`) in the world at joint positions `q`; `None` for
-    /// a frame past `J`.
+    /// a frame past `J`. Positions beyond 10,000 rad (or not finite) give NaN.
     pub fn frame(&self, q: &[T; J], frame: usize) -> Option<Pose<T>> {
         if frame > J {
             return None;
@@ -312,22 +312,23 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
         Some(pose)
     }
 
-    /// The tool point in the world at `q`.
+    /// The tool point in the world at `q` (NaN for positions beyond 10,000 rad or not finite).
     pub fn tool(&self, q: &[T; J]) -> [T; 3] {
         // tool_frame <= J was checked by `new`.
         self.frame(q, self.tool_frame).map_or([T::ZERO; 3], |p| p.point(&self.tool))
     }
 
     /// The first solid (by frame, then by index) that touches one of `obstacles` at `q`, or
-    /// `None` when all are clear. A position that is not finite gives
-    /// [`InputError::NonFinitePosition`].
+    /// `None` when all are clear. A position that is not finite, or beyond 10,000 rad, gives
+    /// [`InputError::InvalidPosition`].
     pub fn first_contact(
         &self,
         q: &[T; J],
         obstacles: &[Cylinder<T>],
     ) -> Result<Option<Contact>, InputError> {
-        if let Some(joint) = q.iter().position(|v| !v.is_finite()) {
-            return Err(InputError::NonFinitePosition { joint });
+        let limit = T::from_f64(MAX_ANGLE);
+        if let Some(joint) = q.iter().position(|v| !(v.is_finite() && v.abs() <= limit)) {
+            return Err(InputError::InvalidPosition { joint });
         }
         let mut pose = self.base;
         for f in 0..=J {

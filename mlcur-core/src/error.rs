@@ -361,8 +361,8 @@ pub enum InputError {
     },
     /// An obstacle with a value that is not finite, a negative radius or `bottom > top`.
     InvalidObstacle,
-    /// A joint position given to [`crate::Chain`] is NaN or infinite.
-    NonFinitePosition {
+    /// A joint position given to [`crate::Chain`] is NaN, infinite or beyond 10,000 rad.
+    InvalidPosition {
         /// The first such joint.
         joint: usize,
     },
@@ -419,8 +419,8 @@ impl fmt::Display for InputError {
             InputError::InvalidObstacle => {
                 f.write_str("obstacle: values must be finite, with radius >= 0 and bottom <= top")
             }
-            InputError::NonFinitePosition { joint } => {
-                write!(f, "joint position {joint} is not finite")
+            InputError::InvalidPosition { joint } => {
+                write!(f, "joint position {joint} is not finite or beyond 10,000 rad")
             }
         }
     }

@@ -222,12 +222,13 @@ impl Real for f64 {
 
 /// Sine and cosine in single precision only. libm's `sinf` and `cosf` evaluate in double
 /// precision, which a Cortex-M4F emulates in software (about 1,200 instructions a call, most of
-/// the forward kinematics); this reduces by pi/2 in three f32 parts (Cody and Waite) and uses
-/// Cephes' minimax polynomials on [-pi/4, pi/4]: within 2e-7 of the true values for |x| <= 1e4
-/// (joint angles are a few radians). Larger or non-finite arguments go to libm.
+/// the forward kinematics, and 9 KiB of flash); this reduces by pi/2 in three f32 parts (Cody
+/// and Waite) and uses Cephes' minimax polynomials on [-pi/4, pi/4]: within 2e-7 of the true
+/// values for |x| <= [`MAX_ANGLE`]. Joint angles are a few radians; beyond that, and for NaN,
+/// both are NaN (the chain rejects such positions before it gets here).
 fn sin_cos_f32(x: f32) -> (f32, f32) {
-    if x.is_nan() || x.abs() > 1e4 {
-        return (libm::sinf(x), libm::cosf(x));
+    if x.is_nan() || x.abs() > MAX_ANGLE as f32 {
+        return (f32::NAN, f32::NAN);
     }
     const FRAC_2_PI: f32 = core::f32::consts::FRAC_2_PI;
     // pi/2 = P1 + P2 + P3, P1 and P2 with trailing zero bits so k * P1 and k * P2 are exact.
@@ -246,6 +247,9 @@ fn sin_cos_f32(x: f32) -> (f32, f32) {
         _ => (-cos, sin),
     }
 }
+
+/// Largest |angle| (rad) whose sine and cosine the f32 path computes.
+pub(crate) const MAX_ANGLE: f64 = 1e4;
 
 #[cfg(test)]
 mod tests {
@@ -266,8 +270,9 @@ mod tests {
             assert!((f64::from(s) - f64::from(x).sin()).abs() < 1e-3, "{x}");
             assert!((f64::from(c) - f64::from(x).cos()).abs() < 1e-3, "{x}");
         }
-        let (s, c) = sin_cos_f32(f32::NAN);
-        assert!(s.is_nan() && c.is_nan());
-        assert_eq!(sin_cos_f32(1e9), (libm::sinf(1e9), libm::cosf(1e9)));
+        for x in [f32::NAN, 1.0001e4, -1e9, f32::INFINITY] {
+            let (s, c) = sin_cos_f32(x);
+            assert!(s.is_nan() && c.is_nan(), "{x}");
+        }
     }
 }

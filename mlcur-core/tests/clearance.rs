@@ -221,12 +221,15 @@ fn the_first_touching_solid_is_reported() {
     assert_eq!(chain.first_contact(&[1.0], &[far, near_b]), Ok(None));
     assert_eq!(
         chain.first_contact(&[f64::NAN], &[far]),
-        Err(InputError::NonFinitePosition { joint: 0 })
+        Err(InputError::InvalidPosition { joint: 0 })
     );
     assert_eq!(
         chain.first_contact(&[f64::INFINITY], &[]),
-        Err(InputError::NonFinitePosition { joint: 0 })
+        Err(InputError::InvalidPosition { joint: 0 })
     );
+    // Beyond 10,000 rad is no joint position (the f32 sine and cosine stop there).
+    assert_eq!(chain.first_contact(&[-2e4], &[far]), Err(InputError::InvalidPosition { joint: 0 }));
+    assert_eq!(chain.first_contact(&[1e4], &[far]), Ok(None));
 }
 
 #[test]

@@ -85,9 +85,16 @@ fn main() -> Result<()> {
         println!("| instructions per pick, task context {i} ({what}) | {n} |");
     }
     println!("| peak stack, one pick | {} B |", c.stack);
+    let vertices = std::mem::size_of_val(&panda::VERTICES) as u64;
+    let checked = qemu::flash(&qemu::section_sizes("size_clear")?) - model - qemu::flash(&baseline);
     println!(
-        "| flash of the check's firmware (model file {shipped} B, hull vertices {} B included) | {} B |",
-        std::mem::size_of_val(&panda::VERTICES),
+        "| flash of mlcur-core code and the chain's poses and solids, the checked path (`bin/size_clear.rs`) | {} B ({:.1} KiB) |",
+        checked - vertices,
+        (checked - vertices) as f64 / 1024.0
+    );
+    println!("| flash of the hull vertices ({} of them) | {vertices} B |", vertices / 12);
+    println!(
+        "| flash of the whole check firmware (`bin/clearance.rs`, with printing and model file {shipped} B) | {} B |",
         qemu::flash(&sizes)
     );
     Ok(())
