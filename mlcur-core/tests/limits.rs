@@ -4,7 +4,8 @@
 mod reference;
 
 use mlcur_core::{
-    InputError, JointLimits, Limit, ModelKind, ProMpModel, Rule, Violation, encode, encoded_len,
+    Chain, Clearance, Cylinder, Goal, InputError, JointLimits, Limit, ModelKind, Pose, ProMpModel,
+    Rule, Solid, Violation, encode, encoded_len,
 };
 use proptest::prelude::*;
 use reference::{RefModel, random_model};
@@ -84,6 +85,61 @@ proptest! {
                     prop_assert!((w[j] - mean[j]).abs() <= 1e-9 * (1.0 + mean[j].abs()));
                 }
             }
+            (Err(InputError::NoComponentPasses), None) => {}
+            other => prop_assert!(false, "{other:?}"),
+        }
+    }
+}
+
+/// A two-link planar arm (both joints about z, unit links along x) whose only solid is its tip.
+fn planar_arm(tip: &[[f64; 3]; 1]) -> Chain<'_, f64, 2, 1> {
+    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let at = |x: f64| Pose { rotation: identity, translation: [x, 0.0, 0.0] };
+    let solid = Solid::around(2, tip, &identity, [0, 1], 0.0);
+    Chain::new(at(0.0), [at(0.0), at(1.0)], [solid], tip, 2, tip[0]).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// `weights_clear` takes the first component, in the rule's order, whose tip stays out of the
+    /// cylinder at every step (tip positions by hand from the reference's trajectory), and ends
+    /// within the goal's tolerance.
+    #[test]
+    fn the_first_ranked_component_clear_of_the_obstacle_is_taken(
+        seed in any::<u64>(),
+        c0 in -3.0..3.0f64,
+        c1 in -3.0..3.0f64,
+        centre in (-2.0..2.0f64, -2.0..2.0f64),
+        radius in 0.05..1.5f64,
+        peak in any::<bool>(),
+        tolerance in prop::option::of(0.5..4.0f64),
+    ) {
+        let (r, m) = host(seed);
+        let ctx = [c0, c1];
+        let rule = if peak { Rule::HighestPeak } else { Rule::MostLikely };
+        let tip = [[1.0, 0.0, 0.0]];
+        let chain = planar_arm(&tip);
+        let limits = JointLimits::new([-1e3; 2], [1e3; 2], [1e6; 2]).unwrap();
+        let obstacles = [Cylinder::new(centre.0, centre.1, radius, -1.0, 1.0).unwrap()];
+        let goal = tolerance.map(|t| Goal { point: [1.5, 0.5, 0.0], tolerance: t });
+        let clearance = Clearance { limits: &limits, chain: &chain, obstacles: &obstacles, goal };
+        let steps = 25;
+        let tip_at = |q: &[f64]| [q[0].cos() + (q[0] + q[1]).cos(), q[0].sin() + (q[0] + q[1]).sin()];
+        let clear = |o: usize| {
+            let w = r.expert_mean(o, &ctx);
+            (0..steps).all(|t| {
+                let p = tip_at(&r.positions(t as f64 / (steps - 1) as f64, &w));
+                let apart = (p[0] - centre.0).hypot(p[1] - centre.1) > radius;
+                let on_goal = t + 1 < steps
+                    || tolerance.is_none_or(|tol| (p[0] - 1.5).hypot(p[1] - 0.5) <= tol);
+                apart && on_goal
+            })
+        };
+        let expected = reference_order(&r, &ctx, rule).into_iter().find(|&o| clear(o));
+        let mut w = [0.0; 8];
+        match (m.weights_clear(&ctx, rule, None, steps, &clearance, &mut w), expected) {
+            (Ok(o), Some(e)) => prop_assert_eq!(o, e),
             (Err(InputError::NoComponentPasses), None) => {}
             other => prop_assert!(false, "{other:?}"),
         }
