@@ -2,15 +2,18 @@
 //! demonstrations is decoded by `mlcur-core` in f32 (the firmware's type), evaluated step by step
 //! as firmware would, and played back in MuJoCo; the same model in f64 on the host agrees.
 
-use mlcur_core::{Rule, ScalarType};
+use mlcur_core::{Clearance, Cylinder, Goal, Rule, ScalarType};
 use mlcur_sim::panda::demonstrator::{PandaDemo, PandaDemonstrator};
 use mlcur_sim::panda::experiment::{
-    FirmwareModel, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig, PandaModel, SAFETY, WEIGHTS,
-    checked_trajectory, core_trajectory, firmware_checked_trajectory, firmware_limits,
-    firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play, projection, track,
+    FirmwareModel, GOAL_TOLERANCE, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig, PandaModel,
+    SAFETY, WEIGHTS, checked_trajectory, core_trajectory, firmware_checked_trajectory,
+    firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play,
+    projection, steps_at, track,
 };
 use mlcur_sim::panda::geometry::panda_geometry;
-use mlcur_sim::panda::scene::{JOINTS, Scene};
+use mlcur_sim::panda::scene::{
+    GOAL_X, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, OBSTACLE_X, Scene,
+};
 
 #[test]
 fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
@@ -305,8 +308,9 @@ fn the_firmware_check_moves_only_on_safe_trajectories() {
     // The model made for the check: more components on fewer demonstrations each, since the check
     // throws out the ones that do not fit a context.
     let wide = PandaConfig { components: K_CHECKED, n_eff: N_EFF_CHECKED, ..cfg.clone() };
-    let wide = fit_ml_cur(&p, &wide).unwrap().model.to_bytes(ScalarType::F32).unwrap();
-    let wide: Box<PandaModel<f32, K_CHECKED>> = firmware_model(&wide).unwrap();
+    let wide_fit = fit_ml_cur(&p, &wide).unwrap().model;
+    let wide: Box<PandaModel<f32, K_CHECKED>> =
+        firmware_model(&wide_fit.to_bytes(ScalarType::F32).unwrap()).unwrap();
 
     let paper_train = firmware_checked(&scene, &paper, &demos, cfg.rate).len();
     let moved = firmware_checked(&scene, &wide, &demos, cfg.rate);
@@ -321,6 +325,50 @@ fn the_firmware_check_moves_only_on_safe_trajectories() {
     assert!(paper_train >= 205, "K = 12: moves at only {paper_train} of 228");
     assert!(wide_train >= 222, "K = {K_CHECKED}: moves at only {wide_train} of 228");
     assert!(wide_test >= 47, "K = {K_CHECKED}: moves at only {wide_test} of 50 test contexts");
+    // The same check in f64 on the host (the model, the chain, the obstacles and the goal all
+    // in f64): the same component where the trajectories do not pass within rounding of a bound,
+    // and the same trajectory within f32 precision.
+    let mut host = Box::new(PandaModel::<f64, K_CHECKED>::zeroed());
+    host.decode_into(&wide_fit.to_bytes(ScalarType::F64).unwrap()).unwrap();
+    let geometry = panda_geometry(&scene).unwrap();
+    let (chain, wide64) = (geometry.chain().unwrap(), geometry.widened().unwrap());
+    let chain64 = wide64.chain().unwrap();
+    let steps = steps_at(&wide, cfg.rate);
+    let (mut agree, mut gap) = (0, 0.0f64);
+    for d in &demos {
+        let rule = Rule::HighestPeak;
+        let f32_pick = firmware_checked_trajectory(
+            &wide,
+            &chain,
+            &d.context,
+            rule,
+            &geometry.limits,
+            SAFETY,
+            cfg.rate,
+        );
+        let radius = f64::from((OBSTACLE_RADIUS + SAFETY) as f32);
+        let obstacles: Vec<Cylinder<f64>> = (0..3)
+            .map(|k| Cylinder::new(OBSTACLE_X[k], d.context[k], radius, 0.0, OBSTACLE_TOP).unwrap())
+            .collect();
+        let goal = Some(Goal { point: [GOAL_X, d.context[3], HEIGHT], tolerance: GOAL_TOLERANCE });
+        let limits = &wide64.limits;
+        let clearance = Clearance { limits, chain: &chain64, obstacles: &obstacles, goal };
+        let mut w = [0.0f64; WEIGHTS];
+        let f64_pick = host.weights_clear(&d.context, rule, None, steps, &clearance, &mut w).ok();
+        if f64_pick == f32_pick.as_ref().map(|p| p.0) {
+            agree += 1;
+            if let Some((_, traj)) = &f32_pick {
+                for (t, s) in host.promp().steps(&w, None, steps).unwrap().enumerate() {
+                    for j in 0..JOINTS {
+                        gap = gap.max((s.position[j] - traj[t][j]).abs());
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("f64 check: the same pick at {agree} of 228, largest f32-f64 gap {gap:.2e} rad");
+    assert!(agree >= 220, "the f32 and f64 checks pick differently at {} of 228", 228 - agree);
+    assert!(gap < 1e-4, "f32 and f64 checked trajectories differ by {gap} rad");
     // The actuators execute them too (the first 60): within 10 mrad (measured 9.3), so a
     // trajectory that passes an obstacle within the lag may touch it (measured: none does).
     let (mut tracked_free, mut worst_lag) = (0, 0.0f64);

@@ -9,7 +9,7 @@
 //! axes) and capsule as the quick test in front, padded by [`PAD`]. The hand and fingers move
 //! with link 7 (the fingers stay open at [`super::scene::FINGERS`], the opening every movement keeps).
 
-use mlcur_core::{Chain, Cylinder, InputError, JointLimits, Pose, Solid};
+use mlcur_core::{Chain, Cylinder, InputError, JointLimits, Pose, Real, Solid};
 use mujoco_rs::prelude::*;
 
 use super::scene::{GOAL_X, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, Scene};
@@ -20,21 +20,29 @@ pub const SOLIDS: usize = 23;
 /// The Panda's chain as firmware holds it, borrowing the hull vertices.
 pub type PandaChain<'v> = Chain<'v, f32, JOINTS, SOLIDS>;
 
-/// Everything the Panda's [`PandaChain`] is made of, owned.
+/// Everything the Panda's [`PandaChain`] is made of, owned: in f32 as firmware holds it, or
+/// widened to f64 ([`PandaGeometry::widened`]) for the host's comparison.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PandaGeometry {
+pub struct PandaGeometry<T = f32> {
     /// Pose of link 0 in the world.
-    pub base: Pose<f32>,
+    pub base: Pose<T>,
     /// Fixed pose of each joint's frame in the frame before it.
-    pub joints: [Pose<f32>; JOINTS],
+    pub joints: [Pose<T>; JOINTS],
     /// One solid per collision geom.
-    pub solids: [Solid<f32>; SOLIDS],
+    pub solids: [Solid<T>; SOLIDS],
     /// The hull vertices of every solid, in the frames they move with.
-    pub vertices: Vec<[f32; 3]>,
+    pub vertices: Vec<[T; 3]>,
     /// The `ee` site in link 7's frame.
-    pub tool: [f32; 3],
+    pub tool: [T; 3],
     /// The joint limits firmware checks ([`super::experiment::firmware_limits`]).
-    pub limits: JointLimits<f32, JOINTS>,
+    pub limits: JointLimits<T, JOINTS>,
+}
+
+impl<T: Real> PandaGeometry<T> {
+    /// The chain over these parts; the core checks them again.
+    pub fn chain(&self) -> Result<Chain<'_, T, JOINTS, SOLIDS>, InputError> {
+        Chain::new(self.base, self.joints, self.solids, &self.vertices, JOINTS, self.tool)
+    }
 }
 
 /// Padding of every enclosure (m): covers the f32 rounding of the forward kinematics (about a
@@ -88,10 +96,33 @@ pub fn panda_geometry(scene: &Scene) -> Result<PandaGeometry, GeometryError> {
     PandaGeometry::from_scene(scene)
 }
 
-impl PandaGeometry {
-    /// The chain over these parts; the core checks them again.
-    pub fn chain(&self) -> Result<PandaChain<'_>, InputError> {
-        Chain::new(self.base, self.joints, self.solids, &self.vertices, JOINTS, self.tool)
+impl PandaGeometry<f32> {
+    /// The same parts in f64 (every value widened exactly).
+    pub fn widened(&self) -> Result<PandaGeometry<f64>, InputError> {
+        let v3 = |v: [f32; 3]| v.map(f64::from);
+        let pose =
+            |p: Pose<f32>| Pose { rotation: p.rotation.map(v3), translation: v3(p.translation) };
+        let solid = |s: Solid<f32>| Solid {
+            frame: s.frame,
+            centre: v3(s.centre),
+            half_edges: s.half_edges.map(v3),
+            ends: s.ends.map(v3),
+            radius: f64::from(s.radius),
+            hull: s.hull,
+        };
+        let l = &self.limits;
+        Ok(PandaGeometry {
+            base: pose(self.base),
+            joints: self.joints.map(pose),
+            solids: self.solids.map(solid),
+            vertices: self.vertices.iter().map(|v| v3(*v)).collect(),
+            tool: v3(self.tool),
+            limits: JointLimits::new(
+                l.lower().map(f64::from),
+                l.upper().map(f64::from),
+                l.speed().map(f64::from),
+            )?,
+        })
     }
 
     /// The parts as a Rust module for firmware: constants for the poses, the solids and the
