@@ -3,9 +3,10 @@
 //!
 //! In a task like the Panda's, the context *is* where the obstacles stand, so the controller knows
 //! them when it asks the model for a trajectory. [`Chain`] places the robot's solids by forward
-//! kinematics at a joint configuration and tests them against upright [`Cylinder`]s; with
-//! [`crate::ProMpModel::weights_passing`] the controller falls back through the components until
-//! one's whole trajectory is clear.
+//! kinematics at a joint configuration and tests them against upright [`Cylinder`]s;
+//! [`Clearance`] adds the joint limits and the goal, and with
+//! [`crate::ProMpModel::weights_clear`] the controller falls back through the components until
+//! one's whole trajectory passes.
 //!
 //! A solid is the convex hull of its vertices (MuJoCo collides meshes by their hulls), tested
 //! against a cylinder exactly by GJK (Gilbert, Johnson and Keerthi's separating-direction search
@@ -80,8 +81,8 @@ impl<T: Real> Pose<T> {
         out
     }
 
-    /// Finite, and the rotation orthonormal to within 1e-3 (f32 rounding of a real rotation is
-    /// far inside that; a typo or a scaled matrix is not).
+    /// Finite, and the rotation orthonormal to within 1e-3 and not a mirror (f32 rounding of a
+    /// real rotation is far inside that; a typo, a scaled matrix or a flipped axis is not).
     fn is_valid(&self) -> bool {
         let finite = self.rotation.iter().flatten().chain(&self.translation).all(|v| v.is_finite());
         let tolerance = T::from_f64(1e-3);
@@ -93,12 +94,16 @@ impl<T: Real> Pose<T> {
                 (dot(&column(a), &column(b)) - target).abs() <= tolerance
             })
         });
-        finite && orthonormal
+        let r = &self.rotation;
+        let column = |c: usize| [r[0][c], r[1][c], r[2][c]];
+        let right_handed = dot(&cross(&column(0), &column(1)), &column(2)) > T::ZERO;
+        finite && orthonormal && right_handed
     }
 }
 
-/// One rigid part of the robot, fixed in a frame of the [`Chain`], enclosed by a box and by a
-/// capsule (both must contain the part's collision geometry; see [`Chain`]).
+/// One rigid part of the robot, fixed in a frame of the [`Chain`]: the convex hull of its
+/// vertices, and a box and a capsule that must both contain it (the quick tests in front of the
+/// exact one; [`Solid::around`] fits them).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Solid<T> {
     /// The frame it moves with: 0 is the base, `j` the frame after joint `j` (1-based).

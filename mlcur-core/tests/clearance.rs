@@ -248,6 +248,11 @@ fn invalid_descriptions_name_the_part() {
         translation: [0.0; 3],
     };
     assert_eq!(ok(scaled, pose, solid, points, 1, [0.0; 3]), err(ChainPart::Base));
+    let mirror = Pose {
+        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],
+        translation: [0.0; 3],
+    };
+    assert_eq!(ok(pose, mirror, solid, points, 1, [0.0; 3]), err(ChainPart::Joint(0)));
     let nan = Pose { rotation: identity, translation: [f64::NAN, 0.0, 0.0] };
     assert_eq!(ok(pose, nan, solid, points, 1, [0.0; 3]), err(ChainPart::Joint(0)));
     assert_eq!(
