@@ -71,7 +71,7 @@ fn bits(v: &[f32]) -> Vec<u32> {
 #[test]
 fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
     use mlcur_sim::panda::experiment::{
-        K, SAFETY, core_trajectory, firmware_checked_trajectory, firmware_model, nearest_approach,
+        K, SAFETY, core_trajectory, firmware_checked_trajectory, firmware_model, mujoco_passes,
         play, steps_at,
     };
     use mlcur_sim::panda::geometry::panda_geometry;
@@ -128,13 +128,8 @@ fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
                     let mut w = [0.0f32; 140];
                     model.mixture().expert_mean(o, ctx, &mut w).unwrap();
                     let traj = core_trajectory(&model, &w, 50.0);
-                    let r = play(&scene, &c64, &traj, 50.0);
-                    let unsafe_ = r.obstacle_contact
-                        || r.out_of_range
-                        || r.peak_speed > 0.95
-                        || r.distance >= 0.02
-                        || nearest_approach(&scene, &c64, &traj, 0.01) < SAFETY;
-                    assert!(unsafe_, "context {i}: MuJoCo finds component {o} safe: {r:?}");
+                    let passes = mujoco_passes(&scene, &c64, &traj, 50.0);
+                    assert!(!passes, "context {i}: MuJoCo finds component {o} safe");
                 }
             }
         }

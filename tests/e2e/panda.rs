@@ -7,8 +7,8 @@ use mlcur_sim::panda::demonstrator::{PandaDemo, PandaDemonstrator};
 use mlcur_sim::panda::experiment::{
     FirmwareModel, GOAL_TOLERANCE, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig, PandaModel,
     SAFETY, WEIGHTS, checked_trajectory, core_trajectory, firmware_checked_trajectory,
-    firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, play,
-    projection, steps_at, track,
+    firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory,
+    mujoco_passes, play, projection, steps_at, track,
 };
 use mlcur_sim::panda::geometry::panda_geometry;
 use mlcur_sim::panda::scene::{
@@ -261,8 +261,9 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
 
 /// Runs the firmware's own check (limits, the Panda's chain clear of the obstacles, the goal) at
 /// every context of `demos` and plays what it returns in MuJoCo; every trajectory it moves on must
-/// be collision-free, within the limits and on the goal. Returns the trajectories it moved on,
-/// with their contexts.
+/// be collision-free, within the limits and on the goal, and where it refuses MuJoCo must find
+/// no component passing ([`mujoco_passes`]). Returns the trajectories it moved on, with their
+/// contexts.
 fn firmware_checked<const K: usize>(
     scene: &Scene,
     model: &PandaModel<f32, K>,
@@ -278,6 +279,14 @@ fn firmware_checked<const K: usize>(
         let Some((_, traj)) =
             firmware_checked_trajectory(model, &chain, &d.context, rule, &limits, SAFETY, rate)
         else {
+            // A refusal: MuJoCo finds no component passing either.
+            for o in 0..K {
+                let mut w = [0.0f32; WEIGHTS];
+                model.mixture().expert_mean(o, &d.context.map(|v| v as f32), &mut w).unwrap();
+                let traj = core_trajectory(model, &w, rate);
+                let passes = mujoco_passes(scene, &d.context, &traj, rate);
+                assert!(!passes, "refused at {:?}, but MuJoCo passes component {o}", d.context);
+            }
             continue;
         };
         let r = play(scene, &d.context, &traj, rate);

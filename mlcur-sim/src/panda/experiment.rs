@@ -459,6 +459,24 @@ pub fn nearest_approach(
     nearest
 }
 
+/// Whether MuJoCo finds `trajectory` passing what the firmware check requires: no contact, the
+/// joint ranges and 95 % of the speed limits kept (the check's limits, [`firmware_limits`]), the
+/// end within [`GOAL_TOLERANCE`] of the goal, and no obstacle nearer than [`SAFETY`]. Where the
+/// check refuses, no component's trajectory should pass this.
+pub fn mujoco_passes(
+    scene: &Scene,
+    context: &[f64; 4],
+    trajectory: &[[f64; JOINTS]],
+    rate: f64,
+) -> bool {
+    let r = play(scene, context, trajectory, rate);
+    !r.obstacle_contact
+        && !r.out_of_range
+        && r.peak_speed <= 0.95
+        && r.distance < GOAL_TOLERANCE
+        && nearest_approach(scene, context, trajectory, 0.01) >= SAFETY
+}
+
 /// Distance of an end-effector position to the goal of `context` (m).
 fn goal_distance(ee: &[f64; 3], context: &[f64; 4]) -> f64 {
     ((ee[0] - GOAL_X).powi(2) + (ee[1] - context[3]).powi(2) + (ee[2] - HEIGHT).powi(2)).sqrt()
