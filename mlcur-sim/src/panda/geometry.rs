@@ -7,7 +7,7 @@
 //! MuJoCo's convex hull of it (MuJoCo collides meshes by these hulls; a box by its corners), with
 //! [`Solid::around`]'s box along the geom's own axes (MuJoCo aligns a mesh geom with its principal
 //! axes) and capsule as the quick test in front, padded by [`PAD`]. The hand and fingers move
-//! with link 7 (the fingers stay open at [`super::scene::FINGERS`], the opening every movement keeps).
+//! with link 7: the fingers stay open at [`super::scene::FINGERS`], as in every movement.
 
 use mlcur_core::{Chain, Cylinder, InputError, JointLimits, Pose, Real, Solid};
 use mujoco_rs::prelude::*;
