@@ -74,11 +74,11 @@ fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
         K, SAFETY, core_trajectory, firmware_checked_trajectory, firmware_model, mujoco_passes,
         play, steps_at,
     };
-    use mlcur_sim::panda::geometry::panda_geometry;
+    use mlcur_sim::panda::geometry::PandaGeometry;
     use mlcur_sim::panda::scene::Scene;
 
     let scene = Scene::load().expect("MuJoCo and the Panda: run bash tests/scripts/setup.sh");
-    let geometry = panda_geometry(&scene).unwrap();
+    let geometry = PandaGeometry::from_scene(&scene).unwrap();
     // The firmware's module is what the MuJoCo model gives today.
     let module = mlcur_tests::root().join("tests/firmware/src/panda.rs");
     assert!(

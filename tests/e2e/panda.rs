@@ -10,7 +10,7 @@ use mlcur_sim::panda::experiment::{
     firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory,
     mujoco_passes, play, projection, steps_at, track,
 };
-use mlcur_sim::panda::geometry::panda_geometry;
+use mlcur_sim::panda::geometry::PandaGeometry;
 use mlcur_sim::panda::scene::{
     GOAL_X, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, OBSTACLE_X, Scene,
 };
@@ -266,18 +266,18 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
 /// contexts.
 fn firmware_checked<const K: usize>(
     scene: &Scene,
+    geometry: &PandaGeometry,
     model: &PandaModel<f32, K>,
     demos: &[PandaDemo],
     rate: f64,
 ) -> Vec<([f64; 4], Vec<[f64; JOINTS]>)> {
-    let geometry = panda_geometry(scene).unwrap();
     let chain = geometry.chain().unwrap();
-    let limits = firmware_limits(scene).unwrap();
+    let limits = &geometry.limits;
     let mut moved = Vec::new();
     for d in demos {
         let rule = Rule::HighestPeak;
         let Some((_, traj)) =
-            firmware_checked_trajectory(model, &chain, &d.context, rule, &limits, SAFETY, rate)
+            firmware_checked_trajectory(model, &chain, &d.context, rule, limits, SAFETY, rate)
         else {
             // A refusal: MuJoCo finds no component passing either.
             for o in 0..K {
@@ -321,10 +321,11 @@ fn the_firmware_check_moves_only_on_safe_trajectories() {
     let wide: Box<PandaModel<f32, K_CHECKED>> =
         firmware_model(&wide_fit.to_bytes(ScalarType::F32).unwrap()).unwrap();
 
-    let paper_train = firmware_checked(&scene, &paper, &demos, cfg.rate).len();
-    let moved = firmware_checked(&scene, &wide, &demos, cfg.rate);
+    let geometry = PandaGeometry::from_scene(&scene).unwrap();
+    let paper_train = firmware_checked(&scene, &geometry, &paper, &demos, cfg.rate).len();
+    let moved = firmware_checked(&scene, &geometry, &wide, &demos, cfg.rate);
     let wide_train = moved.len();
-    let wide_test = firmware_checked(&scene, &wide, &test, cfg.rate).len();
+    let wide_test = firmware_checked(&scene, &geometry, &wide, &test, cfg.rate).len();
     eprintln!(
         "the firmware check moves, always collision-free and on the goal: K = 12 at \
          {paper_train} of 228 training contexts, K = {K_CHECKED} at {wide_train} of 228 and at \
@@ -339,7 +340,6 @@ fn the_firmware_check_moves_only_on_safe_trajectories() {
     // and the same trajectory within f32 precision.
     let mut host = Box::new(PandaModel::<f64, K_CHECKED>::zeroed());
     host.decode_into(&wide_fit.to_bytes(ScalarType::F64).unwrap()).unwrap();
-    let geometry = panda_geometry(&scene).unwrap();
     let (chain, wide64) = (geometry.chain().unwrap(), geometry.widened().unwrap());
     let chain64 = wide64.chain().unwrap();
     let steps = steps_at(&wide, cfg.rate);

@@ -568,7 +568,7 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
     rows.push(row(&format!("ML-Cur K={K} peak, limits guard"), &o, None));
     // The firmware's own check of every state (limits, the chain clear of the obstacles, the
     // goal): with the paper's model, and with the model made for it.
-    let geometry = geometry::panda_geometry(scene)?;
+    let geometry = geometry::PandaGeometry::from_scene(scene)?;
     let chain = geometry.chain()?;
     let o = outcomes(&|d| {
         firmware_checked_trajectory(

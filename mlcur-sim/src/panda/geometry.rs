@@ -91,11 +91,6 @@ fn relative(parent: &Frame, child: &Frame) -> Pose<f32> {
     }
 }
 
-/// The Panda's chain from the scene's model (see [`PandaGeometry::from_scene`]).
-pub fn panda_geometry(scene: &Scene) -> Result<PandaGeometry, GeometryError> {
-    PandaGeometry::from_scene(scene)
-}
-
 impl PandaGeometry<f32> {
     /// The same parts in f64 (every value widened exactly).
     pub fn widened(&self) -> Result<PandaGeometry<f64>, InputError> {
@@ -386,7 +381,7 @@ mod tests {
     #[test]
     fn forward_kinematics_match_mujoco() {
         let scene = Scene::load().unwrap();
-        let geometry = panda_geometry(&scene).unwrap();
+        let geometry = PandaGeometry::from_scene(&scene).unwrap();
         let chain = geometry.chain().unwrap();
         let mut data = scene.data();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -405,7 +400,7 @@ mod tests {
     #[test]
     fn the_chain_finds_every_contact_mujoco_finds_and_passes_the_demonstrations() {
         let scene = Scene::load().unwrap();
-        let geometry = panda_geometry(&scene).unwrap();
+        let geometry = PandaGeometry::from_scene(&scene).unwrap();
         let chain = geometry.chain().unwrap();
         let demos = PandaDemonstrator::default().generate(&scene, 40, 11);
         let mut data = scene.data();
