@@ -1,7 +1,8 @@
 //! ML-Cur fit times on this machine: the paper's planar reacher size and a scaling grid, with
 //! where the time goes. A bench binary (not criterion): the grid's cells take up to a second
 //! each, so each figure is the median of a few runs. `cargo bench -p mlcur-train --bench fit`;
-//! `-- --quick` for the planar case only.
+//! `-- --quick` for the planar case only; `-- --starts` for the default start (ten k-means++
+//! restarts) against one start, interleaved. The grid times one start, a fit's own cost.
 
 use std::time::{Duration, Instant};
 
@@ -37,15 +38,41 @@ fn data(n: usize, c: usize, w: usize, seed: u64) -> SampleSet {
     SampleSet::new(ctx, samples, "bench".as_ref()).unwrap()
 }
 
-fn fit_time(set: &SampleSet, k: usize, runs: usize) -> (Duration, StepTimes, usize) {
-    let params = MlCurParams::new(k)
+/// The bench's fit settings with `n_init` starts (None: the default).
+fn params(k: usize, n_init: Option<usize>) -> mlcur_train::MlCurValidParams {
+    let p = MlCurParams::new(k)
         .alpha(Alpha::Auto(EffectiveSamples::Fraction(0.1)))
         .overcommit(Overcommit::Adjust)
         .max_iter(20)
         .tol(0.0)
-        .seed(1)
-        .check()
-        .unwrap();
+        .seed(1);
+    match n_init {
+        Some(n) => p.n_init(n),
+        None => p,
+    }
+    .check()
+    .unwrap()
+}
+
+/// The default start against one k-means++ start, alternating run by run on the same data.
+fn starts(set: &SampleSet, k: usize, rounds: usize) -> (Duration, Duration) {
+    let (one, default) = (params(k, Some(1)), params(k, None));
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        let t = Instant::now();
+        mlcur::fit(set, &one).unwrap();
+        a.push(t.elapsed());
+        let t = Instant::now();
+        mlcur::fit(set, &default).unwrap();
+        b.push(t.elapsed());
+    }
+    a.sort();
+    b.sort();
+    (a[rounds / 2], b[rounds / 2])
+}
+
+fn fit_time(set: &SampleSet, k: usize, runs: usize) -> (Duration, StepTimes, usize) {
+    let params = params(k, Some(1));
     let mut times = Vec::new();
     let mut steps = StepTimes::default();
     let mut iters = 0;
@@ -108,6 +135,25 @@ fn main() {
         return;
     }
     println!("threads: {} (rayon)", rayon::current_num_threads());
+    if std::env::args().any(|a| a == "--starts") {
+        println!(
+            "default start ({} k-means++ restarts) against one, interleaved:",
+            mlcur_train::DEFAULT_N_INIT
+        );
+        for (name, set, k, rounds) in [
+            ("planar size N=1780 C=2 W=10 K=2", data(1780, 2, 10, 7), 2, 31),
+            ("largest cell N=16000 C=4 W=30 K=16", data(16000, 4, 30, 11), 16, 5),
+        ] {
+            let (one, default) = starts(&set, k, rounds);
+            println!(
+                "{name}: one start {:.1} ms, default {:.1} ms, ratio {:.2} (medians of {rounds})",
+                ms(one),
+                ms(default),
+                default.as_secs_f64() / one.as_secs_f64()
+            );
+        }
+        return;
+    }
     let (rate, lanes) = fma_probe();
     println!(
         "machine probe: {:.2} G vector multiply-adds/s on one core ({lanes} f64 lanes)",

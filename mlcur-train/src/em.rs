@@ -17,8 +17,9 @@ use crate::export::to_model;
 use crate::fastexp::log_sum_exp;
 use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
-use crate::params::EmValidParams;
+use crate::params::{EmValidParams, Init};
 use crate::report::{FitReport, Iteration};
+use crate::restarts::{Restart, best_of};
 
 /// A fitted EM model with its report.
 #[derive(Debug, Clone)]
@@ -125,21 +126,10 @@ fn fit_on_worker(
     let n = data.len();
     require_samples(n, k)?;
     let prepared = Prepared::new(data);
-    let mut best: Option<RunResult> = None;
-    let mut objectives = Vec::new();
-    let mut best_init = 0;
-    for restart in 0..p.common.n_init {
-        let seed = p.common.seed.wrapping_add(restart as u64);
-        let (obj, comps, g, trace, converged) =
-            run(&prepared, params, seed, &mut |it| observe(restart, it))?;
-        objectives.push(obj);
-        if best.as_ref().is_none_or(|b| obj > b.0) {
-            best_init = restart;
-            best = Some((obj, comps, g, trace, converged));
-        }
-    }
-    let (_, components, g, trace, converged) =
-        best.ok_or_else(|| TrainError::Infeasible("no restart ran".into()))?;
+    let runs = best_of(&p.common, observe, |init, seed, observe| {
+        run(&prepared, params, init, seed, observe)
+    })?;
+    let EmRun { components, gating: g, trace, converged, .. } = runs.best;
     let cols = data.context_dim() + 1;
     let weights = Mat::from_fn(k, cols, |o, j| g[o * cols + j]);
     let model = to_model(data, &components, Some(weights), p.common.store_covariance)?;
@@ -149,30 +139,45 @@ fn fit_on_worker(
             n_iter: trace.len(),
             trace,
             converged,
-            best_init,
-            init_objectives: objectives,
+            best_init: runs.best_index,
+            init_objectives: runs.objectives,
+            init_kinds: runs.kinds,
             seed: p.common.seed,
             n_eff: None,
-            warnings: Vec::new(),
+            warnings: runs.warnings,
             times: Default::default(),
         },
     })
 }
 
-type RunResult = (f64, Vec<Component>, Vec<f64>, Vec<Iteration>, bool);
+/// One restart's result.
+struct EmRun {
+    objective: f64,
+    components: Vec<Component>,
+    gating: Vec<f64>,
+    trace: Vec<Iteration>,
+    converged: bool,
+}
+
+impl Restart for EmRun {
+    fn objective(&self) -> f64 {
+        self.objective
+    }
+}
 
 fn run(
     p: &Prepared<'_>,
     params: &EmValidParams,
+    init: Init,
     seed: u64,
     observe: &mut dyn FnMut(&Iteration),
-) -> Result<RunResult, TrainError> {
+) -> Result<EmRun, TrainError> {
     let prm = params.get();
     let (k, n) = (prm.common.n_components, p.data.len());
     let cols = p.data.context_dim() + 1;
     let reg = prm.common.reg_covar;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let begin = start(p, prm.common.init, k, reg, &mut rng)?;
+    let begin = start(p, init, k, n / k, reg, &mut rng)?;
     let mut components = begin.components;
     // The gating starts uniform, or from the clusters' responsibilities.
     let mut g = vec![0.0; k * cols];
@@ -235,6 +240,7 @@ fn run(
             avg_log_likelihood: objective,
             effective_samples: sums,
             alpha: Vec::new(),
+            alpha_at_bound: Vec::new(),
         });
         if let Some(last) = trace.last() {
             observe(last);
@@ -245,5 +251,5 @@ fn run(
         }
         previous = objective;
     }
-    Ok((objective, components, g, trace, converged))
+    Ok(EmRun { objective, components, gating: g, trace, converged })
 }

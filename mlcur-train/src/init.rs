@@ -30,16 +30,17 @@ pub(crate) struct Start {
     pub labels: Option<Vec<usize>>,
 }
 
-/// The starting components and data weights.
+/// The starting components and data weights (`Init::Mixed` starts as its first restart does).
 pub(crate) fn start(
     p: &Prepared<'_>,
     init: Init,
     k: usize,
+    local_size: usize,
     reg_covar: f64,
     rng: &mut ChaCha8Rng,
 ) -> Result<Start, TrainError> {
     let n = p.data.len();
-    match init {
+    match init.for_restart(0) {
         Init::Random => {
             let comps = distinct_indices(n, k, rng)
                 .iter()
@@ -47,8 +48,37 @@ pub(crate) fn start(
                 .collect::<Result<Vec<_>, _>>()?;
             Ok(Start { components: comps, weights: vec![vec![1.0 / n as f64; n]; k], labels: None })
         }
-        Init::KMeansPlusPlus => {
-            let labels = kmeans_plus_plus(p.data, k, rng);
+        Init::Local => {
+            let f = Features::new(p.data, true);
+            let centres = seed_centres(&f, k, rng);
+            let m = local_size.clamp(1, n);
+            let w: Vec<Vec<f64>> = centres
+                .iter()
+                .map(|c| {
+                    let d: Vec<f64> = (0..n).map(|i| dist2_direct(&f.sample(i), c)).collect();
+                    let mut order: Vec<usize> = (0..n).collect();
+                    order.sort_by(|&a, &b| d[a].total_cmp(&d[b]).then(a.cmp(&b)));
+                    let mut inside = vec![false; n];
+                    for &i in &order[..m] {
+                        inside[i] = true;
+                    }
+                    inside
+                        .iter()
+                        .map(|&x| match (x, n - m) {
+                            (_, 0) => 1.0 / n as f64,
+                            (true, _) => 0.95 / m as f64,
+                            (false, out) => 0.05 / out as f64,
+                        })
+                        .collect()
+                })
+                .collect();
+            let rows: Vec<&[f64]> = w.iter().map(Vec::as_slice).collect();
+            let comps = p.fit(&rows, reg_covar)?;
+            Ok(Start { components: comps, weights: w, labels: None })
+        }
+        Init::KMeansPlusPlus | Init::Mixed | Init::KMeansSamples => {
+            let with_contexts = !matches!(init, Init::KMeansSamples);
+            let labels = kmeans_plus_plus(p.data, k, with_contexts, rng);
             let w = weights_from_labels(&labels, k);
             let rows: Vec<&[f64]> = w.iter().map(Vec::as_slice).collect();
             let comps = p.fit(&rows, reg_covar)?;
@@ -91,9 +121,15 @@ struct Features {
     groups: Vec<[f64; LANES]>,
 }
 
+fn dist2_direct(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).fold(0.0, |s, (x, y)| s + (x - y) * (x - y))
+}
+
 impl Features {
-    fn new(data: &SampleSet) -> Self {
-        let (n, c, w) = (data.len(), data.context_dim(), data.sample_dim());
+    /// The features of `data`: [c, w], or w alone without `with_contexts`.
+    fn new(data: &SampleSet, with_contexts: bool) -> Self {
+        let (n, w) = (data.len(), data.sample_dim());
+        let c = if with_contexts { data.context_dim() } else { 0 };
         let m = c + w;
         let mut groups = vec![[0.0; LANES]; n.div_ceil(LANES) * m];
         for j in 0..m {
@@ -203,15 +239,15 @@ fn min_groups(k: usize, m: usize) -> usize {
     (16_384 / (k * m).max(1)).max(1)
 }
 
-/// k-means++ seeding followed by Lloyd iterations; returns a cluster label per sample.
-pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
-    let f = Features::new(data);
+/// k-means++ seeding: K samples, each drawn with probability proportional to its squared
+/// distance to the nearest one drawn before.
+fn seed_centres(f: &Features, k: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
     let (n, m) = (f.n, f.m);
     let groups = n.div_ceil(LANES);
     let mut centres = vec![f.sample(rng.random_range(0..n))];
     let mut d2 = vec![0.0; groups * LANES];
     d2.par_chunks_mut(LANES).with_min_len(min_groups(1, m)).enumerate().for_each(|(g, d)| {
-        d.copy_from_slice(&pulp::Arch::new().dispatch(Dist2 { f: &f, g, centre: &centres[0] }))
+        d.copy_from_slice(&pulp::Arch::new().dispatch(Dist2 { f, g, centre: &centres[0] }))
     });
     d2.truncate(n);
     while centres.len() < k {
@@ -234,13 +270,26 @@ pub(crate) fn kmeans_plus_plus(data: &SampleSet, k: usize, rng: &mut ChaCha8Rng)
         centres.push(f.sample(next));
         let c = &centres[centres.len() - 1];
         d2.par_chunks_mut(LANES).with_min_len(min_groups(1, m)).enumerate().for_each(|(g, d)| {
-            for (d, e) in
-                d.iter_mut().zip(pulp::Arch::new().dispatch(Dist2 { f: &f, g, centre: c }))
-            {
+            for (d, e) in d.iter_mut().zip(pulp::Arch::new().dispatch(Dist2 { f, g, centre: c })) {
                 *d = d.min(e);
             }
         });
     }
+    centres
+}
+
+/// k-means++ seeding followed by Lloyd iterations, on [c, w] or (without `with_contexts`) w
+/// alone; returns a cluster label per sample.
+pub(crate) fn kmeans_plus_plus(
+    data: &SampleSet,
+    k: usize,
+    with_contexts: bool,
+    rng: &mut ChaCha8Rng,
+) -> Vec<usize> {
+    let f = Features::new(data, with_contexts);
+    let (n, m) = (f.n, f.m);
+    let groups = n.div_ceil(LANES);
+    let mut centres = seed_centres(&f, k, rng);
     let mut labels = vec![0usize; groups * LANES];
     // A few Lloyd rounds suffice: the clusters only seed the curricula, which ML-Cur then reshapes.
     for _ in 0..10 {
@@ -310,7 +359,7 @@ mod tests {
         let ctx = faer::Mat::from_fn(n, c, |_, _| rng.random_range(-1.0..1.0));
         let smp = faer::Mat::from_fn(n, w, |_, _| rng.random_range(-3.0..3.0));
         let set = SampleSet::new(ctx, smp, "t".as_ref()).unwrap();
-        let f = Features::new(&set);
+        let f = Features::new(&set, true);
         // 7 centres: one block of four and a remainder of three; centre 5 repeats centre 1,
         // so ties must go to the first.
         let mut centres: Vec<Vec<f64>> = (0..7).map(|i| f.sample(5 * i)).collect();

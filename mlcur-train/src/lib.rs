@@ -34,6 +34,7 @@ mod params;
 pub mod pipe;
 pub mod promp_fit;
 mod report;
+mod restarts;
 pub mod synthetic;
 mod wide;
 
@@ -43,7 +44,7 @@ pub use error::TrainError;
 pub use fastexp::log_sum_exp;
 pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings, write_atomically};
 pub use params::{
-    Ablation, Alpha, CommonParams, EffectiveSamples, EmParams, EmValidParams, Init, MlCurParams,
-    MlCurValidParams, Overcommit,
+    Ablation, Alpha, CommonParams, DEFAULT_N_INIT, EffectiveSamples, EmParams, EmValidParams, Init,
+    MlCurParams, MlCurValidParams, Overcommit,
 };
 pub use report::{FitReport, Iteration, StepTimes};

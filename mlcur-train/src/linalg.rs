@@ -32,7 +32,9 @@ pub fn cholesky(a: MatRef<'_, f64>, reg: f64) -> Result<Mat<f64>, TrainError> {
         jitter = if jitter == 0.0 { 1e-12 * scale } else { jitter * 10.0 };
     }
     Err(TrainError::Infeasible(
-        "a covariance could not be made positive definite (non-finite or huge values?)".into(),
+        "a covariance could not be made positive definite (values of extreme magnitude? try \
+         standardising the data, or a larger --reg-covar)"
+            .into(),
     ))
 }
 

@@ -15,8 +15,9 @@ use crate::fastexp::{exp, exp_in_place, log_sum_exp};
 use crate::fastln::{ln, ln_in_place};
 use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
-use crate::params::{Alpha, MlCurValidParams, Overcommit};
+use crate::params::{Ablation, Alpha, Init, MlCurValidParams, Overcommit};
 use crate::report::{FitReport, Iteration, StepTimes};
+use crate::restarts::{Restart, best_of};
 use crate::wide::{LANES, lane_sum, lanes};
 
 /// Log-weights are kept above this (about 1e-300), so no weight is ever exactly 0 and every
@@ -43,10 +44,22 @@ struct Run {
     converged: bool,
 }
 
+impl Restart for Run {
+    fn objective(&self) -> f64 {
+        self.trace.last().map_or(f64::NEG_INFINITY, |t| t.objective)
+    }
+
+    fn times(&self) -> StepTimes {
+        self.times
+    }
+}
+
 /// What one component's task of an iteration returns.
 struct ComponentStep {
     /// The new alpha_o.
     alpha: f64,
+    /// alpha_o ended at a bound of the dual.
+    at_bound: bool,
     /// sum_i nu_oi r_oi.
     lik: f64,
     /// The constraint entropy's share, -sum_i nu_oi (ln nu_oi - ln nu~_oi).
@@ -108,33 +121,30 @@ fn fit_on_worker(
         }
         Alpha::Static(_) => None,
     };
+    // n_eff = N (only possible with K = 1) asks for every sample weighted equally: the weights
+    // are kept uniform rather than approached through an unbounded alpha.
+    let uniform = n_eff.is_some_and(|e| e >= n as f64);
     let prepared = Prepared::new(data);
-    let mut runs = Vec::with_capacity(p.common.n_init);
-    for restart in 0..p.common.n_init {
-        let seed = p.common.seed.wrapping_add(restart as u64);
-        runs.push(run(&prepared, params, n_eff, seed, &mut |it| observe(restart, it))?);
-    }
-    let mut runs_times = StepTimes::default();
-    for r in &runs {
-        runs_times.init += r.times.init;
-        runs_times.densities += r.times.densities;
-        runs_times.alpha += r.times.alpha;
-        runs_times.weights += r.times.weights;
-        runs_times.m_step += r.times.m_step;
-    }
-    let objectives: Vec<f64> =
-        runs.iter().map(|r| r.trace.last().map_or(f64::NEG_INFINITY, |t| t.objective)).collect();
-    let best = (0..runs.len()).fold(0, |b, i| if objectives[i] > objectives[b] { i } else { b });
-    let run = runs.swap_remove(best);
+    let runs = best_of(&p.common, observe, |init, seed, observe| {
+        run(&prepared, params, init, n_eff, uniform, seed, observe)
+    })?;
+    warnings.extend(runs.warnings);
+    let run = runs.best;
     if let Some(last) = run.trace.last() {
-        if let Some(n_eff) = n_eff {
-            let starved = last.effective_samples.iter().filter(|&&e| e < 0.99 * n_eff).count();
-            if starved > 0 {
-                warnings.push(format!(
-                    "{starved} of {k} components hold fewer than n_eff = {n_eff:.1} effective samples (alpha at its \
-                     upper bound): their share of the data is too small for the constraint"
-                ));
-            }
+        let bound: Vec<String> = (0..k)
+            .filter(|&o| last.alpha_at_bound.get(o) == Some(&true))
+            .map(|o| format!("{o} (alpha {:.0e})", last.alpha[o]))
+            .collect();
+        if !bound.is_empty() {
+            warnings.push(match n_eff {
+                Some(n_eff) => format!(
+                    "alpha at its upper bound for component(s) {}: they keep fewer than n_eff = {n_eff:.1} \
+                     effective samples, since their share of the data is too small for the constraint \
+                     (lower --n-eff or use fewer components)",
+                    bound.join(", ")
+                ),
+                None => format!("alpha at a bound for component(s) {}", bound.join(", ")),
+            });
         }
     }
     let weights = run.nu;
@@ -143,12 +153,13 @@ fn fit_on_worker(
         n_iter: run.trace.len(),
         trace: run.trace,
         converged: run.converged,
-        best_init: best,
-        init_objectives: objectives,
+        best_init: runs.best_index,
+        init_objectives: runs.objectives,
+        init_kinds: runs.kinds,
         seed: p.common.seed,
         n_eff,
         warnings,
-        times: runs_times,
+        times: runs.times,
     };
     Ok(MlCurFit { model, report, weights })
 }
@@ -167,17 +178,22 @@ fn normalise(row: &mut [f64]) {
 fn run(
     p: &Prepared<'_>,
     params: &MlCurValidParams,
+    init: Init,
     n_eff: Option<f64>,
+    uniform: bool,
     seed: u64,
     observe: &mut dyn FnMut(&Iteration),
 ) -> Result<Run, TrainError> {
     let prm = params.get();
     let (k, n) = (prm.common.n_components, p.data.len());
     let reg = prm.common.reg_covar;
-    let ablation = prm.ablation;
+    let ablation =
+        Ablation { no_data_weights: prm.ablation.no_data_weights || uniform, ..prm.ablation };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let started = std::time::Instant::now();
-    let begin = start(p, prm.common.init, k, reg, &mut rng)?;
+    // A local start takes n_eff samples per component (N / K with a static alpha).
+    let local_size = n_eff.map_or(n / k, |e| e.round() as usize);
+    let begin = start(p, init, k, local_size, reg, &mut rng)?;
     let init_time = started.elapsed();
     let mut components = begin.components;
     let mut maps = p.maps(&components);
@@ -237,6 +253,7 @@ fn run(
                     ablation,
                     alpha: prm.alpha,
                     h_min,
+                    uniform,
                     k,
                 })
             })
@@ -254,9 +271,12 @@ fn run(
         times.weights += share(2);
         let mut objective = 0.0;
         let mut effective = Vec::with_capacity(k);
+        let at_bound: Vec<bool> = steps.iter().map(|st| st.at_bound).collect();
         for (a, st) in alpha.iter_mut().zip(&steps) {
             *a = st.alpha;
-            objective += (st.lik + st.alpha * st.ent) / k as f64;
+            // Uniform weights by construction leave no entropy term to trade.
+            let entropy_term = if uniform { 0.0 } else { st.alpha * st.ent };
+            objective += (st.lik + entropy_term) / k as f64;
             effective.push(st.ent.exp());
         }
         let t3 = std::time::Instant::now();
@@ -270,6 +290,7 @@ fn run(
             avg_log_likelihood,
             effective_samples: effective,
             alpha: alpha.clone(),
+            alpha_at_bound: at_bound,
         });
         if let Some(last) = trace.last() {
             observe(last);
@@ -327,9 +348,10 @@ struct ComponentTask<'a> {
     log_total: &'a [f64],
     log_prior: f64,
     context: bool,
-    ablation: crate::params::Ablation,
+    ablation: Ablation,
     alpha: Alpha,
     h_min: Option<f64>,
+    uniform: bool,
     k: usize,
 }
 
@@ -350,6 +372,7 @@ impl pulp::WithSimd for ComponentTask<'_> {
             ablation,
             alpha,
             h_min,
+            uniform,
             k,
         } = self;
         let start = std::time::Instant::now();
@@ -370,13 +393,14 @@ impl pulp::WithSimd for ComponentTask<'_> {
             }
         }
         let terms_done = std::time::Instant::now();
-        let (alpha_o, scale) = match alpha {
+        let (alpha_o, at_bound, scale) = match alpha {
+            Alpha::Auto(_) if uniform => (dual::ALPHA_MAX, false, 0.0),
             Alpha::Auto(_) => {
-                let a = dual::solve(r, lr, h_min.unwrap_or(0.0), alpha_o).alpha;
-                (a, 1.0 / a)
+                let s = dual::solve(r, lr, h_min.unwrap_or(0.0), alpha_o);
+                (s.alpha, s.at_bound && s.alpha >= dual::ALPHA_MAX, 1.0 / s.alpha)
             }
             // nu ~ p^(K / alpha): per component that is alpha_o = alpha / K.
-            Alpha::Static(a) => (a / k as f64, k as f64 / a),
+            Alpha::Static(a) => (a / k as f64, false, k as f64 / a),
         };
         let alpha_done = std::time::Instant::now();
         if !ablation.no_data_weights {
@@ -408,6 +432,7 @@ impl pulp::WithSimd for ComponentTask<'_> {
         let (lik, ent) = (lane_sum(&lik), lane_sum(&ent));
         ComponentStep {
             alpha: alpha_o,
+            at_bound,
             lik,
             ent,
             spent: [terms_done - start, alpha_done - terms_done, alpha_done.elapsed()],

@@ -48,6 +48,27 @@ pub enum Init {
     Random,
     /// k-means++ on the standardised [c, w], then weighted fits (0.95 / 0.05 weights).
     KMeansPlusPlus,
+    /// Restarts alternate the two kinds: k-means++ first, then random, and so on. k-means++
+    /// clusters split the data where it is densest, which can put two ways around an obstacle
+    /// into one cluster; random starts do not share that bias, and the best objective decides.
+    Mixed,
+    /// k-means++ seeds in the standardised [c, w]; each component starts on the n_eff samples
+    /// nearest its seed (N / K for EM), so every start is local in contexts and samples.
+    Local,
+    /// k-means++ on the standardised samples w alone, which separate the ways of a task
+    /// where the contexts do not.
+    KMeansSamples,
+}
+
+impl Init {
+    /// The kind of start restart `r` (0-based) makes.
+    pub fn for_restart(self, r: usize) -> Init {
+        match self {
+            Init::Mixed if r % 2 == 0 => Init::KMeansPlusPlus,
+            Init::Mixed => Init::Random,
+            other => other,
+        }
+    }
 }
 
 /// The paper's ablations (Table I); all off is ML-Cur.
@@ -61,6 +82,11 @@ pub struct Ablation {
     pub no_responsibilities: bool,
 }
 
+/// Restarts by default: on the planar reacher (shares of the three ways and data sizes varied,
+/// 10 seeds each) ten k-means++ starts collided least of every start policy measured, for
+/// ML-Cur and EM alike (BENCHMARKS.md, "Starts").
+pub const DEFAULT_N_INIT: usize = 10;
+
 /// Parameters shared by the mixture learners.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommonParams {
@@ -70,7 +96,8 @@ pub struct CommonParams {
     pub max_iter: usize,
     /// Relative change of the objective that counts as converged.
     pub tol: f64,
-    /// Restarts; the one with the best objective is kept.
+    /// Restarts, run in parallel where cores allow; the one with the best objective is kept
+    /// (default [`DEFAULT_N_INIT`], restart r seeded with seed + r).
     pub n_init: usize,
     /// Initialisation.
     pub init: Init,
@@ -88,7 +115,7 @@ impl CommonParams {
             n_components,
             max_iter: 50,
             tol: 1e-6,
-            n_init: 1,
+            n_init: DEFAULT_N_INIT,
             init: Init::KMeansPlusPlus,
             seed: 0,
             reg_covar: 1e-6,
@@ -185,11 +212,15 @@ impl MlCurValidParams {
 
 impl MlCurParams {
     /// Defaults: autotuned alpha with n_eff = 10% of N (the paper's planar reacher setting),
-    /// k-means++ initialisation, 50 iterations, tol 1e-6, one restart, seed 0.
+    /// or every sample weighted equally for a single component (K = 1 is then one plain fit
+    /// over all the data, which is what one component is expected to be; give n_eff to let it
+    /// ignore data), [`DEFAULT_N_INIT`] k-means++ starts keeping the best objective, 50
+    /// iterations, tol 1e-6, seed 0.
     pub fn new(n_components: usize) -> Self {
+        let n_eff = if n_components == 1 { 1.0 } else { 0.1 };
         MlCurParams {
             common: CommonParams::new(n_components),
-            alpha: Alpha::Auto(EffectiveSamples::Fraction(0.1)),
+            alpha: Alpha::Auto(EffectiveSamples::Fraction(n_eff)),
             overcommit: Overcommit::Error,
             ablation: Ablation::default(),
         }
@@ -255,7 +286,8 @@ impl EmValidParams {
 }
 
 impl EmParams {
-    /// Defaults as for ML-Cur, gating L2 penalty 1e-3.
+    /// Defaults as for ML-Cur ([`DEFAULT_N_INIT`] k-means++ starts, 50 iterations, tol 1e-6,
+    /// seed 0), gating L2 penalty 1e-3.
     pub fn new(n_components: usize) -> Self {
         EmParams { common: CommonParams::new(n_components), gating_l2: 1e-3 }
     }

@@ -15,6 +15,10 @@ pub struct Iteration {
     pub effective_samples: Vec<f64>,
     /// Per-component entropy scale alpha_o (ML-Cur; empty for EM).
     pub alpha: Vec<f64>,
+    /// Per component, whether alpha_o ended at its upper bound [`crate::ALPHA_MAX`]: the
+    /// component cannot keep n_eff effective samples (ML-Cur with autotuned alpha; empty
+    /// otherwise).
+    pub alpha_at_bound: Vec<bool>,
 }
 
 /// Where a fit spent its time (summed over iterations and restarts).
@@ -32,6 +36,17 @@ pub struct StepTimes {
     pub m_step: std::time::Duration,
 }
 
+impl StepTimes {
+    /// Adds `other`'s times to these.
+    pub fn add(&mut self, other: &StepTimes) {
+        self.init += other.init;
+        self.densities += other.densities;
+        self.alpha += other.alpha;
+        self.weights += other.weights;
+        self.m_step += other.m_step;
+    }
+}
+
 /// The outcome of a fit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitReport {
@@ -43,8 +58,10 @@ pub struct FitReport {
     pub n_iter: usize,
     /// Index of the kept restart.
     pub best_init: usize,
-    /// Final objective of every restart.
+    /// Final objective of every restart (-inf for one that failed).
     pub init_objectives: Vec<f64>,
+    /// How every restart started.
+    pub init_kinds: Vec<crate::params::Init>,
     /// The seed used.
     pub seed: u64,
     /// n_eff actually used (after any reported adjustment), for autotuned ML-Cur.
@@ -71,11 +88,17 @@ impl FitReport {
         for o in 0..self.trace.first().map_or(0, |t| t.alpha.len()) {
             out.push_str(&format!(",alpha_{o}"));
         }
+        for o in 0..self.trace.first().map_or(0, |t| t.alpha_at_bound.len()) {
+            out.push_str(&format!(",alpha_at_bound_{o}"));
+        }
         out.push('\n');
         for t in &self.trace {
             out.push_str(&format!("{},{},{}", t.iteration, t.objective, t.avg_log_likelihood));
             for v in t.effective_samples.iter().chain(&t.alpha) {
                 out.push_str(&format!(",{v}"));
+            }
+            for &b in &t.alpha_at_bound {
+                out.push_str(if b { ",1" } else { ",0" });
             }
             out.push('\n');
         }

@@ -69,7 +69,6 @@ fn fit_inspect_predict_eval_convert() {
         m,
         "--trace",
         trace.to_str().unwrap(),
-        "--quiet",
     ]);
     assert!(out.contains("converged") && out.contains("effective samples"), "{out}");
     let trace_text = std::fs::read_to_string(&trace).unwrap();
@@ -321,7 +320,6 @@ fn demonstrations_become_a_promp_model() {
         "--no-covariance",
         "--out",
         model.to_str().unwrap(),
-        "-q",
     ]);
     assert!(out.contains("promp      2 joints x 10 basis functions"), "{out}");
     let info = ok(&["inspect", model.to_str().unwrap()]);

@@ -93,13 +93,21 @@ fn minor_offset(region: usize) -> f64 {
 #[test]
 fn em_averages_two_modes_where_ml_cur_picks_the_larger() {
     let data = two_mode_data(300, 2);
-    let em = em::fit(&data, &EmParams::new(2).seed(3).check().unwrap()).unwrap();
+    // Both from one k-means++ start: the comparison is of the optimum each method moves to
+    // from the same clusters (with ten starts EM finds a split here that does not average).
+    let one = |p: EmParams| p.init(Init::KMeansPlusPlus).n_init(1);
+    let em = em::fit(&data, &one(EmParams::new(2).seed(3)).check().unwrap()).unwrap();
     // n_eff = 25% of N = 150 is more than a minor mode holds (90), so no component can settle
     // on one; each covers a region's larger mode (210).
     let cur = mlcur::fit(
         &data,
+        // Of ten starts, the best objective is a split that takes the minor modes in
+        // (BENCHMARKS.md, "Starts": the objective does not always rank first the split a task
+        // wants).
         &MlCurParams::new(2)
             .seed(3)
+            .init(Init::KMeansPlusPlus)
+            .n_init(1)
             .alpha(Alpha::Auto(EffectiveSamples::Fraction(0.25)))
             .check()
             .unwrap(),
@@ -233,16 +241,35 @@ fn too_many_effective_samples_is_an_error_or_a_reported_adjustment() {
 #[test]
 fn same_seed_same_model_bytes_and_restarts_keep_the_best() {
     let data = two_mode_data(100, 9);
-    for init in [Init::Random, Init::KMeansPlusPlus] {
+    for init in [Init::Random, Init::KMeansPlusPlus, Init::Mixed, Init::Local, Init::KMeansSamples]
+    {
         let p = MlCurParams::new(2).seed(11).init(init).n_init(3).check().unwrap();
         let a = mlcur::fit(&data, &p).unwrap();
         let b = mlcur::fit(&data, &p).unwrap();
         let bytes = |f: &mlcur::MlCurFit| f.model.to_bytes(mlcur_core::ScalarType::F64).unwrap();
-        assert_eq!(bytes(&a), bytes(&b));
+        assert_eq!(bytes(&a), bytes(&b), "{init:?}");
         let best = a.report.init_objectives.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        assert_eq!(a.report.init_objectives[a.report.best_init], best);
-        assert_eq!(a.report.objective(), best);
+        assert_eq!(a.report.init_objectives[a.report.best_init], best, "{init:?}");
+        assert_eq!(a.report.objective(), best, "{init:?}");
+        // The first restart of a mixed policy is k-means++, the second random.
+        let kinds: Vec<Init> = (0..3).map(|r| init.for_restart(r)).collect();
+        assert_eq!(a.report.init_kinds, kinds);
+        // The kept restart is restart best_init run alone (seed + r, its own kind).
+        let alone = MlCurParams::new(2)
+            .seed(11 + a.report.best_init as u64)
+            .init(kinds[a.report.best_init])
+            .n_init(1)
+            .check()
+            .unwrap();
+        assert_eq!(bytes(&a), bytes(&mlcur::fit(&data, &alone).unwrap()), "{init:?}");
+        let e = EmParams::new(2).seed(11).init(init).n_init(3).check().unwrap();
+        let em_fit = em::fit(&data, &e).unwrap();
+        assert_eq!(em_fit.report.init_kinds, kinds);
+        let best = em_fit.report.init_objectives.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(em_fit.report.objective(), best, "EM {init:?}");
     }
+    assert_eq!(Init::Mixed.for_restart(0), Init::KMeansPlusPlus);
+    assert_eq!(Init::Mixed.for_restart(1), Init::Random);
 }
 
 #[test]
@@ -293,7 +320,9 @@ fn nearest_neighbours() {
 fn the_thread_count_does_not_change_the_model() {
     // 1,200 samples: 10 chunks in 3 blocks, so the partial sums really are split across threads.
     let data = two_mode_data(1200, 13);
+    // The default: ten restarts, run in parallel.
     let p = MlCurParams::new(3).seed(2).check().unwrap();
+    assert_eq!(p.get().common.n_init, mlcur_train::DEFAULT_N_INIT);
     let bytes = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {

@@ -10,8 +10,8 @@ use mlcur_core::{Clearance, Goal, InputError, JointLimits, ProMpModel, Rule, Sca
 use mlcur_train::knn::Knn;
 use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
 use mlcur_train::{
-    Alpha, Demonstration, EffectiveSamples, EmParams, MixtureModel, MlCurParams, Overcommit, em,
-    mlcur,
+    Alpha, Demonstration, EffectiveSamples, EmParams, Init, MixtureModel, MlCurParams, Overcommit,
+    em, mlcur,
 };
 use serde::Serialize;
 
@@ -66,7 +66,14 @@ pub struct PandaConfig {
     pub rate: f64,
     /// How the trajectories are executed.
     pub execution: Execution,
+    /// How both mixtures start (kind, restarts), or `None` for the learners' default. The
+    /// shipped models were trained from one k-means++ start, which the default keeps so that
+    /// they, and the firmware checks built on them, stay as shipped.
+    pub start: Option<(Init, usize)>,
 }
+
+/// The start the shipped Panda models were trained from.
+pub const SHIPPED_START: (Init, usize) = (Init::KMeansPlusPlus, 1);
 
 impl Default for PandaConfig {
     fn default() -> Self {
@@ -79,6 +86,7 @@ impl Default for PandaConfig {
             max_iter: 50,
             rate: 50.0,
             execution: Execution::Kinematic,
+            start: Some(SHIPPED_START),
         }
     }
 }
@@ -133,12 +141,15 @@ impl Trained {
 
 /// ML-Cur with `cfg.components` components, autotuned alpha from `n_eff`.
 pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
-    let params = MlCurParams::new(cfg.components)
+    let mut params = MlCurParams::new(cfg.components)
         .alpha(Alpha::Auto(EffectiveSamples::Count(cfg.n_eff)))
         .overcommit(Overcommit::Adjust)
         .max_iter(cfg.max_iter)
-        .seed(cfg.seed)
-        .check()?;
+        .seed(cfg.seed);
+    if let Some((init, n_init)) = cfg.start {
+        params = params.init(init).n_init(n_init);
+    }
+    let params = params.check()?;
     let t = Instant::now();
     let fit = mlcur::fit(&p.samples, &params)?;
     let fit_seconds = t.elapsed().as_secs_f64();
@@ -147,7 +158,11 @@ pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> 
 
 /// EM for the softmax-gated mixture with `cfg.components` components.
 pub fn fit_em(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> {
-    let params = EmParams::new(cfg.components).max_iter(cfg.max_iter).seed(cfg.seed).check()?;
+    let mut params = EmParams::new(cfg.components).max_iter(cfg.max_iter).seed(cfg.seed);
+    if let Some((init, n_init)) = cfg.start {
+        params = params.init(init).n_init(n_init);
+    }
+    let params = params.check()?;
     let t = Instant::now();
     let model = em::fit(&p.samples, &params)?.model;
     Ok(Trained::new(model, p, t.elapsed().as_secs_f64(), Vec::new()))

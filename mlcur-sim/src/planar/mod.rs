@@ -4,3 +4,4 @@ pub mod arm;
 pub mod demonstrator;
 pub mod experiment;
 pub mod plot;
+pub mod starts;

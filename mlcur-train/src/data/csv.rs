@@ -11,8 +11,10 @@ pub struct Table {
     pub header: Option<Vec<String>>,
     /// Number of columns.
     pub cols: usize,
-    /// Values, row-major.
+    /// Values, row-major (without the text column).
     pub data: Vec<f64>,
+    /// The text column's cells, one per row, when one was asked for and the header has it.
+    pub text: Option<Vec<String>>,
 }
 
 impl Table {
@@ -31,22 +33,49 @@ pub fn read_table(path: &Path) -> Result<Table, TrainError> {
 
 /// Parses numeric CSV bytes (`path` names them in errors).
 pub fn parse_table(bytes: &[u8], path: &Path) -> Result<Table, TrainError> {
+    parse_table_with(bytes, path, None)
+}
+
+/// Reads a numeric CSV file in which one column, named `text_column` in the header (any
+/// case), may hold text: its cells come back in [`Table::text`], the other columns as numbers.
+pub fn read_table_with(path: &Path, text_column: &str) -> Result<Table, TrainError> {
+    let bytes =
+        std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
+    parse_table_with(&bytes, path, Some(text_column))
+}
+
+/// [`parse_table`], with an optional text column (see [`read_table_with`]).
+pub fn parse_table_with(
+    bytes: &[u8],
+    path: &Path,
+    text_column: Option<&str>,
+) -> Result<Table, TrainError> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
         .trim(csv::Trim::All)
         .from_reader(bytes);
-    let mut header = None;
+    let mut header: Option<Vec<String>> = None;
     let mut cols = None;
     let mut data = Vec::new();
+    // The text column's index, once the header has named it.
+    let mut text_at: Option<usize> = None;
+    let mut text = Vec::new();
     for (i, record) in reader.records().enumerate() {
         let line = i + 1;
         let record = record.map_err(|e| TrainError::data(path, format!("line {line}: {e}")))?;
         if record.iter().all(str::is_empty) {
             continue;
         }
-        let parsed: Result<Vec<f64>, usize> =
-            record.iter().enumerate().map(|(j, f)| f.parse::<f64>().map_err(|_| j)).collect();
+        if let Some(t) = text_at {
+            text.push(record.get(t).unwrap_or_default().to_owned());
+        }
+        let parsed: Result<Vec<f64>, usize> = record
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| Some(j) != text_at)
+            .map(|(j, f)| f.parse::<f64>().map_err(|_| j))
+            .collect();
         match parsed {
             Ok(values) => {
                 match cols {
@@ -65,8 +94,19 @@ pub fn parse_table(bytes: &[u8], path: &Path) -> Result<Table, TrainError> {
                 data.extend(values);
             }
             Err(_) if cols.is_none() && header.is_none() => {
-                header = Some(record.iter().map(str::to_owned).collect::<Vec<_>>());
-                cols = Some(record.len());
+                let names: Vec<String> = record.iter().map(str::to_owned).collect();
+                text_at =
+                    text_column.and_then(|t| names.iter().position(|n| n.eq_ignore_ascii_case(t)));
+                cols = Some(record.len() - usize::from(text_at.is_some()));
+                header = Some(match text_at {
+                    Some(t) => names
+                        .into_iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != t)
+                        .map(|(_, n)| n)
+                        .collect(),
+                    None => names,
+                });
             }
             Err(j) => {
                 return Err(TrainError::data(
@@ -80,7 +120,7 @@ pub fn parse_table(bytes: &[u8], path: &Path) -> Result<Table, TrainError> {
     if data.is_empty() {
         return Err(TrainError::data(path, "no data rows"));
     }
-    Ok(Table { header, cols, data })
+    Ok(Table { header, cols, data, text: text_at.map(|_| text) })
 }
 
 /// Writes a numeric table as CSV text.

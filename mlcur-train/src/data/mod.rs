@@ -5,7 +5,7 @@
 pub mod csv;
 pub mod npy;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use faer::Mat;
 
@@ -132,7 +132,8 @@ impl SampleSet {
             Some("npz") => Self::from_npz(path, contexts_name, samples_name),
             _ => Err(TrainError::data(
                 path,
-                "expected an .npz file with contexts and samples (CSV: pass --contexts and --samples files)",
+                "expected an .npz archive holding a contexts and a samples array (a CSV sample set \
+                 is two files, contexts and samples: SampleSet::from_csv)",
             )),
         }
     }
@@ -257,14 +258,56 @@ pub fn demos_from_npz(path: &Path, contexts_name: &str) -> Result<Vec<Demonstrat
     Ok(demos)
 }
 
+/// How the demonstration files of a folder were paired with the rows of its `contexts.csv`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Pairing {
+    /// By the `file` column of `contexts.csv`: each row names its demonstration's file.
+    FileColumn,
+    /// In natural order of the file names: numbers inside names compare as numbers, so
+    /// `d2.csv` comes before `d10.csv`.
+    NaturalOrder,
+}
+
+/// Demonstrations read from a folder of CSV files, with how they were paired.
+#[derive(Debug, Clone)]
+pub struct CsvDemos {
+    /// The demonstrations, in the order of the rows of `contexts.csv`.
+    pub demos: Vec<Demonstration>,
+    /// The file of every demonstration.
+    pub files: Vec<PathBuf>,
+    /// The rule that paired them.
+    pub pairing: Pairing,
+}
+
+/// A file name as runs of text and numbers, numbers compared by value (natural order): each
+/// number by its length without leading zeros, then its digits, so no length overflows.
+fn natural_key(name: &str) -> Vec<(String, usize, String)> {
+    let mut key = Vec::new();
+    let mut chars = name.chars().peekable();
+    while chars.peek().is_some() {
+        let text: String = std::iter::from_fn(|| chars.next_if(|c| !c.is_ascii_digit())).collect();
+        let digits: String = std::iter::from_fn(|| chars.next_if(char::is_ascii_digit)).collect();
+        let value = digits.trim_start_matches('0').to_owned();
+        key.push((text, value.len(), value));
+    }
+    key
+}
+
 /// Reads demonstrations from a folder: `contexts.csv` (one row per demonstration) and one CSV per
-/// demonstration (`*.csv` in name order, T rows x D joints; a column named `t` or `time` holds
-/// timestamps).
+/// demonstration (T rows x D joints; a column named `t` or `time` holds timestamps). A column
+/// named `file` in `contexts.csv` names each row's demonstration file; without it, the files
+/// pair with the rows in natural order of their names (`d2.csv` before `d10.csv`), and names
+/// that natural order cannot tell apart (`d5.csv` and `d05.csv`) are refused.
 pub fn demos_from_csv_dir(dir: &Path) -> Result<Vec<Demonstration>, TrainError> {
+    read_csv_demos(dir).map(|d| d.demos)
+}
+
+/// [`demos_from_csv_dir`], also saying which file went with which row and why.
+pub fn read_csv_demos(dir: &Path) -> Result<CsvDemos, TrainError> {
     let contexts_path = dir.join("contexts.csv");
-    let contexts = csv::read_table(&contexts_path)?;
+    let contexts = csv::read_table_with(&contexts_path, "file")?;
     check_finite(&contexts_path, "contexts", contexts.cols, &contexts.data)?;
-    let mut files: Vec<_> = std::fs::read_dir(dir)
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|source| TrainError::Io { path: dir.into(), source })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
@@ -272,7 +315,57 @@ pub fn demos_from_csv_dir(dir: &Path) -> Result<Vec<Demonstration>, TrainError> 
                 && p.file_name().is_some_and(|n| n != "contexts.csv")
         })
         .collect();
-    files.sort();
+    let name =
+        |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (files, pairing) = match &contexts.text {
+        Some(listed) => {
+            let mut files = Vec::with_capacity(listed.len());
+            for (row, f) in listed.iter().enumerate() {
+                let path = dir.join(f);
+                if f.is_empty() || !found.contains(&path) {
+                    return Err(TrainError::data(
+                        &contexts_path,
+                        format!(
+                            "row {} names the file '{f}', which is not a .csv file in {}",
+                            row + 1,
+                            dir.display()
+                        ),
+                    ));
+                }
+                if files.contains(&path) {
+                    return Err(TrainError::data(
+                        &contexts_path,
+                        format!("row {} names '{f}' a second time", row + 1),
+                    ));
+                }
+                files.push(path);
+            }
+            if let Some(extra) = found.iter().find(|p| !files.contains(p)) {
+                return Err(TrainError::data(
+                    &contexts_path,
+                    format!("no row names {}, a .csv file in {}", name(extra), dir.display()),
+                ));
+            }
+            (files, Pairing::FileColumn)
+        }
+        None => {
+            found.sort_by_cached_key(|p| natural_key(&name(p)));
+            if let Some(w) =
+                found.windows(2).find(|w| natural_key(&name(&w[0])) == natural_key(&name(&w[1])))
+            {
+                return Err(TrainError::data(
+                    dir,
+                    format!(
+                        "{} and {} have the same place in natural order (they differ only in leading \
+                         zeros): rename one, or add a 'file' column to contexts.csv naming each row's file",
+                        name(&w[0]),
+                        name(&w[1])
+                    ),
+                ));
+            }
+            (found, Pairing::NaturalOrder)
+        }
+    };
     if files.len() != contexts.rows() {
         return Err(TrainError::data(
             &contexts_path,
@@ -303,7 +396,7 @@ pub fn demos_from_csv_dir(dir: &Path) -> Result<Vec<Demonstration>, TrainError> 
         });
     }
     check_demos(dir, &demos)?;
-    Ok(demos)
+    Ok(CsvDemos { demos, files, pairing })
 }
 
 /// Checks demonstrations agree in joints and context dimension, and timestamps increase.

@@ -41,6 +41,26 @@ enum Command {
         #[arg(long)]
         sweep: Option<usize>,
     },
+    /// How the start decides the optimum (the measurement behind the default start): ML-Cur
+    /// and EM with K = 2 on the planar reacher, every start policy over shares of the three ways,
+    /// data sizes and seeds; writes starts.json and starts.md.
+    PlanarStarts {
+        /// Folder for starts.json and starts.md.
+        #[arg(long, default_value = "out/planar-starts")]
+        out: PathBuf,
+        /// Seeds 0..SEEDS per cell.
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        /// Training set sizes, comma separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [300, 1780])]
+        sizes: Vec<usize>,
+        /// Only these start policies, by their labels (e.g. "default,random x10").
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+        /// Only this method (ML-Cur or EM).
+        #[arg(long)]
+        method: Option<String>,
+    },
     /// The Franka Panda obstacle task in MuJoCo: demonstrations, ProMP + ML-Cur / EM / k-NN,
     /// playback of the core's f32 trajectories, scores.
     Panda {
@@ -69,6 +89,10 @@ enum Command {
         /// Execute trajectories in the physics (PD tracking) instead of kinematic playback.
         #[arg(long)]
         physics: bool,
+        /// Start both mixtures as the learners' default does (ten k-means++ starts) instead of
+        /// the one k-means++ start the shipped models were trained from.
+        #[arg(long, conflicts_with_all = ["ship", "ship_checked"])]
+        default_start: bool,
     },
     /// The Panda's kinematics, collision hulls and joint limits, and the task's fixed geometry,
     /// as a Rust module for firmware (tests/firmware/src/panda.rs is this).
@@ -149,6 +173,44 @@ fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Resul
         json["sweep"] = serde_json::to_value(&rows)?;
     }
     write(&out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn planar_starts(
+    out: &Path,
+    seeds: u64,
+    sizes: Vec<usize>,
+    only: &[String],
+    method: Option<String>,
+) -> anyhow::Result<()> {
+    use mlcur_sim::planar::starts::{self, StartsConfig};
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut cfg = StartsConfig { seeds, sizes, ..Default::default() };
+    if !only.is_empty() {
+        let known: Vec<String> = cfg.policies.iter().map(|p| p.label()).collect();
+        if let Some(bad) = only.iter().find(|o| !known.contains(o)) {
+            anyhow::bail!(
+                "--only: no start policy '{bad}'; the policies are: {}",
+                known.join(", ")
+            );
+        }
+        cfg.policies.retain(|p| only.contains(&p.label()));
+    }
+    if let Some(m) = method {
+        if !cfg.methods.contains(&m) {
+            anyhow::bail!("--method: '{m}' is not one of {}", cfg.methods.join(", "));
+        }
+        cfg.methods = vec![m];
+    }
+    let t = std::time::Instant::now();
+    let rows = starts::study(&cfg, &mut |shares, n, seed| {
+        eprintln!("shares {shares:?} N = {n} seed {seed} done ({:.0} s)", t.elapsed().as_secs_f64())
+    })?;
+    let md = starts::markdown(&rows);
+    print!("{md}");
+    write(&out.join("starts.md"), md.as_bytes())?;
+    write(&out.join("starts.json"), serde_json::to_string_pretty(&rows)?.as_bytes())?;
     println!("wrote {}", out.display());
     Ok(())
 }
@@ -240,11 +302,27 @@ fn main() -> std::process::ExitCode {
             };
             planar(&out, &cfg, sweep)
         }
-        Command::Panda { out, train, test, seed, ship, ship_checked, compare, physics } => {
+        Command::Panda {
+            out,
+            train,
+            test,
+            seed,
+            ship,
+            ship_checked,
+            compare,
+            physics,
+            default_start,
+        } => {
             let execution = if physics { Execution::Tracked } else { Execution::Kinematic };
-            let cfg =
+            let mut cfg =
                 PandaConfig { n_train: train, n_test: test, seed, execution, ..Default::default() };
+            if default_start {
+                cfg.start = None;
+            }
             panda(&out, &cfg, ship.as_deref(), ship_checked.as_deref(), compare)
+        }
+        Command::PlanarStarts { out, seeds, sizes, only, method } => {
+            planar_starts(&out, seeds, sizes, &only, method)
         }
         Command::PandaFirmware { rust } => panda_experiment::scene()
             .map_err(anyhow::Error::from)

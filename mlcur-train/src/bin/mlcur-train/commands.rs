@@ -28,6 +28,15 @@ pub fn run(command: Command) -> Result<()> {
             predict(&model, &contexts, &contexts_name, rule, seed, &out)
         }
         Command::Eval { model, knn, train, data, contexts_name, samples_name, json } => {
+            for (flag, path) in [("--data", Some(&data)), ("--train", train.as_ref())] {
+                if let Some(p) = path.filter(|p| p.extension().is_none_or(|e| e != "npz")) {
+                    bail!(
+                        "{}: {flag} takes an .npz archive with '{contexts_name}' and \
+                         '{samples_name}' arrays (numpy: np.savez(path, contexts=C, samples=W))",
+                        p.display()
+                    );
+                }
+            }
             let test = SampleSet::from_file(&data, &contexts_name, &samples_name)?;
             eval(
                 model.as_deref(),
@@ -59,7 +68,7 @@ pub fn run(command: Command) -> Result<()> {
             println!("wrote {} ({} bytes)", out.display(), std::fs::metadata(&out)?.len());
             Ok(())
         }
-        Command::Demo { out, context, steps } => demo(&out, &context, steps),
+        Command::Demo { out, context, steps } => demo(out.as_deref(), &context, steps),
     }
 }
 
@@ -86,14 +95,20 @@ fn fit(a: &FitArgs) -> Result<()> {
     let started = Instant::now();
     let loaded = a.data.load(&a.promp)?;
     let set = &loaded.set;
+    let defaults = MlCurParams::new(a.components).common;
     let init = match a.init {
-        InitArg::Kmeans => Init::KMeansPlusPlus,
-        InitArg::Random => Init::Random,
+        Some(InitArg::Kmeans) => Init::KMeansPlusPlus,
+        Some(InitArg::Random) => Init::Random,
+        Some(InitArg::Mixed) => Init::Mixed,
+        Some(InitArg::Local) => Init::Local,
+        Some(InitArg::KmeansSamples) => Init::KMeansSamples,
+        None => defaults.init,
     };
+    let n_init = a.n_init.unwrap_or(defaults.n_init);
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new((a.max_iter * a.n_init) as u64)
+        ProgressBar::new(a.max_iter.saturating_mul(n_init) as u64)
     };
     bar.set_style(
         ProgressStyle::with_template(
@@ -101,15 +116,16 @@ fn fit(a: &FitArgs) -> Result<()> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    // Restarts run in parallel, so the bar counts iterations done over all of them.
     let mut observe = |restart: usize, it: &mlcur_train::Iteration| {
-        bar.set_position((restart * a.max_iter + it.iteration) as u64);
+        bar.inc(1);
         bar.set_message(format!("restart {} objective {:.4}", restart + 1, it.objective));
     };
     let common = CommonParams {
         n_components: a.components,
         max_iter: a.max_iter,
         tol: a.tol,
-        n_init: a.n_init,
+        n_init,
         init,
         seed: a.seed,
         reg_covar: a.reg_covar,
@@ -117,9 +133,14 @@ fn fit(a: &FitArgs) -> Result<()> {
     };
     let (mut model, report) = match a.method {
         Method::Mlcur => {
-            let alpha = match a.alpha {
-                Some(v) => Alpha::Static(v),
-                None => Alpha::Auto(parse_n_eff(&a.n_eff)?),
+            let defaults = MlCurParams::new(a.components);
+            let alpha = match (a.alpha, &a.n_eff) {
+                (Some(_), Some(_)) => {
+                    bail!("--alpha sets a static alpha and --n-eff tunes it: give one")
+                }
+                (Some(v), None) => Alpha::Static(v),
+                (None, Some(n_eff)) => Alpha::Auto(parse_n_eff(n_eff)?),
+                (None, None) => defaults.alpha,
             };
             let ablation = Ablation {
                 no_data_weights: a.ablation.contains(&AblationArg::NoDataWeights),
@@ -135,8 +156,10 @@ fn fit(a: &FitArgs) -> Result<()> {
             (fit.model, fit.report)
         }
         Method::Em => {
-            if !a.ablation.is_empty() || a.alpha.is_some() {
-                bail!("--ablation and --alpha are ML-Cur options; drop them for --method em");
+            if !a.ablation.is_empty() || a.alpha.is_some() || a.n_eff.is_some() || a.adjust_n_eff {
+                bail!(
+                    "--ablation, --alpha, --n-eff and --adjust-n-eff are ML-Cur options; drop them for --method em"
+                );
             }
             let params = EmParams { common, ..EmParams::new(a.components) }
                 .gating_l2(a.gating_l2)
@@ -153,6 +176,12 @@ fn fit(a: &FitArgs) -> Result<()> {
     if let Some(path) = &a.trace {
         mlcur_train::write_atomically(path, report.trace_csv().as_bytes())?;
     }
+    if a.quiet {
+        for w in &report.warnings {
+            eprintln!("warning: {w}");
+        }
+        return Ok(());
+    }
     summary(a, &loaded, &report, started.elapsed().as_secs_f64())
 }
 
@@ -165,6 +194,9 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
         set.context_dim(),
         set.sample_dim()
     );
+    if let Some(pairing) = &loaded.pairing {
+        println!("pairing    {pairing}");
+    }
     if let Some(p) = &loaded.projection {
         println!(
             "promp      {} joints x {} basis functions, reconstruction RMSE {:.3e} (max |error| {:.3e}){}",
@@ -175,13 +207,29 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
             p.settings.duration.map(|d| format!(", mean duration {d:.3} s")).unwrap_or_default()
         );
     }
+    let kind = |i: Init| match i {
+        Init::KMeansPlusPlus => "k-means++",
+        Init::Random => "random",
+        Init::Mixed => "mixed",
+        Init::Local => "local",
+        Init::KMeansSamples => "k-means++ on w",
+    };
+    let starts: Vec<&str> = r.init_kinds.iter().map(|&i| kind(i)).collect();
+    let count = |k: &str| starts.iter().filter(|s| **s == k).count();
+    let kinds: Vec<String> = ["k-means++", "random", "local", "k-means++ on w"]
+        .iter()
+        .filter(|k| count(k) > 0)
+        .map(|k| format!("{} {k}", count(k)))
+        .collect();
     println!(
-        "method     {:?}, K = {}, seed {}, {} restart(s), kept #{}",
+        "method     {:?}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
         a.method,
         a.components,
         r.seed,
         r.init_objectives.len(),
-        r.best_init + 1
+        kinds.join(", "),
+        r.best_init + 1,
+        starts.get(r.best_init).copied().unwrap_or("?")
     );
     println!(
         "fit        {} iterations, {}, objective {:.6}, train mean log-likelihood {:.4}, {:.2} s",
@@ -191,13 +239,35 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
         r.trace.last().map_or(f64::NAN, |t| t.avg_log_likelihood),
         secs
     );
-    if let Some(n) = r.n_eff {
-        println!("n_eff      {n:.1} per component");
+    if a.method == Method::Mlcur {
+        println!(
+            "note       ML-Cur fits each expert to its own curriculum and ignores the rest on purpose, so \
+             samples outside every curriculum get a very low likelihood and drag the mean down \
+             (to -1e8 and below when n_eff < W): judge the model by its prediction error (eval) or \
+             the task, not this number"
+        );
+    }
+    let n = set.len();
+    if let Some(n_eff) = r.n_eff {
+        if n_eff >= n as f64 {
+            println!(
+                "n_eff      {n_eff:.1} = N: every sample weighted equally, one plain fit over all the data{}",
+                if a.n_eff.is_none() {
+                    " (the default for K = 1; give --n-eff to let it ignore data)"
+                } else {
+                    ""
+                }
+            );
+        } else {
+            println!("n_eff      {n_eff:.1} per component (of N = {n})");
+        }
     }
     if let Some(t) = r.trace.last() {
         for (o, e) in t.effective_samples.iter().enumerate() {
-            let alpha = t.alpha.get(o).map(|a| format!(", alpha {a:.4e}")).unwrap_or_default();
-            println!("  component {o:>2}: effective samples {e:8.1}{alpha}");
+            let bound = if t.alpha_at_bound.get(o) == Some(&true) { " (upper bound)" } else { "" };
+            let alpha =
+                t.alpha.get(o).map(|a| format!(", alpha {a:.4e}{bound}")).unwrap_or_default();
+            println!("  component {o:>2}: effective samples {e:8.1} of {n}{alpha}");
         }
     }
     for w in &r.warnings {
@@ -232,8 +302,16 @@ fn predict(
     if rule == Rule::Peak && m.experts.iter().any(|e| e.half_log_det.is_none()) {
         bail!(
             "{}: --peak compares the experts' covariance log-determinants, and this model file \
-             has neither covariances nor log-determinants (a version-1 file: fit it again, or \
-             convert the model it came from without --no-log-det)",
+             has neither covariances nor log-determinants (a version-1 file: fit it again, or run \
+             `mlcur-train convert` on the model it came from without --no-log-det)",
+            model.display()
+        );
+    }
+    if rule == Rule::Sample && m.experts.iter().any(|e| e.covariance_cholesky.is_none()) {
+        bail!(
+            "{}: --sample draws the weights from each expert's Gaussian, and this model file has \
+             no expert covariances (written with --no-covariance): sample from the model it came \
+             from, or predict the mode (no flag) or the highest peak (--peak)",
             model.display()
         );
     }
@@ -285,6 +363,7 @@ fn eval(
 ) -> Result<()> {
     let context =
         |i: usize| -> Vec<f64> { (0..test.context_dim()).map(|j| test.contexts[(i, j)]).collect() };
+    let mut curriculum = false;
     let (label, predictions, log_lik) = match (model, knn, train) {
         (Some(path), _, _) => {
             let m = MixtureModel::load(path)?;
@@ -297,6 +376,7 @@ fn eval(
                     test.sample_dim()
                 );
             }
+            curriculum = matches!(m.gating, GatingModel::Context { .. });
             let preds: Vec<Vec<f64>> = (0..test.len()).map(|i| m.predict(&context(i)).1).collect();
             let ll = m.log_likelihood(&test.contexts, &test.samples);
             (path.display().to_string(), preds, ll)
@@ -307,7 +387,8 @@ fn eval(
             let preds: Vec<Vec<f64>> = (0..test.len()).map(|i| knn.predict(&context(i))).collect();
             (format!("{k}-NN on {}", train_path.display()), preds, None)
         }
-        _ => bail!("pass --model FILE, or --knn K with --train FILE"),
+        // clap requires a model, or --knn with its training set.
+        _ => bail!("nothing to evaluate: no model file and no k-NN training set"),
     };
     let errors: Vec<f64> = predictions
         .iter()
@@ -325,12 +406,18 @@ fn eval(
     sorted.sort_by(f64::total_cmp);
     let median_err = sorted[sorted.len() / 2];
     let mean_ll = log_lik.as_ref().map(|v| v.iter().sum::<f64>() / v.len() as f64);
+    let median_ll = log_lik.as_ref().map(|v| {
+        let mut v = v.clone();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    });
     if json {
         println!(
-            "{{\"model\": {:?}, \"n\": {}, \"mean_error\": {mean_err}, \"median_error\": {median_err}, \"mean_log_likelihood\": {}}}",
+            "{{\"model\": {:?}, \"n\": {}, \"mean_error\": {mean_err}, \"median_error\": {median_err}, \"mean_log_likelihood\": {}, \"median_log_likelihood\": {}}}",
             label,
             test.len(),
-            mean_ll.map_or("null".to_string(), |v| v.to_string())
+            mean_ll.map_or("null".to_string(), |v| v.to_string()),
+            median_ll.map_or("null".to_string(), |v| v.to_string())
         );
     } else {
         println!("model                 {label}");
@@ -338,9 +425,17 @@ fn eval(
         println!(
             "mode prediction error mean {mean_err:.6}, median {median_err:.6} (Euclidean, sample units)"
         );
-        match mean_ll {
-            Some(v) => println!("test log-likelihood   {v:.6} per sample"),
-            None => println!(
+        match (mean_ll, median_ll) {
+            (Some(v), Some(med)) => {
+                println!("test log-likelihood   mean {v:.6}, median {med:.6} per sample");
+                if curriculum {
+                    println!(
+                        "note                  ML-Cur fits each expert to its own curriculum and ignores the rest on \
+                         purpose: samples of ignored ways drag the mean down, the median shows a typical sample"
+                    );
+                }
+            }
+            _ => println!(
                 "test log-likelihood   n/a (no expert covariances in the model, or a k-NN baseline)"
             ),
         }
@@ -423,11 +518,17 @@ fn inspect(path: &Path) -> Result<()> {
 /// The model shape of the Franka Panda obstacle task, as firmware instantiates it.
 type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
 
-fn demo(out: &Path, context: &[f32], steps: usize) -> Result<()> {
+fn demo(out: Option<&Path>, context: &[f32], steps: usize) -> Result<()> {
     let model: MixtureModel = random_model(Shape::PANDA, 0);
-    model.save(out, ScalarType::F32)?;
-    let bytes = std::fs::read(out).with_context(|| format!("reading {}", out.display()))?;
-    println!("wrote {} ({} bytes, K=12 C=4 D=7 B=20, f32)", out.display(), bytes.len());
+    let bytes = model.to_bytes(ScalarType::F32)?;
+    match out {
+        Some(out) => {
+            mlcur_train::write_atomically(out, &bytes)
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!("wrote {} ({} bytes, K=12 C=4 D=7 B=20, f32)", out.display(), bytes.len());
+        }
+        None => println!("synthetic model: {} bytes, K=12 C=4 D=7 B=20, f32", bytes.len()),
+    }
 
     let mut m = Box::new(PandaModel::zeroed());
     m.decode_into(&bytes).context("decoding with mlcur-core")?;

@@ -20,7 +20,9 @@ pub struct DataArgs {
     #[arg(long, value_name = "FILE", requires = "contexts_csv")]
     pub samples_csv: Option<PathBuf>,
     /// Demonstrations: an .npz (trajectories, lengths, contexts[, timestamps]) or a folder of CSV
-    /// files (contexts.csv plus one file per demonstration); projected onto ProMP weights.
+    /// files (contexts.csv plus one file per demonstration), projected onto ProMP weights. In a
+    /// folder, a 'file' column of contexts.csv names each row's file; without one, files pair
+    /// with the rows in natural order (d2.csv before d10.csv).
     #[arg(long, value_name = "PATH")]
     pub demos: Option<PathBuf>,
     /// Name of the contexts array in .npz files.
@@ -59,6 +61,8 @@ pub struct Loaded {
     pub set: SampleSet,
     pub projection: Option<Projection>,
     pub source: String,
+    /// How a folder's demonstration files were paired with the contexts.
+    pub pairing: Option<String>,
 }
 
 impl DataArgs {
@@ -74,18 +78,51 @@ impl DataArgs {
 
     fn load_conditional(&self, promp: &ProMpArgs) -> Result<Loaded> {
         if let Some(path) = &self.samples {
+            if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+                bail!(
+                    "{}: --samples takes an .npz archive; for CSV pass two files, \
+                     --contexts-csv CONTEXTS.csv --samples-csv SAMPLES.csv",
+                    path.display()
+                );
+            }
             let set = SampleSet::from_file(path, &self.contexts_name, &self.samples_name)?;
-            return Ok(Loaded { set, projection: None, source: path.display().to_string() });
+            return Ok(Loaded {
+                set,
+                projection: None,
+                source: path.display().to_string(),
+                pairing: None,
+            });
         }
         if let (Some(c), Some(s)) = (&self.contexts_csv, &self.samples_csv) {
             let set = SampleSet::from_csv(c, s)?;
-            return Ok(Loaded { set, projection: None, source: s.display().to_string() });
+            return Ok(Loaded {
+                set,
+                projection: None,
+                source: s.display().to_string(),
+                pairing: None,
+            });
         }
         if let Some(path) = &self.demos {
-            let demos = if path.is_dir() {
-                data::demos_from_csv_dir(path)?
+            let (demos, pairing) = if path.is_dir() {
+                let read = data::read_csv_demos(path)?;
+                let name = |i: usize| {
+                    read.files[i].file_name().map(|n| n.to_string_lossy()).unwrap_or_default()
+                };
+                let last = read.files.len() - 1;
+                let rule = match read.pairing {
+                    data::Pairing::FileColumn => "by the 'file' column of contexts.csv",
+                    data::Pairing::NaturalOrder => "in natural order of the file names",
+                };
+                let pairing = format!(
+                    "{} files paired with the rows of contexts.csv {rule}: row 1 {}, row {} {}",
+                    read.files.len(),
+                    name(0),
+                    last + 1,
+                    name(last)
+                );
+                (read.demos, Some(pairing))
             } else {
-                data::demos_from_npz(path, &self.contexts_name)?
+                (data::demos_from_npz(path, &self.contexts_name)?, None)
             };
             let params = ProjectionParams {
                 basis: promp_fit::BasisSpec {
@@ -102,6 +139,7 @@ impl DataArgs {
                 set,
                 projection: Some(projection),
                 source: path.display().to_string(),
+                pairing,
             });
         }
         bail!("no data: pass --samples FILE.npz, --contexts-csv and --samples-csv, or --demos PATH")

@@ -54,6 +54,12 @@ enum InitArg {
     Kmeans,
     /// The reference implementation's random start.
     Random,
+    /// Restarts alternate k-means++ and random starts (k-means++ first).
+    Mixed,
+    /// Each component starts on the n_eff samples nearest a k-means++ seed.
+    Local,
+    /// k-means++ clusters of the standardised samples w alone.
+    KmeansSamples,
 }
 
 // The variants spell the CLI values (no-data-weights, ...), so they share the prefix.
@@ -81,9 +87,10 @@ struct FitArgs {
     #[arg(short = 'k', long, default_value_t = 2)]
     components: usize,
     /// Minimum effective samples per component: a count (e.g. 100), a fraction of N (0.1) or a
-    /// percentage (10%). ML-Cur with autotuned alpha.
-    #[arg(long, default_value = "10%")]
-    n_eff: String,
+    /// percentage (10%). ML-Cur with autotuned alpha. Default: 10%, and with -k 1 all of the
+    /// data (one plain fit, every sample weighted equally).
+    #[arg(long)]
+    n_eff: Option<String>,
     /// Static entropy scale alpha instead of autotuning from --n-eff.
     #[arg(long)]
     alpha: Option<f64>,
@@ -96,12 +103,13 @@ struct FitArgs {
     /// Convergence tolerance on the objective's relative change.
     #[arg(long, default_value_t = 1e-6)]
     tol: f64,
-    /// Restarts; the best objective is kept.
-    #[arg(long, default_value_t = 1)]
-    n_init: usize,
-    /// Initialisation.
-    #[arg(long, value_enum, default_value = "kmeans")]
-    init: InitArg,
+    /// Restarts; the best objective is kept. They run in parallel where cores allow, with the
+    /// same result for any thread count. Default: 10 (mlcur_train::DEFAULT_N_INIT).
+    #[arg(long)]
+    n_init: Option<usize>,
+    /// Initialisation. Default: kmeans.
+    #[arg(long, value_enum)]
+    init: Option<InitArg>,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -127,7 +135,7 @@ struct FitArgs {
     /// Also write the per-iteration trace as CSV.
     #[arg(long)]
     trace: Option<PathBuf>,
-    /// No progress bar.
+    /// Print nothing but warnings (to stderr) and errors: no progress bar, no summary.
     #[arg(long, short)]
     quiet: bool,
 }
@@ -148,7 +156,9 @@ enum Command {
         /// Array name in an .npz.
         #[arg(long, default_value = "contexts")]
         contexts_name: String,
-        /// Draw from the mixture instead of predicting the mode.
+        /// Draw from the mixture instead of predicting the mode: a component from the gating,
+        /// then weights from its Gaussian (needs the expert covariances: not a file written
+        /// with --no-covariance).
         #[arg(long)]
         sample: bool,
         /// Predict the mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|,
@@ -242,9 +252,9 @@ enum Command {
     /// Build the Panda-shaped synthetic model, decode it with the firmware's code path (f32,
     /// fixed sizes) and print the trajectory for one context.
     Demo {
-        /// Where to write the model file.
-        #[arg(long, default_value = "models/panda-synthetic-f32.mlcur")]
-        out: PathBuf,
+        /// Also write the model file here (the demo itself needs no file).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Context (4 numbers in [0, 1]).
         #[arg(long, num_args = 4, default_values_t = [0.3, 0.6, 0.5, 0.4])]
         context: Vec<f32>,

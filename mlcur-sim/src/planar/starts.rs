@@ -1,0 +1,283 @@
+//! How a mixture's start decides the optimum it finds, on the planar reacher: every start
+//! policy (kind of start and number of restarts) for ML-Cur and EM with K = 2, over shares of
+//! the three ways, data sizes and seeds. The measurement behind the learners' default start.
+
+use std::time::Instant;
+
+use mlcur_core::ScalarType;
+use mlcur_train::{EmParams, Init, MlCurParams, SampleSet, em, mlcur};
+use serde::Serialize;
+
+use super::demonstrator::Demonstrator;
+use super::experiment::{CorePredictor, contexts, sample_set, score};
+use crate::core_model::load_planar;
+use crate::evaluate::evaluate;
+
+/// A way to start: the kind of start and how many restarts, the best objective kept. `None`
+/// for either is the learners' default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StartPolicy {
+    /// Kind of start.
+    pub init: Option<InitName>,
+    /// Restarts.
+    pub n_init: Option<usize>,
+}
+
+/// [`Init`] by name, for the tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum InitName {
+    /// [`Init::KMeansPlusPlus`].
+    KMeansPlusPlus,
+    /// [`Init::Random`].
+    Random,
+    /// [`Init::Mixed`].
+    Mixed,
+    /// [`Init::Local`].
+    Local,
+    /// [`Init::KMeansSamples`].
+    KMeansSamples,
+}
+
+impl InitName {
+    fn init(self) -> Init {
+        match self {
+            InitName::KMeansPlusPlus => Init::KMeansPlusPlus,
+            InitName::Random => Init::Random,
+            InitName::Mixed => Init::Mixed,
+            InitName::Local => Init::Local,
+            InitName::KMeansSamples => Init::KMeansSamples,
+        }
+    }
+}
+
+impl StartPolicy {
+    /// The learners' default.
+    pub const DEFAULT: StartPolicy = StartPolicy { init: None, n_init: None };
+
+    /// A policy other than the default.
+    pub const fn of(init: InitName, n_init: usize) -> StartPolicy {
+        StartPolicy { init: Some(init), n_init: Some(n_init) }
+    }
+
+    /// A label such as "k-means++ x1" or "default".
+    pub fn label(&self) -> String {
+        match (self.init, self.n_init) {
+            (None, None) => "default".into(),
+            (init, n) => format!(
+                "{} x{}",
+                match init {
+                    Some(InitName::KMeansPlusPlus) => "k-means++",
+                    Some(InitName::Random) => "random",
+                    Some(InitName::Mixed) => "mixed",
+                    Some(InitName::Local) => "local",
+                    Some(InitName::KMeansSamples) => "k-means++ on w",
+                    None => "default",
+                },
+                n.map_or("default".into(), |n| n.to_string())
+            ),
+        }
+    }
+
+    fn ml_cur(&self, seed: u64) -> MlCurParams {
+        let mut p = MlCurParams::new(2).seed(seed);
+        if let Some(i) = self.init {
+            p = p.init(i.init());
+        }
+        if let Some(n) = self.n_init {
+            p = p.n_init(n);
+        }
+        p
+    }
+
+    fn em(&self, seed: u64) -> EmParams {
+        let mut p = EmParams::new(2).seed(seed);
+        if let Some(i) = self.init {
+            p = p.init(i.init());
+        }
+        if let Some(n) = self.n_init {
+            p = p.n_init(n);
+        }
+        p
+    }
+}
+
+/// One cell of the study: a share of the ways, a data size, a method and a policy over seeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StartsRow {
+    /// Shares of the three ways (over, between, below).
+    pub shares: [f64; 3],
+    /// Training demonstrations.
+    pub n_train: usize,
+    /// "ML-Cur" or "EM".
+    pub method: String,
+    /// The start policy's label.
+    pub policy: String,
+    /// The start policy.
+    pub start: StartPolicy,
+    /// Collision rate of the mode predictions, per seed.
+    pub collision_rate: Vec<f64>,
+    /// Mean end-effector distance of the mode predictions (links), per seed.
+    pub mean_distance: Vec<f64>,
+    /// Fit time per seed (s).
+    pub fit_seconds: Vec<f64>,
+    /// Final objective of the kept restart, per seed.
+    pub objective: Vec<f64>,
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+impl StartsRow {
+    /// Mean collision rate over the seeds.
+    pub fn collisions_mean(&self) -> f64 {
+        mean(&self.collision_rate)
+    }
+    /// Worst seed's collision rate.
+    pub fn collisions_worst(&self) -> f64 {
+        self.collision_rate.iter().copied().fold(0.0, f64::max)
+    }
+    /// Mean distance over the seeds.
+    pub fn distance_mean(&self) -> f64 {
+        mean(&self.mean_distance)
+    }
+    /// Median fit time over the seeds (s).
+    pub fn fit_median(&self) -> f64 {
+        let mut t = self.fit_seconds.clone();
+        t.sort_by(f64::total_cmp);
+        t.get(t.len() / 2).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// What the study varies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartsConfig {
+    /// Shares of the ways.
+    pub shares: Vec<[f64; 3]>,
+    /// Training set sizes.
+    pub sizes: Vec<usize>,
+    /// Seeds 0..seeds (data and fits seeded alike).
+    pub seeds: u64,
+    /// Test targets per seed.
+    pub n_test: usize,
+    /// The policies compared.
+    pub policies: Vec<StartPolicy>,
+    /// The methods: "ML-Cur", "EM" or both.
+    pub methods: Vec<String>,
+}
+
+impl Default for StartsConfig {
+    fn default() -> Self {
+        use InitName::*;
+        StartsConfig {
+            shares: vec![[0.7, 0.2, 0.1], [0.5, 0.3, 0.2], [0.34, 0.33, 0.33], [0.8, 0.15, 0.05]],
+            sizes: vec![300, 1780],
+            seeds: 10,
+            n_test: 200,
+            policies: vec![
+                StartPolicy::DEFAULT,
+                StartPolicy::of(KMeansPlusPlus, 1),
+                StartPolicy::of(Random, 1),
+                StartPolicy::of(KMeansPlusPlus, 10),
+                StartPolicy::of(Random, 10),
+                StartPolicy::of(Mixed, 4),
+                StartPolicy::of(Mixed, 10),
+                StartPolicy::of(Local, 1),
+                StartPolicy::of(Local, 4),
+                StartPolicy::of(KMeansSamples, 1),
+                StartPolicy::of(KMeansSamples, 10),
+                StartPolicy::of(KMeansSamples, 20),
+            ],
+            methods: vec!["ML-Cur".into(), "EM".into()],
+        }
+    }
+}
+
+/// Fits one method with one policy and scores its mode predictions: (collision rate, mean
+/// distance, fit seconds, objective).
+fn score_fit(
+    method: &str,
+    policy: &StartPolicy,
+    set: &SampleSet,
+    ctx: &[Vec<f64>],
+    seed: u64,
+) -> anyhow::Result<[f64; 4]> {
+    let t = Instant::now();
+    let (model, objective) = if method == "EM" {
+        let fit = em::fit(set, &policy.em(seed).check()?)?;
+        (fit.model, fit.report.objective())
+    } else {
+        let fit = mlcur::fit(set, &policy.ml_cur(seed).check()?)?;
+        (fit.model, fit.report.objective())
+    };
+    let seconds = t.elapsed().as_secs_f64();
+    let mut p = CorePredictor(load_planar(&model.to_bytes(ScalarType::F64)?)?);
+    let row = evaluate(method, &mut p, ctx, &score, seed.wrapping_add(1));
+    Ok([row.mode.collision_rate, row.mode.mean_distance, seconds, objective])
+}
+
+/// Runs the study; `progress` hears of every finished (shares, size, seed).
+pub fn study(
+    cfg: &StartsConfig,
+    progress: &mut dyn FnMut(&[f64; 3], usize, u64),
+) -> anyhow::Result<Vec<StartsRow>> {
+    let mut rows = Vec::new();
+    for shares in &cfg.shares {
+        let demonstrator = Demonstrator { shares: *shares, ..Demonstrator::default() };
+        for &n in &cfg.sizes {
+            let first = rows.len();
+            for method in &cfg.methods {
+                for policy in &cfg.policies {
+                    rows.push(StartsRow {
+                        shares: *shares,
+                        n_train: n,
+                        method: method.clone(),
+                        policy: policy.label(),
+                        start: *policy,
+                        collision_rate: Vec::new(),
+                        mean_distance: Vec::new(),
+                        fit_seconds: Vec::new(),
+                        objective: Vec::new(),
+                    });
+                }
+            }
+            for seed in 0..cfg.seeds {
+                let train = demonstrator.generate(n, seed);
+                let test = demonstrator.generate(cfg.n_test, seed.wrapping_add(0x5EED_0000));
+                let (set, ctx) = (sample_set(&train), contexts(&test));
+                for row in &mut rows[first..] {
+                    let [c, d, t, o] = score_fit(&row.method, &row.start, &set, &ctx, seed)?;
+                    row.collision_rate.push(c);
+                    row.mean_distance.push(d);
+                    row.fit_seconds.push(t);
+                    row.objective.push(o);
+                }
+                progress(shares, n, seed);
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// The rows as a Markdown table.
+pub fn markdown(rows: &[StartsRow]) -> String {
+    let mut out = String::from(
+        "| shares | N | method | start | collisions, mean | worst seed | mean distance (links) | fit (ms, median) |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        out.push_str(&format!(
+            "| {:.0}/{:.0}/{:.0} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.1} |\n",
+            100.0 * r.shares[0],
+            100.0 * r.shares[1],
+            100.0 * r.shares[2],
+            r.n_train,
+            r.method,
+            r.policy,
+            r.collisions_mean(),
+            r.collisions_worst(),
+            r.distance_mean(),
+            1e3 * r.fit_median()
+        ));
+    }
+    out
+}
