@@ -87,6 +87,9 @@ pub struct Ablation {
 /// ML-Cur and EM alike (BENCHMARKS.md, "Starts").
 pub const DEFAULT_N_INIT: usize = 10;
 
+/// The most restarts a fit takes.
+pub const MAX_N_INIT: usize = 10_000;
+
 /// Parameters shared by the mixture learners.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommonParams {
@@ -135,6 +138,13 @@ impl CommonParams {
         }
         if self.n_init == 0 {
             return Err(TrainError::param("n-init", "must be at least 1"));
+        }
+        // Every restart keeps its result until the best is chosen.
+        if self.n_init > MAX_N_INIT {
+            return Err(TrainError::param(
+                "n-init",
+                format!("{} restarts: at most {MAX_N_INIT}", self.n_init),
+            ));
         }
         if !(self.reg_covar.is_finite() && self.reg_covar >= 0.0) {
             return Err(TrainError::param(
@@ -325,6 +335,7 @@ mod tests {
         assert_eq!(name(MlCurParams::new(2).tol(f64::NAN).check()), "tol");
         assert_eq!(name(MlCurParams::new(2).tol(-1.0).check()), "tol");
         assert_eq!(name(MlCurParams::new(2).n_init(0).check()), "n-init");
+        assert_eq!(name(MlCurParams::new(2).n_init(usize::MAX).check()), "n-init");
         assert_eq!(name(MlCurParams::new(2).reg_covar(-1e-3).check()), "reg-covar");
         assert_eq!(name(MlCurParams::new(2).alpha(Alpha::Static(0.0)).check()), "alpha");
         assert_eq!(name(MlCurParams::new(2).alpha(Alpha::Static(f64::INFINITY)).check()), "alpha");

@@ -203,6 +203,7 @@ fn every_hint_names_flags_of_the_command_that_printed_it() {
         ("fit", vec!["fit", "--samples", s, "--max-iter", "1", "--out", m]),
         ("fit", vec!["fit", "--samples", h, "--out", m]),
         ("fit", vec!["fit", "--samples", h, "--method", "em", "--out", m]),
+        ("fit", vec!["fit", "--samples", s, "--out", m, "--trace", m]),
         ("predict", vec!["predict", "--model", f, "--contexts", c, "--peak", "--out", c]),
         ("predict", vec!["predict", "--model", f, "--contexts", c, "--sample", "--out", c]),
         ("eval", vec!["eval", "--data", s]),
@@ -420,4 +421,57 @@ fn demo_runs_in_any_folder_and_writes_only_when_asked() {
     assert!(out.status.success() && file.exists(), "{}", text(&out));
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/panda-synthetic-f32.mlcur");
     assert_eq!(std::fs::read(file).unwrap(), std::fs::read(shipped).unwrap());
+}
+
+#[test]
+fn outputs_are_written_whole_or_not_at_all() {
+    let set = tmp("outputs.npz");
+    write_set(&set, 60);
+    let s = set.to_str().unwrap();
+    let model = tmp("outputs.mlcur");
+    let _ = std::fs::remove_file(&model);
+    // A trace that cannot be written: no model either.
+    let err = fails(&[
+        "fit",
+        "--samples",
+        s,
+        "--out",
+        model.to_str().unwrap(),
+        "--trace",
+        "/nonexistent-folder/t.csv",
+    ]);
+    assert!(err.contains("/nonexistent-folder/t.csv"), "{err}");
+    assert!(!model.exists(), "the model was written though the trace failed");
+    // The trace on the model's path, spelled two ways: refused before fitting.
+    let dir = model.parent().unwrap();
+    let spelled = dir.join(".").join("outputs.mlcur");
+    for trace in [model.clone(), spelled] {
+        let err = fails(&[
+            "fit",
+            "--samples",
+            s,
+            "--out",
+            model.to_str().unwrap(),
+            "--trace",
+            trace.to_str().unwrap(),
+        ]);
+        assert!(err.contains("--trace and --out name the same file"), "{err}");
+        assert!(!model.exists());
+    }
+    // A model that cannot be written leaves no trace behind.
+    let trace = tmp("outputs-trace.csv");
+    let _ = std::fs::remove_file(&trace);
+    fails(&[
+        "fit",
+        "--samples",
+        s,
+        "--out",
+        "/nonexistent-folder/m.mlcur",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert!(!trace.exists(), "a trace was left for a model that was not written");
+    // Absurd restart counts are refused, not allocated.
+    let err = fails(&["fit", "--samples", s, "--n-init", "18446744073709551615", "--out", "x"]);
+    assert!(err.contains("n-init") && err.contains("at most 10000"), "{err}");
 }

@@ -179,3 +179,23 @@ fn npy_headers_with_nested_values_are_rejected_quickly() {
     let plain = npy_raw("<f8", false, "(2, 1)", &[0; 16]);
     assert_eq!(npy::read_npy_bytes(&plain, p(), "x").unwrap().shape, vec![2, 1]);
 }
+
+#[test]
+fn npy_shapes_whose_product_overflows_are_errors_not_panics() {
+    // Found by fuzzing (tests/fuzz/regressions/read_npy): npyz multiplies the shape unchecked.
+    let found = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fuzz/regressions/read_npy/panic-shape-overflow"),
+    )
+    .unwrap();
+    let e = message(npy::read_npy_bytes(&found, p(), "x").unwrap_err());
+    assert!(e.contains("overflow"), "{e}");
+    for shape in ["(4294967296, 4294967296)", "(18446744073709551616,)", "(-1, 2)"] {
+        let raw = npy_raw("<f8", false, shape, &[0; 8]);
+        let e = message(npy::read_npy_bytes(&raw, p(), "x").unwrap_err());
+        assert!(e.contains("overflow"), "{shape}: {e}");
+    }
+    // A shape that fits still reads.
+    let plain = npy_raw("<f8", false, "(1, 1)", &[0; 8]);
+    assert_eq!(npy::read_npy_bytes(&plain, p(), "x").unwrap().shape, vec![1, 1]);
+}

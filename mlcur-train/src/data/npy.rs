@@ -9,6 +9,21 @@ use npyz::{NpyFile, WriterBuilder};
 
 use crate::error::TrainError;
 
+/// The entries of the `'shape': (...)` tuple of an .npy header's text, if it has one.
+fn shape_in_header(header: &[u8]) -> Option<Vec<String>> {
+    let text = std::str::from_utf8(header).ok()?;
+    let at = text.find("'shape'").or_else(|| text.find("\"shape\""))?;
+    let open = at + text[at..].find('(')?;
+    let close = open + text[open..].find(')')?;
+    Some(
+        text[open + 1..close]
+            .split(',')
+            .map(str::to_owned)
+            .filter(|d| !d.trim().is_empty())
+            .collect(),
+    )
+}
+
 /// A numeric array: its shape and its values in C (row-major) order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Array {
@@ -94,6 +109,16 @@ fn read_npy<R: Read>(
             return Err(bad(
                 "the header holds nested values (structured dtypes are not supported: save a plain float or integer array)".into(),
             ));
+        }
+        // npyz multiplies the shape's entries unchecked (an overflow panics in debug builds
+        // and wraps in release: found by fuzzing), so their product is checked here first.
+        if let Some(dims) = shape_in_header(&header) {
+            let product = dims.iter().try_fold(1u64, |acc, d| {
+                d.trim().parse::<u64>().ok().and_then(|d| acc.checked_mul(d))
+            });
+            if product.is_none() {
+                return Err(bad("the shape's entries overflow (or are not counts)".into()));
+            }
         }
         got = preamble as usize;
     }

@@ -72,6 +72,16 @@ pub fn run(command: Command) -> Result<()> {
     }
 }
 
+/// Whether two output paths name one file: the same folder (as the system resolves it) and
+/// the same name.
+fn same_file(a: &Path, b: &Path) -> bool {
+    let folder = |p: &Path| {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf())
+    };
+    a == b || (a.file_name() == b.file_name() && folder(a) == folder(b))
+}
+
 /// "100" is a count, "0.1" a fraction, "10%" a percentage.
 fn parse_n_eff(s: &str) -> Result<EffectiveSamples> {
     let bad = || {
@@ -93,6 +103,9 @@ fn parse_n_eff(s: &str) -> Result<EffectiveSamples> {
 
 fn fit(a: &FitArgs) -> Result<()> {
     let started = Instant::now();
+    if a.trace.as_ref().is_some_and(|t| same_file(t, &a.out)) {
+        bail!("--trace and --out name the same file, {}: give the trace its own", a.out.display());
+    }
     let loaded = a.data.load(&a.promp)?;
     let set = &loaded.set;
     let defaults = MlCurParams::new(a.components).common;
@@ -172,9 +185,17 @@ fn fit(a: &FitArgs) -> Result<()> {
     if let Some(p) = &loaded.projection {
         model.promp = Some(p.settings.clone());
     }
-    model.save(&a.out, a.scalar.into())?;
+    // The trace first: if it cannot be written, no model is either; if the model cannot be,
+    // the trace written for it goes too.
+    let bytes = model.to_bytes(a.scalar.into())?;
     if let Some(path) = &a.trace {
         mlcur_train::write_atomically(path, report.trace_csv().as_bytes())?;
+    }
+    if let Err(e) = mlcur_train::write_atomically(&a.out, &bytes) {
+        if let Some(path) = &a.trace {
+            let _ = std::fs::remove_file(path);
+        }
+        return Err(e.into());
     }
     if a.quiet {
         for w in &report.warnings {
