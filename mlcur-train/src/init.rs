@@ -1,5 +1,6 @@
-//! Initial curricula: random (as the reference implementation) or k-means++ clusters of the
-//! standardised [c, w], turned into per-component data weights.
+//! Initial curricula: random (as the reference implementation), k-means++ clusters of the
+//! standardised [c, w] or of w alone, or local neighbourhoods of k-means++ seeds, turned into
+//! per-component data weights.
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
