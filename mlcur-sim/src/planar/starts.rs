@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use mlcur_core::ScalarType;
-use mlcur_train::{EmParams, Init, MlCurParams, SampleSet, em, mlcur};
+use mlcur_train::{CommonParams, EmParams, Init, MlCurParams, SampleSet, em, mlcur};
 use serde::Serialize;
 
 use super::demonstrator::Demonstrator;
@@ -78,26 +78,22 @@ impl StartPolicy {
         }
     }
 
+    /// Sets the policy's start on a learner's shared settings (both learners use one policy).
+    fn apply(&self, mut common: CommonParams, seed: u64) -> CommonParams {
+        common.seed = seed;
+        common.init = self.init.map_or(common.init, InitName::init);
+        common.n_init = self.n_init.unwrap_or(common.n_init);
+        common
+    }
+
     fn ml_cur(&self, seed: u64) -> MlCurParams {
-        let mut p = MlCurParams::new(2).seed(seed);
-        if let Some(i) = self.init {
-            p = p.init(i.init());
-        }
-        if let Some(n) = self.n_init {
-            p = p.n_init(n);
-        }
-        p
+        let p = MlCurParams::new(2);
+        MlCurParams { common: self.apply(p.common.clone(), seed), ..p }
     }
 
     fn em(&self, seed: u64) -> EmParams {
-        let mut p = EmParams::new(2).seed(seed);
-        if let Some(i) = self.init {
-            p = p.init(i.init());
-        }
-        if let Some(n) = self.n_init {
-            p = p.n_init(n);
-        }
-        p
+        let p = EmParams::new(2);
+        EmParams { common: self.apply(p.common.clone(), seed), ..p }
     }
 }
 
