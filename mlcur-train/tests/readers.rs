@@ -190,7 +190,20 @@ fn npy_shapes_whose_product_overflows_are_errors_not_panics() {
     .unwrap();
     let e = message(npy::read_npy_bytes(&found, p(), "x").unwrap_err());
     assert!(e.contains("overflow"), "{e}");
-    for shape in ["(4294967296, 4294967296)", "(18446744073709551616,)", "(-1, 2)"] {
+    // A zero in front leaves the element count at 0, but not the strides behind it.
+    let found = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fuzz/regressions/read_npy/panic-stride-overflow"),
+    )
+    .unwrap();
+    let e = message(npy::read_npy_bytes(&found, p(), "x").unwrap_err());
+    assert!(e.contains("overflow"), "{e}");
+    for shape in [
+        "(4294967296, 4294967296)",
+        "(0, 4294967296, 4294967296)",
+        "(18446744073709551616,)",
+        "(-1, 2)",
+    ] {
         let raw = npy_raw("<f8", false, shape, &[0; 8]);
         let e = message(npy::read_npy_bytes(&raw, p(), "x").unwrap_err());
         assert!(e.contains("overflow"), "{shape}: {e}");

@@ -110,11 +110,12 @@ fn read_npy<R: Read>(
                 "the header holds nested values (structured dtypes are not supported: save a plain float or integer array)".into(),
             ));
         }
-        // npyz multiplies the shape's entries unchecked (an overflow panics in debug builds
-        // and wraps in release: found by fuzzing), so their product is checked here first.
+        // npyz multiplies the shape's entries unchecked, in its element count and its strides
+        // (an overflow panics in debug builds and wraps in release: found by fuzzing), so the
+        // product of the nonzero entries, which bounds every partial product, is checked first.
         if let Some(dims) = shape_in_header(&header) {
             let product = dims.iter().try_fold(1u64, |acc, d| {
-                d.trim().parse::<u64>().ok().and_then(|d| acc.checked_mul(d))
+                d.trim().parse::<u64>().ok().and_then(|d| acc.checked_mul(d.max(1)))
             });
             if product.is_none() {
                 return Err(bad("the shape's entries overflow (or are not counts)".into()));
