@@ -168,6 +168,11 @@ pub struct ClearanceReport {
     pub instructions_state_far: u64,
     /// See `instructions_tool`.
     pub instructions_state_near: u64,
+    /// Instructions per step between two states: one swept test (obstacles grown by the
+    /// step's sweep margins), far and near.
+    pub instructions_step_far: u64,
+    /// See `instructions_step_far`.
+    pub instructions_step_near: u64,
 }
 
 /// Parses the collision-check firmware's output.
@@ -193,6 +198,8 @@ pub fn parse_clearance(text: &str) -> Result<ClearanceReport> {
                 Some("tool") => r.instructions_tool = num(2)?,
                 Some("state-far") => r.instructions_state_far = num(2)?,
                 Some("state-near") => r.instructions_state_near = num(2)?,
+                Some("step-far") => r.instructions_step_far = num(2)?,
+                Some("step-near") => r.instructions_step_near = num(2)?,
                 _ => bail!("unknown count: {line}"),
             },
             Some("DONE") => done = true,

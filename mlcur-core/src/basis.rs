@@ -41,7 +41,8 @@ pub fn width_from_spacing<T: Real>(count: usize, margin: T, factor: T) -> T {
     spacing * spacing / factor
 }
 
-/// Checks basis settings: width finite and > 0, centres finite.
+/// Checks basis settings: width finite and > 0, centres finite, and what evaluation derives
+/// from them finite (a normal exponent scale, centres near enough for the width).
 pub fn check_settings<T: Real>(centres: &[T], width: T) -> Result<(), ModelError> {
     if !(width.is_finite() && width > T::ZERO) {
         return Err(ModelError::InvalidSetting { field: Field::BasisWidth });
@@ -51,7 +52,31 @@ pub fn check_settings<T: Real>(centres: &[T], width: T) -> Result<(), ModelError
             return Err(ModelError::NonFinite { field: Field::BasisCentres, component: 0, index });
         }
     }
-    Ok(())
+    check_derived(centres, width).map(|_| ())
+}
+
+/// What evaluation derives from a basis, checked finite in its own scalar type, so that every
+/// phase in [0, 1] gives finite values and derivatives: the exponent scale 1 / (2 h) (a normal
+/// number), the largest exponent (max |c_i| + 1)^2 / (2 h), and the slope bound `4 (max |c_i|
+/// + 1) / (2 h)`, twice the largest |d phi_i / dz| / phi_i. Returns the slope bound.
+pub(crate) fn check_derived<T: Real>(centres: &[T], width: T) -> Result<T, ModelError> {
+    let scale = exponent_scale(width);
+    if !(width >= T::MIN_POSITIVE && scale.is_finite() && scale >= T::MIN_POSITIVE) {
+        return Err(ModelError::Unevaluable { field: Field::BasisWidth });
+    }
+    let mut reach = T::ZERO;
+    for &c in centres {
+        if c.abs() > reach {
+            reach = c.abs();
+        }
+    }
+    let reach = reach + T::ONE;
+    let exponent = reach * reach * scale;
+    let slope = T::from_usize(4) * reach * scale;
+    if !(exponent.is_finite() && slope.is_finite()) {
+        return Err(ModelError::Unevaluable { field: Field::BasisCentres });
+    }
+    Ok(slope)
 }
 
 /// `1 / (2 h)`, the factor in the exponent.
@@ -125,9 +150,12 @@ fn relative_values_evenly_spaced<T: Real>(s: &Spacing<T>, scale: T, z: T, values
     let m = pos.to_index().min(n - 1);
     let offset = z - (s.first + s.step * T::from_usize(m));
     let a = scale * s.step;
-    // e_{m+1} - e_m and e_{m-1} - e_m; both <= 0 as m is the nearest centre.
-    let up = (a * (offset + offset - s.step)).exp();
-    let down = (-a * (offset + offset + s.step)).exp();
+    // e_{m+1} - e_m and e_{m-1} - e_m; both <= 0 as m is the nearest centre. Rounding can
+    // make one slightly positive halfway between two centres, and with a very narrow basis
+    // (a huge) its exp overflows and the recurrence gives NaN (found by fuzzing): clamped.
+    let clamp = |e: T| if e > T::ZERO { T::ZERO } else { e };
+    let up = clamp(a * (offset + offset - s.step)).exp();
+    let down = clamp(-a * (offset + offset + s.step)).exp();
     let (below, rest) = values.split_at_mut(m);
     if let Some((at, above)) = rest.split_first_mut() {
         *at = T::ONE;
@@ -225,6 +253,8 @@ pub struct Basis<T, const B: usize> {
     pub(crate) centres: [T; B],
     pub(crate) width: T,
     pub(crate) scale: T,
+    /// Twice the largest |d phi_i / dz| / phi_i over phases in [0, 1] (see [`check_derived`]).
+    pub(crate) slope: T,
     /// Even spacing of the centres (the fast path), derived from them.
     pub(crate) spacing: Option<Spacing<T>>,
 }
@@ -235,7 +265,13 @@ impl<T: Real, const B: usize> Basis<T, B> {
     /// A placeholder basis (width 0 makes every function equal), e.g. the initial value of a
     /// `static` before a model file is decoded into it.
     pub const fn zeroed() -> Self {
-        Basis { centres: [T::ZERO; B], width: T::ZERO, scale: T::ZERO, spacing: None }
+        Basis {
+            centres: [T::ZERO; B],
+            width: T::ZERO,
+            scale: T::ZERO,
+            slope: T::ZERO,
+            spacing: None,
+        }
     }
 
     /// A basis with the given centres and width h (variance in phase units).
@@ -251,7 +287,7 @@ impl<T: Real, const B: usize> Basis<T, B> {
     pub fn new(centres: [T; B], width: T) -> Result<Self, ModelError> {
         let () = Self::NON_EMPTY;
         check_settings(&centres, width)?;
-        let mut basis = Basis { centres, width, scale: T::ZERO, spacing: None };
+        let mut basis = Basis { centres, width, scale: T::ZERO, slope: T::ZERO, spacing: None };
         basis.derive();
         Ok(basis)
     }
@@ -267,6 +303,8 @@ impl<T: Real, const B: usize> Basis<T, B> {
     /// Recomputes the derived fields from centres and width.
     pub(crate) fn derive(&mut self) {
         self.scale = exponent_scale(self.width);
+        // Checked before any basis is stored; the placeholder's slope stays 0.
+        self.slope = check_derived(&self.centres, self.width).unwrap_or(T::ZERO);
         self.spacing = detect_spacing(&self.centres, self.scale);
     }
 
@@ -350,6 +388,20 @@ mod tests {
                 assert!(v.iter().chain(&d).all(|x| x.is_finite()), "z = {z}");
                 assert!((v.iter().sum::<f32>() - 1.0).abs() < 1e-5);
             }
+        }
+    }
+
+    /// Halfway between two centres of a very narrow basis, rounding made the recurrence's
+    /// exponent positive and huge, and the values NaN (found by fuzzing).
+    #[test]
+    fn narrow_basis_halfway_between_centres_is_finite() {
+        let basis = Basis::<f32, 4>::new([-0.1000001, 0.3, 0.7, 1.1], 1.2681066e-21).unwrap();
+        assert!(basis.is_evenly_spaced());
+        for z in [0.1f32, 0.5, 0.9, 0.3, 0.0, 1.0] {
+            let (mut v, mut d) = ([0.0; 4], [0.0; 4]);
+            basis.values_and_derivatives(z, &mut v, &mut d);
+            assert!(v.iter().chain(&d).all(|x| x.is_finite()), "z = {z}: {v:?} {d:?}");
+            assert!((v.iter().sum::<f32>() - 1.0).abs() < 1e-6, "z = {z}: {v:?}");
         }
     }
 

@@ -229,6 +229,18 @@ impl<T: Real> Cylinder<T> {
         }
         Ok(Cylinder { x, y, radius, bottom, top })
     }
+
+    /// The cylinder grown by `margin` on every side: it holds every point within `margin` of
+    /// this one.
+    #[inline]
+    fn grown(&self, margin: T) -> Self {
+        Cylinder {
+            radius: self.radius + margin,
+            bottom: self.bottom - margin,
+            top: self.top + margin,
+            ..*self
+        }
+    }
 }
 
 /// Which part of a [`Chain`] description is invalid.
@@ -269,6 +281,12 @@ pub struct Chain<'v, T, const J: usize, const S: usize> {
     vertices: &'v [[T; 3]],
     tool_frame: usize,
     tool: [T; 3],
+    /// Every solid's box half diagonal: its points are within it of the box's centre.
+    reach: [T; S],
+    /// |translation| of every joint's frame in the frame before it, and every solid's reach
+    /// from its frame's origin: the lever arms of a cheap sweep bound that needs no kinematics.
+    link: [T; J],
+    outer: [T; S],
 }
 
 impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
@@ -296,7 +314,75 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
         if tool_frame > J || !tool.iter().all(|v| v.is_finite()) {
             return invalid(ChainPart::Tool);
         }
-        Ok(Chain { base, joints, solids, vertices, tool_frame, tool })
+        let reach = solids.map(|s| {
+            let e = &s.half_edges;
+            (dot(&e[0], &e[0]) + dot(&e[1], &e[1]) + dot(&e[2], &e[2])).sqrt()
+        });
+        let link = joints.map(|p| dot(&p.translation, &p.translation).sqrt());
+        let mut outer = reach;
+        for (o, s) in outer.iter_mut().zip(&solids) {
+            *o += dot(&s.centre, &s.centre).sqrt();
+        }
+        Ok(Chain { base, joints, solids, vertices, tool_frame, tool, reach, link, outer })
+    }
+
+    /// How far any point of each solid can move from where it is at `q`, along the straight
+    /// joint-space path from `q` to any configuration within `half[j]` (radians, >= 0) of it,
+    /// joint by joint.
+    ///
+    /// Joint j turns everything after it about its axis, so a point at distance r_j from that
+    /// axis moves at most r_j |dq_j|. Seen from the frame joint j turns, the point's distance
+    /// to the axis changes only through the joints after j, so with r_j taken at `q` (the
+    /// solid's box centre's distance plus its half diagonal), M_j = r_j + sum_{i > j} half_i M_i
+    /// bounds it along the path, and the solid moves at most sum_j half_j M_j. Computed from the
+    /// last joint before the solid's frame down to the first, the running sum is both; it is
+    /// grown by a few ulp for rounding. A position that is not finite gives NaN margins.
+    pub fn sweep_margins(&self, q: &[T; J], half: &[T; J], margins: &mut [T; S]) {
+        let mut axes = [([T::ZERO; 3], [T::ZERO; 3]); J];
+        let mut pose = self.base;
+        for f in 0..=J {
+            if f > 0 {
+                pose = pose.then(&self.joints[f - 1]).turned(q[f - 1]);
+                axes[f - 1] = axis_of(&pose);
+            }
+            for ((m, s), &reach) in margins.iter_mut().zip(&self.solids).zip(&self.reach) {
+                if s.frame == f {
+                    *m = self.margin(&pose.point(&s.centre), reach, &axes[..f], half);
+                }
+            }
+        }
+    }
+
+    /// A sweep margin for solid `s` that holds whatever the configuration (so it needs no
+    /// kinematics, and is larger than [`Chain::sweep_margins`]): the lever arm of joint j is the
+    /// solid's box centre's distance from its frame's origin plus its reach, plus the links
+    /// between joint j and that frame.
+    #[inline]
+    fn loose_margin(&self, s: usize, half: &[T; J]) -> T {
+        let solid = &self.solids[s];
+        let mut lever = self.outer[s];
+        let mut m = T::ZERO;
+        for j in (0..solid.frame.min(J)).rev() {
+            m += half[j].abs() * lever;
+            lever += self.link[j];
+        }
+        m * (T::ONE + T::from_usize(64) * T::EPSILON)
+    }
+
+    /// The sweep margin of a solid whose box centre is at `centre` (world) and whose points
+    /// are within `reach` of it, on a frame after the joints of `axes` (origin, unit z axis).
+    #[inline]
+    fn margin(&self, centre: &[T; 3], reach: T, axes: &[([T; 3], [T; 3])], half: &[T; J]) -> T {
+        let slack = T::ONE + T::from_usize(64) * T::EPSILON;
+        let mut m = T::ZERO;
+        for (j, (origin, axis)) in axes.iter().enumerate().rev() {
+            let d = sub(centre, origin);
+            let along = dot(&d, axis);
+            let across = dot(&d, &d) - along * along;
+            let r = (if across > T::ZERO { across } else { T::ZERO }).sqrt() + reach;
+            m += half[j].abs() * (r + m);
+        }
+        m * slack
     }
 
     /// The solids.
@@ -331,14 +417,38 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
         q: &[T; J],
         obstacles: &[Cylinder<T>],
     ) -> Result<Option<Contact>, InputError> {
+        self.first_contact_within(q, obstacles, None)
+    }
+
+    /// [`Chain::first_contact`] with the obstacles grown, solid by solid, by
+    /// [`Chain::sweep_margins`]`(q, half)`: `None` proves every solid clear of the obstacles
+    /// at every configuration on the straight joint-space path from `q` to any configuration
+    /// within `half` of it.
+    pub fn first_contact_swept(
+        &self,
+        q: &[T; J],
+        obstacles: &[Cylinder<T>],
+        half: &[T; J],
+    ) -> Result<Option<Contact>, InputError> {
+        self.first_contact_within(q, obstacles, Some(half))
+    }
+
+    fn first_contact_within(
+        &self,
+        q: &[T; J],
+        obstacles: &[Cylinder<T>],
+        half: Option<&[T; J]>,
+    ) -> Result<Option<Contact>, InputError> {
         let limit = T::from_f64(MAX_ANGLE);
         if let Some(joint) = q.iter().position(|v| !(v.is_finite() && v.abs() <= limit)) {
             return Err(InputError::InvalidPosition { joint });
         }
         let mut pose = self.base;
+        let mut axes = [([T::ZERO; 3], [T::ZERO; 3]); J];
         for f in 0..=J {
             if f > 0 {
                 pose = pose.then(&self.joints[f - 1]).turned(q[f - 1]);
+                axes[f - 1] = axis_of(&pose);
             }
             for (solid, s) in self.solids.iter().enumerate() {
                 if s.frame != f {
@@ -348,7 +458,19 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
                 let centre = pose.point(&s.centre);
                 let e = &s.half_edges;
                 let reach2 = dot(&e[0], &e[0]) + dot(&e[1], &e[1]) + dot(&e[2], &e[2]);
-                if !obstacles.iter().any(|c| sphere_may_touch(&centre, reach2, c)) {
+                // Swept: the cheap bound first, then the tight margin for solids it cannot
+                // rule out (most are far from every obstacle).
+                let mut margin = T::ZERO;
+                if let Some(h) = half {
+                    let loose = self.loose_margin(solid, h);
+                    let may = |c: &Cylinder<T>| sphere_may_touch(&centre, reach2, &c.grown(loose));
+                    if !obstacles.iter().any(may) {
+                        continue;
+                    }
+                    margin = self.margin(&centre, self.reach[solid], &axes[..f], h);
+                }
+                let grown = |c: &Cylinder<T>| c.grown(margin);
+                if !obstacles.iter().any(|c| sphere_may_touch(&centre, reach2, &grown(c))) {
                     continue;
                 }
                 let placed = Placed::new(s, &pose);
@@ -356,6 +478,7 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
                 // The sphere test again per obstacle: cheaper on the M4F than placing the solid
                 // lazily inside one loop (measured: 9,741 against 8,407 instructions a state).
                 let touches = |c: &Cylinder<T>| {
+                    let c = &grown(c);
                     sphere_may_touch(&centre, reach2, c)
                         && placed.encloses_contact(c)
                         && hull_touches(hull, &pose, &centre, c)
@@ -386,6 +509,17 @@ fn sphere_may_touch<T: Real>(centre: &[T; 3], reach2: T, c: &Cylinder<T>) -> boo
     !(apart_in_height || apart_in_plane)
 }
 
+/// A joint's axis: the origin and the unit z axis of the frame it turns.
+#[inline]
+fn axis_of<T: Real>(pose: &Pose<T>) -> ([T; 3], [T; 3]) {
+    let r = &pose.rotation;
+    (pose.translation, [r[0][2], r[1][2], r[2][2]])
+}
+
+/// How often [`Clearance::admits_movement`] halves a piece of a step whose sweep may touch: at
+/// most into 2^5 = 32 pieces, each then checked with 1/32 of the step's sweep margins.
+pub const SWEEP_DEPTH: u32 = 5;
+
 /// Where the last state of a movement must bring the tool: within `tolerance` of `point`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Goal<T> {
@@ -411,14 +545,92 @@ pub struct Clearance<'a, T, const D: usize, const S: usize> {
 }
 
 impl<T: Real, const D: usize, const S: usize> Clearance<'_, T, D, S> {
-    /// Whether `state`, step `step` of a movement of `steps` states, passes every check.
+    /// Whether `state`, step `step` of a movement of `steps` states, passes every check, at
+    /// that state only ([`Clearance::admits_movement`] covers the motion between states).
     pub fn admits(&self, step: usize, steps: usize, state: &State<T, D>) -> bool {
-        if self.limits.first_broken(state).is_some() {
-            return false;
+        self.limits.first_broken(state).is_none()
+            && matches!(self.chain.first_contact(&state.position, self.obstacles), Ok(None))
+            && self.reaches_goal(step, steps, state)
+    }
+
+    /// Whether a whole movement passes: every state keeps the joint limits and the goal check,
+    /// and the robot stays clear of the obstacles at every configuration it is commanded
+    /// through, between the states as well as at them.
+    ///
+    /// A controller moves from one state to the next along the straight line in joint space
+    /// (the reference interpolated linearly between control samples). Each such step is
+    /// checked at its middle against the obstacles grown, solid by solid, by
+    /// [`Chain::sweep_margins`] of half the step, which covers the whole step. Where that
+    /// may touch, the piece is halved and each half checked the same way, down to
+    /// 2^[`SWEEP_DEPTH`] pieces; a piece that still may touch refuses the movement. Far from
+    /// the obstacles a step costs one check, as a state did; near them only the pieces that
+    /// need it are refined. Positions between two states lie between theirs, so the joint
+    /// ranges hold between states too.
+    pub fn admits_movement(
+        &self,
+        mut states: impl Iterator<Item = State<T, D>>,
+        steps: usize,
+    ) -> bool {
+        let Some(mut current) = states.next() else { return true };
+        let mut step = 0;
+        loop {
+            if self.limits.first_broken(&current).is_some() {
+                return false;
+            }
+            let Some(next) = states.next() else {
+                // The last step covered this state; a movement of one state has none.
+                return if step > 0 {
+                    self.reaches_goal(step, steps, &current)
+                } else {
+                    self.admits(step, steps, &current)
+                };
+            };
+            if !self.step_clear(&current.position, &next.position) {
+                return false;
+            }
+            current = next;
+            step += 1;
         }
-        if !matches!(self.chain.first_contact(&state.position, self.obstacles), Ok(None)) {
-            return false;
+    }
+
+    /// Whether the straight joint-space step from `a` to `b` is clear: depth-first halving of
+    /// the pieces whose sweep may touch ([`Clearance::admits_movement`]). Pieces are in units
+    /// of 1 / 2^[`SWEEP_DEPTH`] of the step.
+    fn step_clear(&self, a: &[T; D], b: &[T; D]) -> bool {
+        let whole = 1u32 << SWEEP_DEPTH;
+        let unit = T::ONE / T::from_usize(whole as usize);
+        // Depth-first, each popped piece pushes at most two: never more than depth + 1 waiting.
+        let mut pieces = [(0u32, 0u32); SWEEP_DEPTH as usize + 2];
+        pieces[0] = (0, whole);
+        let mut waiting = 1;
+        while waiting > 0 {
+            waiting -= 1;
+            let (lo, hi) = pieces[waiting];
+            let u = T::from_usize((lo + hi) as usize) * T::HALF * unit;
+            let width = T::from_usize((hi - lo) as usize) * T::HALF * unit;
+            let mut q = *a;
+            let mut half = [T::ZERO; D];
+            for j in 0..D {
+                let d = b[j] - a[j];
+                q[j] = a[j] + u * d;
+                half[j] = width * d.abs();
+            }
+            match self.chain.first_contact_within(&q, self.obstacles, Some(&half)) {
+                Ok(None) => {}
+                Ok(Some(_)) if hi - lo > 1 => {
+                    let mid = (lo + hi) / 2;
+                    pieces[waiting] = (mid, hi);
+                    pieces[waiting + 1] = (lo, mid);
+                    waiting += 2;
+                }
+                _ => return false,
+            }
         }
+        true
+    }
+
+    /// The goal check: only the last state of a movement must reach it.
+    fn reaches_goal(&self, step: usize, steps: usize, state: &State<T, D>) -> bool {
         match self.goal {
             Some(goal) if step + 1 >= steps => {
                 let tool = self.chain.tool(&state.position);
@@ -609,7 +821,17 @@ fn hull_touches<T: Real>(
             return true;
         }
     }
-    true
+    // Not converged: flat faces facing each other (a hull just under or over a cylinder's end)
+    // make GJK creep. The hull's height range settles those; anything else stays a contact.
+    let (mut low, mut high) = (T::MAX, -T::MAX);
+    for v in vertices {
+        let z =
+            pose.rotation[2][0] * v[0] + pose.rotation[2][1] * v[1] + pose.rotation[2][2] * v[2];
+        low = if z < low { z } else { low };
+        high = if z > high { z } else { high };
+    }
+    let t = pose.translation[2];
+    !(high + t < c.bottom || low + t > c.top)
 }
 
 /// The sub-simplex of `s[..n]` (newest first) nearest the origin, and the direction to search

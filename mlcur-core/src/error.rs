@@ -96,6 +96,13 @@ pub enum ModelError {
         /// Which setting.
         field: Field,
     },
+    /// A setting whose derived quantities overflow the scalar type: a basis width so small
+    /// that 1 / (2 h) is not a normal number, centres too far out for the width, or a duration
+    /// whose inverse times the basis slope is not finite.
+    Unevaluable {
+        /// Which setting.
+        field: Field,
+    },
 }
 
 impl fmt::Display for ModelError {
@@ -120,6 +127,11 @@ impl fmt::Display for ModelError {
                 write!(f, "context bounds of dimension {dim} have lower > upper")
             }
             ModelError::InvalidSetting { field } => write!(f, "{field} must be finite and > 0"),
+            ModelError::Unevaluable { field } => write!(
+                f,
+                "{field} cannot be evaluated in this scalar type (a derived quantity such as \
+                 1 / (2 width), the centres' exponent or 1 / duration overflows)"
+            ),
         }
     }
 }
@@ -314,7 +326,8 @@ pub enum InputError {
         /// Context dimension.
         index: usize,
     },
-    /// The context is so far from every component that no likelihood is representable.
+    /// The context is so far from the model that no likelihood, or no expert mean, is
+    /// representable in the scalar type.
     ContextOutOfRange,
     /// The phase is NaN or infinite (finite phases outside [0, 1] are clamped).
     NonFinitePhase,
@@ -366,6 +379,9 @@ pub enum InputError {
         /// The first such joint.
         joint: usize,
     },
+    /// Weights that are not finite, or weights (or a duration) that would make a position or
+    /// velocity overflow the scalar type.
+    Overflow,
 }
 
 impl fmt::Display for InputError {
@@ -422,6 +438,10 @@ impl fmt::Display for InputError {
             InputError::InvalidPosition { joint } => {
                 write!(f, "joint position {joint} is not finite or beyond 10,000 rad")
             }
+            InputError::Overflow => f.write_str(
+                "the weights are not finite, or too large for this basis and duration: a position \
+                 or velocity would overflow",
+            ),
         }
     }
 }

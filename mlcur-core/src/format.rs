@@ -11,6 +11,7 @@ use core::fmt;
 
 use crate::error::{DecodeError, Field, ModelError};
 use crate::real::{Real, ScalarType};
+use crate::{basis, promp};
 
 /// First 8 bytes of every model file. The high byte catches 7-bit transfers and the CR LF
 /// catches line-ending conversion (the PNG trick).
@@ -449,11 +450,26 @@ pub(crate) struct Validator<T> {
     prior_sum: f64,
     lower: T,
     gating: Gating,
+    /// The basis width, and the centre farthest from 0 (the basis' derived quantities are
+    /// checked once all of it is known).
+    width: T,
+    reach: T,
+    /// The basis slope bound, once the last centre is in.
+    slope: Option<T>,
+    basis_left: usize,
 }
 
 impl<T: Real> Validator<T> {
     pub(crate) fn new(dims: &Dims) -> Self {
-        Validator { prior_sum: 0.0, lower: T::ZERO, gating: dims.gating }
+        Validator {
+            prior_sum: 0.0,
+            lower: T::ZERO,
+            gating: dims.gating,
+            width: T::ZERO,
+            reach: T::ZERO,
+            slope: None,
+            basis_left: dims.basis,
+        }
     }
 
     pub(crate) fn check(&mut self, slot: &Slot, value: T) -> Result<(), ModelError> {
@@ -485,13 +501,29 @@ impl<T: Real> Validator<T> {
                 if value <= T::ZERO {
                     return Err(ModelError::InvalidSetting { field });
                 }
+                if field == Field::BasisWidth {
+                    self.width = value;
+                    if self.basis_left == 0 {
+                        self.slope = Some(basis::check_derived::<T>(&[], value)?);
+                    }
+                } else {
+                    // The duration follows the whole basis in the layout.
+                    let slope = self.slope.unwrap_or(T::ZERO);
+                    promp::check_duration_derived(slope, value)?;
+                }
+            }
+            Field::BasisCentres => {
+                if value.abs() > self.reach {
+                    self.reach = value.abs();
+                }
+                self.basis_left = self.basis_left.saturating_sub(1);
+                if self.basis_left == 0 {
+                    self.slope = Some(basis::check_derived(&[self.reach], self.width)?);
+                }
             }
             // Any finite 1/2 ln |S_o| is a covariance's: very sharp experts make it very negative.
-            Field::ContextMean
-            | Field::ExpertMean
-            | Field::ExpertLogDet
-            | Field::BasisCentres
-            | Field::GatingWeights => {}
+            Field::ContextMean | Field::ExpertMean | Field::ExpertLogDet | Field::GatingWeights => {
+            }
         }
         Ok(())
     }

@@ -77,7 +77,9 @@ mod real;
 mod source;
 
 pub use basis::Basis;
-pub use clearance::{Chain, ChainPart, Clearance, Contact, Cylinder, Goal, Pose, Solid};
+pub use clearance::{
+    Chain, ChainPart, Clearance, Contact, Cylinder, Goal, Pose, SWEEP_DEPTH, Solid,
+};
 pub use decode::{read, read_f64, read_header};
 pub use encode::{encode, encoded_len};
 pub use error::{DecodeError, EncodeError, Field, InputError, ModelError};

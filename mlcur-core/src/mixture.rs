@@ -355,12 +355,18 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 return Err(InputError::NonFiniteContext { index });
             }
         }
-        self.expert_mean_unchecked_inputs(o, context, out);
-        Ok(())
+        self.expert_mean_unchecked_inputs(o, context, out)
     }
 
+    /// The mean for a checked context; a context so far out that the mean overflows is
+    /// [`InputError::ContextOutOfRange`], with `out` set to zeros (never a partial result).
     #[inline]
-    fn expert_mean_unchecked_inputs(&self, o: usize, context: &[T; C], out: &mut [T; W]) {
+    fn expert_mean_unchecked_inputs(
+        &self,
+        o: usize,
+        context: &[T; C],
+        out: &mut [T; W],
+    ) -> Result<(), InputError> {
         let a = self.expert[o].as_slice();
         for (y, col) in out.iter_mut().zip(a.chunks_exact(C1)) {
             let mut acc = col[C];
@@ -369,6 +375,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             }
             *y = acc;
         }
+        finite_or_zeroed(out, InputError::ContextOutOfRange)
     }
 
     /// Deterministic prediction: the mean of the most likely component. Returns that component.
@@ -409,7 +416,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         out: &mut [T; W],
     ) -> Result<usize, InputError> {
         let o = self.choose(context, rule)?;
-        self.expert_mean_unchecked_inputs(o, context, out);
+        self.expert_mean_unchecked_inputs(o, context, out)?;
         Ok(o)
     }
 
@@ -435,7 +442,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         let mut gating = [T::ZERO; K];
         let mode = self.gating(context, &mut gating)?;
         let o = pick(&gating, uniform, mode);
-        self.expert_mean_unchecked_inputs(o, context, out);
+        self.expert_mean_unchecked_inputs(o, context, out)?;
         // out += L z, column by column: column j of L holds rows j..S.
         let l = self.expert_covariance[o].as_slice();
         for j in 0..S {
@@ -444,8 +451,22 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 *y += lij * zj;
             }
         }
+        finite_or_zeroed(out, InputError::Overflow)?;
         Ok(o)
     }
+}
+
+/// `Ok` when every value is finite; otherwise zeros `values` and returns `error`, so no caller
+/// ever sees NaN, infinity or half a result.
+#[inline]
+fn finite_or_zeroed<T: Real>(values: &mut [T], error: InputError) -> Result<(), InputError> {
+    if values.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    for v in values.iter_mut() {
+        *v = T::ZERO;
+    }
+    Err(error)
 }
 
 /// exp(log - max), normalised to sum 1, in place (`max` is the largest entry).

@@ -367,10 +367,11 @@ impl<
         })
     }
 
-    /// [`ProMpModel::weights_passing`] with every check of `clearance` ([`Clearance::admits`]):
-    /// the limits, the robot clear of the obstacles, the goal. The first component in `rule`'s
-    /// order whose whole trajectory of `steps` states passes; [`InputError::NoComponentPasses`]
-    /// when none does, and the controller should not move.
+    /// The first component in `rule`'s order whose whole movement of `steps` states passes
+    /// every check of `clearance` ([`Clearance::admits_movement`]): the limits and the goal at
+    /// every state, the robot clear of the obstacles at every state and along the straight
+    /// joint-space steps between them. [`InputError::NoComponentPasses`] when none does, and
+    /// the controller should not move.
     pub fn weights_clear<const N: usize>(
         &self,
         context: &[T; C],
@@ -380,9 +381,13 @@ impl<
         clearance: &Clearance<'_, T, D, N>,
         weights: &mut [T; W],
     ) -> Result<usize, InputError> {
-        self.weights_passing(context, rule, duration, steps, weights, |step, state| {
-            clearance.admits(step, steps, state)
-        })
+        for &(o, _) in self.mixture.ranked_by(context, rule)?.iter() {
+            self.mixture.expert_mean(o, context, weights)?;
+            if clearance.admits_movement(self.promp.steps(weights, duration, steps)?, steps) {
+                return Ok(o);
+            }
+        }
+        Err(InputError::NoComponentPasses)
     }
 }
 

@@ -34,6 +34,62 @@ pub fn check_duration<T: Real>(duration: T) -> Result<T, InputError> {
     }
 }
 
+/// Checks ProMP settings as the decoder does: the basis ([`crate::basis::check_settings`]) and,
+/// when given, the duration, with every quantity playback derives from them finite in `T`.
+/// The trainer calls it before a fit, so settings its file could not hold fail early.
+pub fn check_playback<T: Real>(
+    centres: &[T],
+    width: T,
+    duration: Option<T>,
+) -> Result<(), ModelError> {
+    crate::basis::check_settings(centres, width)?;
+    let slope = crate::basis::check_derived(centres, width)?;
+    match duration {
+        Some(d) if !(d.is_finite() && d > T::ZERO) => {
+            Err(ModelError::InvalidSetting { field: Field::Duration })
+        }
+        Some(d) => check_duration_derived(slope, d).map(|_| ()),
+        None => Ok(()),
+    }
+}
+
+/// Checks what playback derives from a stored duration: 1 / duration finite, and the basis
+/// slope bound over the duration finite (so a velocity is finite for any representable weights
+/// the weight check lets through).
+pub(crate) fn check_duration_derived<T: Real>(slope: T, duration: T) -> Result<T, ModelError> {
+    let inv = T::ONE / duration;
+    if duration >= T::MIN_POSITIVE && inv.is_finite() && (slope * inv).is_finite() {
+        Ok(duration)
+    } else {
+        Err(ModelError::Unevaluable { field: Field::Duration })
+    }
+}
+
+/// Refuses weights whose playback could overflow. Positions are convex combinations of the
+/// weights (|q| <= max |w|); a velocity is at most half the basis slope bound times max |w|,
+/// before and after the division by the duration.
+#[inline]
+pub(crate) fn check_weights<T: Real>(
+    slope: T,
+    weights: &[T],
+    inv_duration: T,
+) -> Result<(), InputError> {
+    let mut largest = T::ZERO;
+    for &w in weights {
+        if !w.is_finite() {
+            return Err(InputError::Overflow);
+        }
+        if w.abs() > largest {
+            largest = w.abs();
+        }
+    }
+    let velocity = slope * largest;
+    let ok = (largest + largest).is_finite()
+        && velocity.is_finite()
+        && (velocity * inv_duration).is_finite();
+    if ok { Ok(()) } else { Err(InputError::Overflow) }
+}
+
 /// Phase of step `t` of a trajectory of `steps` samples: t / (steps - 1), 0 for one step.
 #[inline]
 pub fn phase_of_step<T: Real>(t: usize, steps: usize) -> T {
@@ -95,7 +151,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
     pub fn new(basis: Basis<T, B>, duration: Option<T>) -> Result<Self, ModelError> {
         let () = Self::SHAPE;
         let duration = match duration {
-            Some(d) if d.is_finite() && d > T::ZERO => d,
+            Some(d) if d.is_finite() && d > T::ZERO => check_duration_derived(basis.slope, d)?,
             Some(_) => {
                 return Err(ModelError::InvalidSetting { field: Field::Duration });
             }
@@ -129,6 +185,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
         position: &mut [T; D],
     ) -> Result<(), InputError> {
         let z = clamp_phase(z)?;
+        check_weights(T::ZERO, weights, T::ZERO)?;
         let mut phi = [T::ZERO; B];
         self.basis.values(z, &mut phi);
         combine_same_len(&phi, weights, position);
@@ -146,6 +203,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
     ) -> Result<State<T, D>, InputError> {
         let z = clamp_phase(z)?;
         let inv_duration = T::ONE / self.resolve_duration(duration)?;
+        check_weights(self.basis.slope, weights, inv_duration)?;
         Ok(self.state_unchecked_inputs(z, weights, inv_duration))
     }
 
@@ -204,6 +262,7 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
         steps: usize,
     ) -> Result<Steps<'a, T, D, B, W>, InputError> {
         let inv_duration = T::ONE / self.resolve_duration(duration)?;
+        check_weights(self.basis.slope, weights, inv_duration)?;
         Ok(Steps { promp: self, weights, inv_duration, next: 0, steps })
     }
 

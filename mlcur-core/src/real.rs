@@ -89,6 +89,8 @@ pub trait Real:
     const MAX: Self;
     /// Machine epsilon.
     const EPSILON: Self;
+    /// Smallest positive normal value.
+    const MIN_POSITIVE: Self;
     /// The header tag of this type.
     const TYPE: ScalarType;
     /// Allowed |sum(prior) - 1| when a model file is decoded (rounding of K values).
@@ -123,6 +125,7 @@ impl Real for f32 {
     const LN_2PI: Self = 1.837_877_1;
     const MAX: Self = f32::MAX;
     const EPSILON: Self = f32::EPSILON;
+    const MIN_POSITIVE: Self = f32::MIN_POSITIVE;
     const TYPE: ScalarType = ScalarType::F32;
     const PRIOR_TOLERANCE: Self = 1e-4;
 
@@ -175,6 +178,7 @@ impl Real for f64 {
     const LN_2PI: Self = 1.837_877_066_409_345_5;
     const MAX: Self = f64::MAX;
     const EPSILON: Self = f64::EPSILON;
+    const MIN_POSITIVE: Self = f64::MIN_POSITIVE;
     const TYPE: ScalarType = ScalarType::F64;
     const PRIOR_TOLERANCE: Self = 1e-9;
 

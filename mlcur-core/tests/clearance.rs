@@ -315,3 +315,172 @@ fn enclosures_hold_their_points() {
     let one = Solid::around(0, &[[1.0, 2.0, 3.0]], &identity, [0, 1], 0.01);
     assert_eq!((one.ends, one.radius), ([[1.0, 2.0, 3.0]; 2], 0.01));
 }
+
+/// A three-joint arm with turned axes and offset links, and a cube of `size` on each frame.
+fn arm(
+    axes: [[f64; 3]; 3],
+    links: [[f64; 3]; 3],
+    size: f64,
+) -> (Pose<f64>, [Pose<f64>; 3], Vec<[f64; 3]>) {
+    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let base = Pose { rotation: identity, translation: [0.0, 0.0, 0.3] };
+    let joints =
+        std::array::from_fn(|j| Pose { rotation: rotation(axes[j], 0.7), translation: links[j] });
+    let vertices: Vec<[f64; 3]> = (0..4)
+        .flat_map(|f| {
+            (0..8).map(move |i| {
+                let c = [0.05 * f as f64, 0.02, -0.03];
+                [
+                    c[0] + (i & 1) as f64 * size,
+                    c[1] + (i >> 1 & 1) as f64 * size,
+                    c[2] + (i >> 2 & 1) as f64 * size,
+                ]
+            })
+        })
+        .collect();
+    (base, joints, vertices)
+}
+
+fn solids(vertices: &[[f64; 3]]) -> [Solid<f64>; 4] {
+    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    std::array::from_fn(|f| {
+        Solid::around(f, &vertices[8 * f..8 * f + 8], &identity, [8 * f, 8 * f + 8], 0.0)
+    })
+}
+
+fn axis() -> impl Strategy<Value = [f64; 3]> {
+    [0.1..1.0f64, -1.0..1.0f64, -1.0..1.0f64]
+}
+
+fn lerp(a: &[f64; 3], b: &[f64; 3], u: f64) -> [f64; 3] {
+    std::array::from_fn(|j| a[j] + u * (b[j] - a[j]))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// The sweep bound holds: along the straight joint-space step from q_a towards q_b, up to
+    /// half way, no vertex or box corner of any solid moves further from where it was at q_a
+    /// than `sweep_margins` of half the step says.
+    #[test]
+    fn no_point_moves_further_than_the_sweep_margin(
+        axes in [axis(), axis(), axis()],
+        links in [point(), point(), point()],
+        qa in [-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64],
+        dq in [-0.3..0.3f64, -0.3..0.3f64, -0.3..0.3f64],
+        size in 0.01..0.3f64,
+    ) {
+        let (base, joints, vertices) = arm(axes, links, size);
+        let chain: Chain<f64, 3, 4> =
+            Chain::new(base, joints, solids(&vertices), &vertices, 3, [0.0; 3]).unwrap();
+        let qb: [f64; 3] = std::array::from_fn(|j| qa[j] + dq[j]);
+        let half = dq.map(|d| 0.5 * d.abs());
+        let mut margins = [0.0; 4];
+        chain.sweep_margins(&qa, &half, &mut margins);
+        for (s, solid) in chain.solids().iter().enumerate() {
+            let at = |q: &[f64; 3], p: &[f64; 3]| chain.frame(q, solid.frame).unwrap().point(p);
+            let corners: Vec<[f64; 3]> = (0..8)
+                .map(|i| {
+                    std::array::from_fn(|k| {
+                        let e = &solid.half_edges;
+                        let sign = |b: usize| if i >> b & 1 == 1 { 1.0 } else { -1.0 };
+                        solid.centre[k] + sign(0) * e[0][k] + sign(1) * e[1][k] + sign(2) * e[2][k]
+                    })
+                })
+                .collect();
+            for p in vertices[8 * s..8 * s + 8].iter().chain(&corners) {
+                let start = at(&qa, p);
+                for k in 0..=20 {
+                    let q = lerp(&qa, &qb, 0.5 * k as f64 / 20.0);
+                    let now = at(&q, p);
+                    let moved = (0..3).map(|i| (now[i] - start[i]).powi(2)).sum::<f64>().sqrt();
+                    prop_assert!(moved <= margins[s] + 1e-12, "solid {s} moved {moved} > {}", margins[s]);
+                }
+            }
+        }
+    }
+}
+
+/// The guarantee the controller relies on: a movement `Clearance::admits_movement` passes touches
+/// no obstacle at any configuration along its straight joint-space steps, while the check at
+/// the states alone lets through movements that touch between them.
+#[test]
+fn a_passing_movement_is_clear_between_its_states_too() {
+    use mlcur_core::{Clearance, JointLimits, State};
+    let axes = [[0.0, 0.0, 1.0], [1.0, 0.2, 0.0], [0.3, 1.0, 0.1]];
+    let links = [[0.0, 0.0, 0.1], [0.3, 0.0, 0.0], [0.25, 0.05, 0.0]];
+    let (base, joints, vertices) = arm(axes, links, 0.06);
+    let chain: Chain<f64, 3, 4> =
+        Chain::new(base, joints, solids(&vertices), &vertices, 3, [0.0; 3]).unwrap();
+    let limits = JointLimits::new([-10.0; 3], [10.0; 3], [1e9; 3]).unwrap();
+    let mut seed = 12345u64;
+    let mut next = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut passed, mut missed_between) = (0, 0);
+    for _ in 0..400 {
+        let obstacle =
+            Cylinder::new(next() - 0.5, next() - 0.5, 0.03 + 0.05 * next(), 0.0, 1.0).unwrap();
+        let obstacles = [obstacle];
+        let clearance =
+            Clearance { limits: &limits, chain: &chain, obstacles: &obstacles, goal: None };
+        // A coarse movement: 8 states, large steps.
+        let (a, b): ([f64; 3], [f64; 3]) = (
+            std::array::from_fn(|_| 3.0 * next() - 1.5),
+            std::array::from_fn(|_| 3.0 * next() - 1.5),
+        );
+        let states: Vec<State<f64, 3>> = (0..8)
+            .map(|k| State { position: lerp(&a, &b, k as f64 / 7.0), velocity: [0.0; 3] })
+            .collect();
+        let dense_contact = states.windows(2).any(|w| {
+            (0..=50).any(|k| {
+                let q = lerp(&w[0].position, &w[1].position, k as f64 / 50.0);
+                chain.first_contact(&q, &obstacles).unwrap().is_some()
+            })
+        });
+        if clearance.admits_movement(states.iter().copied(), states.len()) {
+            passed += 1;
+            assert!(!dense_contact, "a passing movement touches between its states");
+        }
+        let at_states =
+            states.iter().enumerate().all(|(k, s)| clearance.admits(k, states.len(), s));
+        missed_between += usize::from(at_states && dense_contact);
+    }
+    assert!(passed > 100, "only {passed} of 400 movements passed: the test proves little");
+    assert!(missed_between > 0, "no movement touched between states: the test proves little");
+}
+
+/// A hull whose top face lies just under a cylinder's flat bottom: GJK crept along the two flat
+/// faces until its iteration limit and reported a contact up to a centimetre away (found by the
+/// property test above); the hull's height range now settles it.
+#[test]
+fn a_hull_just_under_a_cylinder_is_clear() {
+    let points = [
+        [-0.1830536108198785, -0.1094026671741981, -0.09567979293454627],
+        [0.09444827127101688, -0.26103489174588057, 0.28346860690216746],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.060049491624775485, 0.22056647469106405],
+        [0.0, 0.22856272859090046, 0.0],
+        [-0.026744922066328437, 0.1626710452111166, 0.16845431236357666],
+        [-0.2522600582172194, 0.002215304223771115, -0.1636079547582682],
+        [-0.16180904673852334, -0.19932597798768012, 0.0],
+    ];
+    let axis = [0.4602677261549635, -0.4692092792468092, -0.8279200875360083];
+    let angle = 1.8236220492042237;
+    let q = -1.42902605530529;
+    let joint_t = [0.3891940778402792, -0.27910390731095047, 0.0];
+    let centre = (0.8524387741400974, -0.17666197429807312);
+    let radius = 0.2954592895460473;
+    let joint_r = rotation(axis, angle);
+    let base_t = [0.1, -0.2, 0.0];
+    let chain = one_joint(base_t, joint_r, joint_t, &points);
+    let placed: Vec<[f64; 3]> =
+        points.iter().map(|p| world(base_t, &joint_r, &joint_t, q, p)).collect();
+    let (lo, hi) = placed
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p[2]), h.max(p[2])));
+    let below = Cylinder::new(centre.0, centre.1, radius, lo - 1.0, lo - 1e-6).unwrap();
+    let above = Cylinder::new(centre.0, centre.1, radius, hi + 1e-6, hi + 1.0).unwrap();
+    assert_eq!(chain.first_contact(&[q], &[below, above]), Ok(None));
+}

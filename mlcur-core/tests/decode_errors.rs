@@ -427,3 +427,55 @@ fn run_time_reader_sees_every_value() {
     assert!(header.has_duration);
     assert_eq!(count, header.dims.scalar_count().unwrap() + 1);
 }
+
+/// Files whose values are each finite but whose derived quantities are not, in f32: the
+/// decoder refuses them, so no decoded model can give NaN or infinity from a phase.
+#[test]
+fn derived_quantities_that_overflow_are_rejected() {
+    let unevaluable = |field| Err(DecodeError::Invalid(ModelError::Unevaluable { field }));
+    // A subnormal width (1 / (2 h) overflows), what `--bandwidth-factor 1e39` gave in f32.
+    for width in [1.3e-40f32, 1e-45, 1e-39] {
+        assert_eq!(
+            decode(&patched(Field::BasisWidth, 0, 0, width)),
+            unevaluable(Field::BasisWidth),
+            "{width}"
+        );
+    }
+    // A centre so far out that its exponent overflows for a phase in [0, 1].
+    assert_eq!(decode(&patched(Field::BasisCentres, 0, 1, 3e38)), unevaluable(Field::BasisCentres));
+    // A duration whose inverse (or the slope over it) is not finite.
+    let m = model();
+    for d in [1e-45f32, 1e-38] {
+        let mut b = good();
+        let at = offset(&m, Field::Duration, 0, 0) + 1;
+        b[at..at + 4].copy_from_slice(&d.to_le_bytes());
+        fix_crc(&mut b);
+        assert_eq!(decode(&b), unevaluable(Field::Duration), "{d}");
+    }
+    // The encoder applies the same rules.
+    let mut m = model();
+    m.width = 1e-42;
+    let mut buf = vec![0u8; 4096];
+    assert_eq!(
+        encode::<f32>(&m, &mut buf),
+        Err(EncodeError::Invalid(ModelError::Unevaluable { field: Field::BasisWidth }))
+    );
+    // Widths and durations near the limits that do decode evaluate to finite numbers at every
+    // phase, positions and velocities alike.
+    for (width, d) in [(1e-30f32, 1.0f32), (1e-3, 1e-20), (1e30, 1e20)] {
+        let mut b = patched(Field::BasisWidth, 0, 0, width);
+        let at = offset(&model(), Field::Duration, 0, 0) + 1;
+        b[at..at + 4].copy_from_slice(&d.to_le_bytes());
+        fix_crc(&mut b);
+        let mut m = Box::new(Model::zeroed());
+        if m.decode_into(&b).is_err() {
+            continue;
+        }
+        let mut w = [0.0f32; 6];
+        m.weights(&[0.5, 0.5], &mut w).unwrap();
+        for k in 0..=20 {
+            let s = m.promp().state(k as f32 / 20.0, &w, None).unwrap();
+            assert!(s.position.iter().chain(&s.velocity).all(|v| v.is_finite()), "{width} {d}");
+        }
+    }
+}

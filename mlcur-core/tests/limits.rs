@@ -103,8 +103,8 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     /// `weights_clear` takes the first component, in the rule's order, whose tip stays out of the
-    /// cylinder at every step (tip positions by hand from the reference's trajectory), and ends
-    /// within the goal's tolerance.
+    /// cylinder at every state and along the straight joint-space steps between them (tip
+    /// positions by hand from the reference's trajectory), and ends within the goal's tolerance.
     #[test]
     fn the_first_ranked_component_clear_of_the_obstacle_is_taken(
         seed in any::<u64>(),
@@ -126,22 +126,41 @@ proptest! {
         let clearance = Clearance { limits: &limits, chain: &chain, obstacles: &obstacles, goal };
         let steps = 25;
         let tip_at = |q: &[f64]| [q[0].cos() + (q[0] + q[1]).cos(), q[0].sin() + (q[0] + q[1]).sin()];
-        let clear = |o: usize| {
+        // The tip along the straight joint-space steps between the states, 256 points a step:
+        // its nearest approach to the cylinder minus the radius, and the finest piece's sweep
+        // (the core halves a step into at most 32 pieces; the tip is within 2 of joint 0's
+        // axis and 1 of joint 1's).
+        let approach = |o: usize| {
             let w = r.expert_mean(o, &ctx);
-            (0..steps).all(|t| {
-                let p = tip_at(&r.positions(t as f64 / (steps - 1) as f64, &w));
-                let apart = (p[0] - centre.0).hypot(p[1] - centre.1) > radius;
-                let on_goal = t + 1 < steps
-                    || tolerance.is_none_or(|tol| (p[0] - 1.5).hypot(p[1] - 0.5) <= tol);
-                apart && on_goal
-            })
+            let q: Vec<Vec<f64>> =
+                (0..steps).map(|t| r.positions(t as f64 / (steps - 1) as f64, &w)).collect();
+            let (mut gap, mut finest) = (f64::INFINITY, 0.0f64);
+            for k in 0..steps - 1 {
+                let d = [q[k + 1][0] - q[k][0], q[k + 1][1] - q[k][1]];
+                finest = finest.max((2.0 * d[0].abs() + d[1].abs()) / 64.0);
+                for i in 0..=256 {
+                    let u = i as f64 / 256.0;
+                    let p = tip_at(&[q[k][0] + u * d[0], q[k][1] + u * d[1]]);
+                    gap = gap.min((p[0] - centre.0).hypot(p[1] - centre.1) - radius);
+                }
+            }
+            let last = tip_at(&q[steps - 1]);
+            let on_goal = tolerance.is_none_or(|tol| (last[0] - 1.5).hypot(last[1] - 0.5) <= tol);
+            (gap, finest, on_goal)
         };
-        let expected = reference_order(&r, &ctx, rule).into_iter().find(|&o| clear(o));
         let mut w = [0.0; 8];
-        match (m.weights_clear(&ctx, rule, None, steps, &clearance, &mut w), expected) {
-            (Ok(o), Some(e)) => prop_assert_eq!(o, e),
-            (Err(InputError::NoComponentPasses), None) => {}
-            other => prop_assert!(false, "{other:?}"),
+        let picked = m.weights_clear(&ctx, rule, None, steps, &clearance, &mut w);
+        prop_assert!(matches!(picked, Ok(_) | Err(InputError::NoComponentPasses)), "{picked:?}");
+        // In the rule's order: the pick touches nowhere along its movement and ends on the
+        // goal, and every component skipped before it is not clear by more than the finest
+        // piece's sweep (or misses the goal).
+        for o in reference_order(&r, &ctx, rule) {
+            let (gap, finest, on_goal) = approach(o);
+            if picked == Ok(o) {
+                prop_assert!(gap > 0.0 && on_goal, "component {o} picked at gap {gap}");
+                break;
+            }
+            prop_assert!(!on_goal || gap <= 2.0 * finest + 1e-9, "component {o} skipped at gap {gap}");
         }
     }
 }
@@ -193,13 +212,13 @@ fn a_violation_names_its_step_joint_and_bound() {
         m.promp().first_violation(&w, None, 20, &limits).unwrap(),
         Some(Violation { step, joint: 1, limit: Limit::Speed })
     );
-    // Non-finite weights break the limits rather than pass them.
+    // Non-finite weights, and weights whose velocities would overflow, are refused rather
+    // than checked.
     let nan = [f64::NAN; 8];
     let wide = JointLimits::new([-1e9; 2], [1e9; 2], [1e9; 2]).unwrap();
-    assert_eq!(
-        m.promp().first_violation(&nan, None, 5, &wide).unwrap(),
-        Some(Violation { step: 0, joint: 0, limit: Limit::Lower })
-    );
+    assert_eq!(m.promp().first_violation(&nan, None, 5, &wide), Err(InputError::Overflow));
+    let huge = [f64::MAX / 4.0; 8];
+    assert_eq!(m.promp().first_violation(&huge, None, 5, &wide), Err(InputError::Overflow));
     // Zero steps: nothing to break. Bad durations are errors, as for `steps`.
     assert_eq!(m.promp().first_violation(&w, None, 0, &wide), Ok(None));
     assert_eq!(

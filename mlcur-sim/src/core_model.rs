@@ -30,7 +30,7 @@ struct Typed<const K: usize, const C: usize, const C1: usize, const W: usize, co
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AnswerError {
     /// The core rejected the input.
-    #[error("{0}")]
+    #[error(transparent)]
     Input(#[from] InputError),
     /// A context of the wrong length.
     #[error("a context of {found} values for a model of {expected}")]
@@ -87,12 +87,18 @@ impl<const K: usize, const C: usize, const C1: usize, const W: usize, const S: u
     }
 }
 
+impl From<DecodeError> for LoadError {
+    fn from(e: DecodeError) -> Self {
+        LoadError::Decode(e)
+    }
+}
+
 /// Errors loading a model file for evaluation.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     /// The core rejected the file.
     #[error("the model file is invalid: {0}")]
-    Decode(#[from] DecodeError),
+    Decode(DecodeError),
     /// A valid file of a shape this evaluator was not built for.
     #[error("unsupported model for this task: {0}")]
     Unsupported(String),

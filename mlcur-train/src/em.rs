@@ -36,7 +36,14 @@ struct SoftmaxRegression<'a> {
     x: &'a Mat<f64>,
     gamma: &'a [Vec<f64>],
     l2: f64,
+    /// Evaluations so far. argmin's L-BFGS runs its line search without an iteration limit,
+    /// which on extreme data never ends (found by fuzzing), so the problem sets its own.
+    evaluations: std::cell::Cell<usize>,
 }
+
+/// Cost evaluations one gating fit may take (100 L-BFGS iterations of a few line-search steps
+/// each need far fewer).
+const MAX_EVALUATIONS: usize = 5_000;
 
 impl SoftmaxRegression<'_> {
     fn cost_and_gradient(&self, g: &[f64]) -> (f64, Vec<f64>) {
@@ -69,11 +76,24 @@ impl SoftmaxRegression<'_> {
     }
 }
 
+impl SoftmaxRegression<'_> {
+    /// [`SoftmaxRegression::cost_and_gradient`], as an error past the evaluation budget: that
+    /// ends the solver, and the gating keeps its start.
+    fn checked(&self, g: &[f64]) -> Result<(f64, Vec<f64>), argmin::core::Error> {
+        let n = self.evaluations.get() + 1;
+        self.evaluations.set(n);
+        if n > MAX_EVALUATIONS {
+            return Err(argmin::core::Error::msg("gating fit: evaluation budget spent"));
+        }
+        Ok(self.cost_and_gradient(g))
+    }
+}
+
 impl CostFunction for SoftmaxRegression<'_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, g: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        Ok(self.cost_and_gradient(g).0)
+        self.checked(g).map(|c| c.0)
     }
 }
 
@@ -81,13 +101,13 @@ impl Gradient for SoftmaxRegression<'_> {
     type Param = Vec<f64>;
     type Gradient = Vec<f64>;
     fn gradient(&self, g: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
-        Ok(self.cost_and_gradient(g).1)
+        self.checked(g).map(|c| c.1)
     }
 }
 
 /// Fits the softmax gating to responsibilities `gamma` (K rows of N), from `start`.
 fn fit_gating(x: &Mat<f64>, gamma: &[Vec<f64>], l2: f64, start: Vec<f64>) -> Vec<f64> {
-    let problem = SoftmaxRegression { x, gamma, l2 };
+    let problem = SoftmaxRegression { x, gamma, l2, evaluations: std::cell::Cell::new(0) };
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 7).with_tolerance_grad(1e-8);
     let fallback = start.clone();
     solver
@@ -125,6 +145,15 @@ fn fit_on_worker(
     let k = p.common.n_components;
     let n = data.len();
     require_samples(n, k)?;
+    crate::memory::FitShape {
+        n,
+        c: data.context_dim(),
+        w: data.sample_dim(),
+        k,
+        n_init: p.common.n_init,
+        softmax_gating: true,
+    }
+    .check()?;
     let prepared = Prepared::new(data);
     let runs = best_of(&p.common, observe, |init, seed, observe| {
         run(&prepared, params, init, seed, observe)

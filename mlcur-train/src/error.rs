@@ -23,18 +23,18 @@ pub enum TrainError {
         /// What is wrong, naming the array and row where there is one.
         message: String,
     },
-    /// A model file was rejected by the decoder.
-    #[error("{path}: {source}")]
+    /// A model file was rejected by the decoder. The message holds the reason, so it is not
+    /// also a `source` (an error chain would print it twice).
+    #[error("{path}: {reason}")]
     Decode {
         /// The file.
         path: PathBuf,
         /// Why.
-        #[source]
-        source: mlcur_core::DecodeError,
+        reason: mlcur_core::DecodeError,
     },
     /// A model could not be encoded (a value breaks a model invariant).
     #[error("cannot write model: {0}")]
-    Encode(#[from] mlcur_core::EncodeError),
+    Encode(mlcur_core::EncodeError),
     /// A parameter is outside its domain.
     #[error("invalid parameter {name}: {reason}")]
     InvalidParameter {
@@ -49,6 +49,27 @@ pub enum TrainError {
     /// Inputs of the wrong shape for a model.
     #[error("shape mismatch: {0}")]
     Shape(String),
+    /// A step would need more memory than the limit allows (checked before it allocates).
+    #[error(
+        "{what} needs an estimated {} but the memory limit is {} (raise it with --max-memory, or \
+         mlcur_train::memory::set_limit)",
+        needed.map_or_else(|| "more than 16 EiB".into(), crate::memory::human),
+        crate::memory::human(*limit)
+    )]
+    Memory {
+        /// What needs it, with the shapes that set its size.
+        what: String,
+        /// The estimate in bytes (`None`: more than u64 holds).
+        needed: Option<u64>,
+        /// The limit in bytes.
+        limit: u64,
+    },
+}
+
+impl From<mlcur_core::EncodeError> for TrainError {
+    fn from(e: mlcur_core::EncodeError) -> Self {
+        TrainError::Encode(e)
+    }
 }
 
 impl TrainError {

@@ -28,8 +28,10 @@ mod fastln;
 mod init;
 pub mod knn;
 mod linalg;
+pub mod memory;
 pub mod mlcur;
 mod model;
+pub mod output;
 mod params;
 pub mod pipe;
 pub mod promp_fit;
@@ -42,9 +44,10 @@ pub use data::{Demonstration, SampleSet};
 pub use dual::{ALPHA_MAX, ALPHA_MIN, AlphaSolution};
 pub use error::TrainError;
 pub use fastexp::log_sum_exp;
-pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings, write_atomically};
+pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings};
+pub use output::{Outputs, write_atomically};
 pub use params::{
     Ablation, Alpha, CommonParams, DEFAULT_N_INIT, EffectiveSamples, EmParams, EmValidParams, Init,
-    MlCurParams, MlCurValidParams, Overcommit,
+    MAX_COMPONENTS, MAX_ITER, MAX_N_INIT, MlCurParams, MlCurValidParams, Overcommit,
 };
 pub use report::{FitReport, Iteration, StepTimes};

@@ -93,10 +93,26 @@ fn fit_on_worker(
     let k = p.common.n_components;
     let n = data.len();
     require_samples(n, k)?;
+    crate::memory::FitShape {
+        n,
+        c: data.context_dim(),
+        w: data.sample_dim(),
+        k,
+        n_init: p.common.n_init,
+        softmax_gating: false,
+    }
+    .check()?;
     let mut warnings = Vec::new();
     let n_eff = match p.alpha {
         Alpha::Auto(e) => {
             let mut n_eff = e.resolve(n);
+            if n_eff < 1.0 {
+                warnings.push(format!(
+                    "n_eff = {n_eff:.3} samples ({e:?} of N = {n}) raised to 1, the fewest a \
+                     component can keep"
+                ));
+                n_eff = 1.0;
+            }
             if k as f64 * n_eff > n as f64 {
                 let adjusted = (0.9 * n as f64 / k as f64).max(1.0);
                 match p.overcommit {

@@ -2,7 +2,6 @@
 //! encoder and reader, so the file format has one definition; its predictions are computed here
 //! in batch form and cross-checked against `mlcur-core` by the end-to-end tests.
 
-use std::io::Write;
 use std::path::Path;
 
 use faer::Mat;
@@ -63,6 +62,33 @@ pub struct ProMpSettings {
     pub width: f64,
     /// Demonstration duration in seconds, if known.
     pub duration: Option<f64>,
+}
+
+impl ProMpSettings {
+    /// Checks the settings as a model file of `scalar` would hold them (the decoder's rules,
+    /// derived quantities included), so a basis or duration the file could not hold fails
+    /// before a fit rather than after it.
+    pub fn check(&self, scalar: ScalarType) -> Result<(), TrainError> {
+        let result = match scalar {
+            ScalarType::F32 => {
+                let centres: Vec<f32> = self.centres.iter().map(|&c| c as f32).collect();
+                mlcur_core::promp::check_playback(
+                    &centres,
+                    self.width as f32,
+                    self.duration.map(|d| d as f32),
+                )
+            }
+            _ => mlcur_core::promp::check_playback(&self.centres, self.width, self.duration),
+        };
+        result.map_err(|e| {
+            TrainError::Infeasible(format!(
+                "the ProMP settings cannot be stored as {scalar}: {e} (basis width {:e}, \
+                 duration {:?}; check --basis, --basis-margin, --bandwidth-factor and \
+                 --sample-period)",
+                self.width, self.duration
+            ))
+        })
+    }
 }
 
 /// A mixture of linear experts, as trained and as stored in a model file.
@@ -299,14 +325,15 @@ impl MixtureModel {
     /// failure never leaves a partial model where a robot would load it.
     pub fn save(&self, path: &Path, scalar: ScalarType) -> Result<(), TrainError> {
         let bytes = self.to_bytes(scalar)?;
-        write_atomically(path, &bytes)
+        crate::output::write_atomically(path, &bytes)
     }
 
     /// Reads a model file of either scalar type.
     pub fn load(path: &Path) -> Result<Self, TrainError> {
+        crate::data::npy::check_file_size(path)?;
         let bytes =
             std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
-        Self::from_bytes(&bytes).map_err(|source| TrainError::Decode { path: path.into(), source })
+        Self::from_bytes(&bytes).map_err(|reason| TrainError::Decode { path: path.into(), reason })
     }
 
     /// Decodes a model file of either scalar type (values widened to f64).
@@ -393,33 +420,6 @@ fn encode_vec<T: mlcur_core::Real>(m: &MixtureModel) -> Result<Vec<u8>, TrainErr
     let n = mlcur_core::encode::<T>(m, &mut buf)?;
     buf.truncate(n);
     Ok(buf)
-}
-
-/// Writes `bytes` to a temporary file in the target's folder, syncs it, then renames it over
-/// `path`. Readers see the old file or the new one, never a partial one.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
-    let io = |source| TrainError::Io { path: path.into(), source };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = path.file_name().ok_or_else(|| {
-        io(std::io::Error::new(std::io::ErrorKind::InvalidInput, "path has no file name"))
-    })?;
-    // Unique per process and call, so threads writing the same file do not share a temporary.
-    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = dir.join(format!(".{}.tmp{}-{call}", name.to_string_lossy(), std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
 }
 
 #[cfg(test)]

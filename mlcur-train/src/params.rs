@@ -17,7 +17,7 @@ impl EffectiveSamples {
     pub fn resolve(&self, n: usize) -> f64 {
         match *self {
             EffectiveSamples::Count(c) => c as f64,
-            EffectiveSamples::Fraction(f) => (f * n as f64).max(1.0),
+            EffectiveSamples::Fraction(f) => f * n as f64,
         }
     }
 }
@@ -90,6 +90,12 @@ pub const DEFAULT_N_INIT: usize = 10;
 /// The most restarts a fit takes.
 pub const MAX_N_INIT: usize = 10_000;
 
+/// The most components a fit takes.
+pub const MAX_COMPONENTS: usize = 10_000;
+
+/// The highest iteration limit.
+pub const MAX_ITER: usize = 1_000_000;
+
 /// Parameters shared by the mixture learners.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommonParams {
@@ -130,8 +136,20 @@ impl CommonParams {
         if self.n_components == 0 {
             return Err(TrainError::param("components", "must be at least 1"));
         }
+        if self.n_components > MAX_COMPONENTS {
+            return Err(TrainError::param(
+                "components",
+                format!("{} components: at most {MAX_COMPONENTS}", self.n_components),
+            ));
+        }
         if self.max_iter == 0 {
             return Err(TrainError::param("max-iter", "must be at least 1"));
+        }
+        if self.max_iter > MAX_ITER {
+            return Err(TrainError::param(
+                "max-iter",
+                format!("{} iterations: at most {MAX_ITER}", self.max_iter),
+            ));
         }
         if !(self.tol.is_finite() && self.tol >= 0.0) {
             return Err(TrainError::param("tol", format!("{} must be finite and >= 0", self.tol)));
@@ -268,6 +286,13 @@ impl MlCurParams {
             }
             Alpha::Auto(EffectiveSamples::Fraction(f)) if !(f > 0.0 && f <= 1.0) => {
                 return Err(TrainError::param("n-eff", format!("fraction {f} must be in (0, 1]")));
+            }
+            // A subnormal share is zero to within rounding, and a count of 0 is refused.
+            Alpha::Auto(EffectiveSamples::Fraction(f)) if !f.is_normal() => {
+                return Err(TrainError::param(
+                    "n-eff",
+                    format!("fraction {f:e} is too small to be a share of N: at least 1 sample"),
+                ));
             }
             _ => {}
         }

@@ -29,14 +29,30 @@ impl Default for BasisSpec {
     }
 }
 
+/// The most basis functions per joint (far above any smooth movement's need; the Gram matrix
+/// grows with its square).
+pub const MAX_BASIS: usize = 1000;
+
+/// The widest margin of the outer centres outside [0, 1], in phase units.
+pub const MAX_MARGIN: f64 = 10.0;
+
 impl BasisSpec {
     /// The centres and width this layout gives.
     pub fn resolve(&self) -> Result<(Vec<f64>, f64), TrainError> {
         if self.count == 0 {
             return Err(TrainError::param("basis", "needs at least one basis function"));
         }
-        if !(self.margin.is_finite() && self.margin > -0.5) {
-            return Err(TrainError::param("basis-margin", "must be finite and > -0.5"));
+        if self.count > MAX_BASIS {
+            return Err(TrainError::param(
+                "basis",
+                format!("{} basis functions per joint: at most {MAX_BASIS}", self.count),
+            ));
+        }
+        if !(self.margin.is_finite() && self.margin > -0.5 && self.margin <= MAX_MARGIN) {
+            return Err(TrainError::param(
+                "basis-margin",
+                format!("{} must be finite, > -0.5 and at most {MAX_MARGIN}", self.margin),
+            ));
         }
         if !(self.bandwidth_factor.is_finite() && self.bandwidth_factor > 0.0) {
             return Err(TrainError::param("bandwidth-factor", "must be finite and > 0"));
@@ -110,8 +126,34 @@ pub fn project(
     if !(params.ridge.is_finite() && params.ridge >= 0.0) {
         return Err(TrainError::param("ridge", "must be finite and >= 0"));
     }
+    if let Some(dt) = params.sample_period {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(TrainError::param(
+                "sample-period",
+                format!("{dt} must be finite and > 0 seconds"),
+            ));
+        }
+    }
     let first = demos.first().ok_or_else(|| TrainError::Infeasible("no demonstrations".into()))?;
     let (b, d, c) = (centres.len(), first.trajectory.ncols(), first.context.len());
+    // The weights (N x D B), one demonstration's basis matrix (T x B), its Gram matrix and
+    // right-hand side, and the sample set's copy of the weights.
+    let longest = demos.iter().map(|x| x.trajectory.nrows()).max().unwrap_or(0) as u64;
+    let (n64, b64, d64) = (demos.len() as u64, b as u64, d as u64);
+    let values = (|| {
+        n64.checked_mul(d64.checked_mul(b64)?.checked_mul(2)?)?
+            .checked_add(longest.checked_mul(b64 + d64)?)?
+            .checked_add(b64.checked_mul(b64 + d64)?)
+    })();
+    crate::memory::check(
+        || {
+            format!(
+                "the ProMP projection ({} demonstrations, {d} joints, {b} basis functions)",
+                n64
+            )
+        },
+        values.and_then(crate::memory::f64s),
+    )?;
     let mut weights = Mat::<f64>::zeros(demos.len(), d * b);
     let mut contexts = Mat::<f64>::zeros(demos.len(), c);
     let mut rmse = Vec::with_capacity(demos.len());

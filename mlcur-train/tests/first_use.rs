@@ -190,8 +190,35 @@ fn every_hint_names_flags_of_the_command_that_printed_it() {
     let huge = tmp("huge.npz");
     write_scaled_set(&huge, 60, 1e200);
     let h = huge.to_str().unwrap();
+    let demos = tmp("hints-demos.npz");
+    let demo = |v: f64| mlcur_train::Demonstration {
+        trajectory: Mat::from_fn(20, 1, |t, _| v + 0.01 * t as f64),
+        timestamps: None,
+        context: vec![v],
+    };
+    std::fs::write(&demos, data::demos_to_npz_bytes(&[demo(0.0), demo(1.0), demo(2.0)])).unwrap();
+    let d = demos.to_str().unwrap();
     // Every failure or warning that names a flag, with its subcommand.
     let cases: Vec<(&str, Vec<&str>)> = vec![
+        ("fit", vec!["fit", "--samples", s, "--max-memory", "1K", "--out", m]),
+        ("fit", vec!["fit", "--samples", s, "--out", m, "--trace", "/nonexistent/t.csv"]),
+        (
+            "fit",
+            vec![
+                "fit",
+                "--demos",
+                d,
+                "-k",
+                "1",
+                "--scalar",
+                "f32",
+                "--bandwidth-factor",
+                "1e39",
+                "--out",
+                m,
+            ],
+        ),
+        ("demo", vec!["demo", "--steps", "1000000"]),
         ("fit", vec!["fit", "--samples", c, "--out", m]),
         ("fit", vec!["fit", "--out", m]),
         ("fit", vec!["fit", "--samples", s, "-k", "8", "--n-eff", "20", "--out", m]),

@@ -341,3 +341,20 @@ fn the_thread_count_does_not_change_the_model() {
     };
     assert_eq!(em_bytes(1), em_bytes(2));
 }
+
+/// Extreme magnitudes made argmin's line search (which has no iteration limit) run forever in
+/// EM's gating fit; the gating fit now has an evaluation budget (found by fuzzing).
+#[test]
+fn em_ends_on_data_of_extreme_magnitude() {
+    let c = [1.6e-322, 6.014493550158687e-154, 1.87585068940037e-309, 8.245486516244437e136];
+    let w = [0.0, 6.013470016999068e-154, 2.2556491408560256e137, 8.245486516244437e136];
+    let set = SampleSet::new(
+        Mat::from_fn(4, 1, |i, _| c[i]),
+        Mat::from_fn(4, 1, |i, _| w[i]),
+        "extreme".as_ref(),
+    )
+    .unwrap();
+    let params = EmParams::new(2).max_iter(1).n_init(1).check().unwrap();
+    // Either outcome is fine; ending is the point.
+    let _ = em::fit(&set, &params);
+}

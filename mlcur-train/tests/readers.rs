@@ -71,7 +71,10 @@ fn npy_errors_name_the_problem() {
     assert!(e.contains("samples"), "{e}");
     let strings = npy_raw("|S3", false, "(2,)", b"abcdef");
     let e = message(npy::read_npy_bytes(&strings, p(), "samples").unwrap_err());
-    assert!(e.contains("not a float or integer type"), "{e}");
+    assert!(e.contains("|S3") && e.contains("float64, float32") && e.contains("integer"), "{e}");
+    // Every integer width is read, unsigned ones included.
+    let bytes = npy_raw("|u1", false, "(3,)", &[0, 7, 255]);
+    assert_eq!(npy::read_npy_bytes(&bytes, p(), "a").unwrap().data, vec![0.0, 7.0, 255.0]);
     let cube = npy::Array { shape: vec![2, 2, 2], data: vec![0.0; 8] };
     assert!(message(cube.into_matrix(p(), "samples").unwrap_err()).contains("expected 2-D"));
 }

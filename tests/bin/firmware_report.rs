@@ -62,7 +62,7 @@ fn main() -> Result<()> {
     let shipped = qemu::file_len(&mlcur_tests::root().join("models/panda-obstacles.mlcur"))?;
     println!();
     println!(
-        "Collision check (ProMpModel::weights_clear: joint limits, the Panda's 23 hulls against 3 cylinders, the goal) on models/panda-obstacles.mlcur, {} states per trajectory",
+        "Collision check (ProMpModel::weights_clear: joint limits, the Panda's 23 hulls against 3 cylinders at every state and along every step between, the goal) on models/panda-obstacles.mlcur, {} states per trajectory",
         c.steps
     );
     println!();
@@ -79,6 +79,14 @@ fn main() -> Result<()> {
     println!(
         "| instructions per state, whole test, obstacles near | {} |",
         c.instructions_state_near
+    );
+    println!(
+        "| instructions per step between states, one swept test, obstacles far | {} |",
+        c.instructions_step_far
+    );
+    println!(
+        "| instructions per step between states, one swept test, obstacles near | {} |",
+        c.instructions_step_near
     );
     for (i, (o, n)) in &c.picks {
         let what = o.map_or("refused".to_string(), |o| format!("component {o}"));

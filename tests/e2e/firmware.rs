@@ -71,8 +71,8 @@ fn bits(v: &[f32]) -> Vec<u32> {
 #[test]
 fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
     use mlcur_sim::panda::experiment::{
-        K, SAFETY, core_trajectory, firmware_checked_trajectory, firmware_model, mujoco_passes,
-        play, steps_at,
+        BETWEEN, K, SAFETY, core_trajectory, firmware_checked_trajectory, firmware_model,
+        interpolated, mujoco_passes, nearest_approach, play, steps_at,
     };
     use mlcur_sim::panda::geometry::PandaGeometry;
     use mlcur_sim::panda::scene::Scene;
@@ -96,6 +96,7 @@ fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
     let rule = mlcur_core::Rule::HighestPeak;
     let (mut fell_back, mut refused) = (0, 0);
     assert_eq!(report.contexts.len(), 9);
+    assert!(report.instructions_step_far > 0 && report.instructions_step_near > 0);
     for (i, ctx) in &report.contexts {
         let c64 = ctx.map(f64::from);
         let host =
@@ -117,13 +118,17 @@ fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
                         && r.distance < 0.02,
                     "context {i}: MuJoCo finds the firmware's pick unsafe: {r:?}"
                 );
+                // Clear between the states too, where the controller interpolates.
+                let gap = nearest_approach(&scene, &c64, &interpolated(&traj, BETWEEN), 0.01);
+                assert!(gap > 0.0, "context {i}: the pick touches between states ({gap} m)");
                 fell_back += usize::from(o != model.mixture().choose(ctx, rule).unwrap());
             }
             None => {
                 refused += 1;
                 // Where the firmware refuses, MuJoCo finds every component unsafe too: a
                 // contact, a limit (the check keeps 5 % of the speed back), the goal missed, or
-                // an obstacle nearer than the check's safety distance.
+                // an obstacle nearer than the check's safety distance and sweep allowance, at
+                // the states or between them.
                 for o in 0..K {
                     let mut w = [0.0f32; 140];
                     model.mixture().expert_mean(o, ctx, &mut w).unwrap();

@@ -5,10 +5,10 @@
 use mlcur_core::{Clearance, Cylinder, Goal, Rule, ScalarType};
 use mlcur_sim::panda::demonstrator::{PandaDemo, PandaDemonstrator};
 use mlcur_sim::panda::experiment::{
-    FirmwareModel, GOAL_TOLERANCE, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig, PandaModel,
-    SAFETY, WEIGHTS, checked_trajectory, core_trajectory, firmware_checked_trajectory,
+    BETWEEN, FirmwareModel, GOAL_TOLERANCE, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig,
+    PandaModel, SAFETY, WEIGHTS, checked_trajectory, core_trajectory, firmware_checked_trajectory,
     firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory,
-    mujoco_passes, play, projection, steps_at, track,
+    interpolated, mujoco_passes, nearest_approach, play, projection, steps_at, track,
 };
 use mlcur_sim::panda::geometry::PandaGeometry;
 use mlcur_sim::panda::scene::{
@@ -295,6 +295,9 @@ fn firmware_checked<const K: usize>(
             "the firmware check let an unsafe trajectory through at {:?} (K = {K}): {r:?}",
             d.context
         );
+        let between = interpolated(&traj, BETWEEN);
+        let gap = nearest_approach(scene, &d.context, &between, 0.01);
+        assert!(gap > 0.0, "the check's pick touches between states at {:?} ({gap} m)", d.context);
         moved.push((d.context, traj));
     }
     moved

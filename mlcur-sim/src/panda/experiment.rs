@@ -474,10 +474,35 @@ pub fn nearest_approach(
     nearest
 }
 
-/// Whether MuJoCo finds `trajectory` passing what the firmware check requires: no contact, the
-/// joint ranges and 95 % of the speed limits kept (the check's limits, [`firmware_limits`]), the
-/// end within [`GOAL_TOLERANCE`] of the goal, and no obstacle nearer than [`SAFETY`]. Where the
-/// check refuses, no component's trajectory should pass this.
+/// The configurations a controller that interpolates linearly between the states of
+/// `trajectory` is commanded through: every state, and `between` evenly spaced points on the
+/// straight joint-space line from each state to the next.
+pub fn interpolated(trajectory: &[[f64; JOINTS]], between: usize) -> Vec<[f64; JOINTS]> {
+    let mut out = Vec::with_capacity(trajectory.len() * (between + 1));
+    for pair in trajectory.windows(2) {
+        for i in 0..=between {
+            let u = i as f64 / (between + 1) as f64;
+            out.push(std::array::from_fn(|j| pair[0][j] + u * (pair[1][j] - pair[0][j])));
+        }
+    }
+    out.extend(trajectory.last());
+    out
+}
+
+/// Points [`mujoco_passes`] looks at between two 50 Hz states.
+pub const BETWEEN: usize = 7;
+
+/// How much closer than [`SAFETY`] plus this (m) a step may come to an obstacle before the
+/// firmware check may refuse it: the check grows the obstacles by the sweep margins of the
+/// finest pieces it halves a step into (`Clearance::admits_movement`), a bound, not the
+/// distance, so it refuses some steps that keep a little more than [`SAFETY`].
+pub const SWEEP_ALLOWANCE: f64 = 2e-3;
+
+/// Whether MuJoCo finds `trajectory` passing what the firmware check requires, with room to
+/// spare: no contact, the joint ranges and 95 % of the speed limits kept (the check's limits,
+/// [`firmware_limits`]), the end within [`GOAL_TOLERANCE`] of the goal, and no obstacle nearer
+/// than [`SAFETY`] + [`SWEEP_ALLOWANCE`] at the states or between them ([`interpolated`]).
+/// Where the check refuses, no component's trajectory should pass this.
 pub fn mujoco_passes(
     scene: &Scene,
     context: &[f64; 4],
@@ -485,11 +510,12 @@ pub fn mujoco_passes(
     rate: f64,
 ) -> bool {
     let r = play(scene, context, trajectory, rate);
+    let commanded = interpolated(trajectory, BETWEEN);
     !r.obstacle_contact
         && !r.out_of_range
         && r.peak_speed <= 0.95
         && r.distance < GOAL_TOLERANCE
-        && nearest_approach(scene, context, trajectory, 0.01) >= SAFETY
+        && nearest_approach(scene, context, &commanded, 0.01) >= SAFETY + SWEEP_ALLOWANCE
 }
 
 /// Distance of an end-effector position to the goal of `context` (m).

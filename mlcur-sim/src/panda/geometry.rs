@@ -60,7 +60,13 @@ pub enum GeometryError {
     Shape(String),
     /// The core rejected the description.
     #[error("the core rejected the Panda chain: {0}")]
-    Core(#[from] InputError),
+    Core(InputError),
+}
+
+impl From<InputError> for GeometryError {
+    fn from(e: InputError) -> Self {
+        GeometryError::Core(e)
+    }
 }
 
 type Frame = ([[f64; 3]; 3], [f64; 3]);
@@ -211,7 +217,8 @@ impl PandaGeometry<f32> {
              /// x of the goal (m); its y is the context's.\npub const GOAL_X: f32 = {:?};\n\
              /// Height of the goal (m).\npub const GOAL_HEIGHT: f32 = {:?};\n\
              /// Distance from the goal a movement must end within (m).\n\
-             pub const GOAL_TOLERANCE: f32 = {:?};\n\n\
+             pub const GOAL_TOLERANCE: f32 = {:?};\n\
+\n\
              /// The obstacles of `context` = (y_1, y_2, y_3, y_goal).\n\
              pub fn obstacles(context: &[f32; 4]) -> Result<[Cylinder<f32>; 3], InputError> {{\n    \
              let c = |k: usize| Cylinder::new(OBSTACLE_X[k], context[k], OBSTACLE_RADIUS, 0.0, OBSTACLE_TOP);\n    \

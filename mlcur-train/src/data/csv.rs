@@ -26,6 +26,7 @@ impl Table {
 
 /// Reads a numeric CSV file. Errors name the row (1-based, as an editor shows it) and column.
 pub fn read_table(path: &Path) -> Result<Table, TrainError> {
+    super::npy::check_file_size(path)?;
     let bytes =
         std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
     parse_table(&bytes, path)
@@ -39,6 +40,7 @@ pub fn parse_table(bytes: &[u8], path: &Path) -> Result<Table, TrainError> {
 /// Reads a numeric CSV file in which one column, named `text_column` in the header (any
 /// case), may hold text: its cells come back in [`Table::text`], the other columns as numbers.
 pub fn read_table_with(path: &Path, text_column: &str) -> Result<Table, TrainError> {
+    super::npy::check_file_size(path)?;
     let bytes =
         std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
     parse_table_with(&bytes, path, Some(text_column))
@@ -93,7 +95,10 @@ pub fn parse_table_with(
                 }
                 data.extend(values);
             }
-            Err(_) if cols.is_none() && header.is_none() => {
+            // A header names every column: a first row with a cell that is, or starts like, a
+            // number ("0.1x") is a data row with a typo, not a header (it would silently lose a
+            // row).
+            Err(_) if cols.is_none() && header.is_none() && !record.iter().any(looks_numeric) => {
                 let names: Vec<String> = record.iter().map(str::to_owned).collect();
                 text_at =
                     text_column.and_then(|t| names.iter().position(|n| n.eq_ignore_ascii_case(t)));
@@ -109,9 +114,18 @@ pub fn parse_table_with(
                 });
             }
             Err(j) => {
+                let hint = if cols.is_none() && header.is_none() {
+                    " (a header row holds only names, a data row only numbers)"
+                } else {
+                    ""
+                };
                 return Err(TrainError::data(
                     path,
-                    format!("line {line}, column {}: '{}' is not a number", j + 1, &record[j]),
+                    format!(
+                        "line {line}, column {}: '{}' is not a number{hint}",
+                        j + 1,
+                        &record[j]
+                    ),
                 ));
             }
         }
@@ -121,6 +135,21 @@ pub fn parse_table_with(
         return Err(TrainError::data(path, "no data rows"));
     }
     Ok(Table { header, cols, data, text: text_at.map(|_| text) })
+}
+
+/// Whether a cell is a number or starts like one: a digit, or a sign or point before one.
+fn looks_numeric(cell: &str) -> bool {
+    if cell.parse::<f64>().is_ok() {
+        return true;
+    }
+    let b = cell.as_bytes();
+    let digit_at = |i: usize| b.get(i).is_some_and(u8::is_ascii_digit);
+    match b.first() {
+        Some(c) if c.is_ascii_digit() => true,
+        Some(b'+' | b'-') => digit_at(1) || (b.get(1) == Some(&b'.') && digit_at(2)),
+        Some(b'.') => digit_at(1),
+        _ => false,
+    }
 }
 
 /// Writes a numeric table as CSV text.

@@ -104,7 +104,16 @@ impl SampleSet {
         contexts_name: &str,
         samples_name: &str,
     ) -> Result<Self, TrainError> {
-        let mut npz = npy::Npz::open(path)?;
+        Self::from_archive(&mut npy::Npz::open(path)?, path, contexts_name, samples_name)
+    }
+
+    /// [`SampleSet::from_npz`] on an archive already open (`path` names it in errors).
+    pub fn from_archive<R: std::io::Read + std::io::Seek>(
+        npz: &mut npy::Npz<R>,
+        path: &Path,
+        contexts_name: &str,
+        samples_name: &str,
+    ) -> Result<Self, TrainError> {
         let (n, c, cd) = npz.array(contexts_name)?.into_matrix(path, contexts_name)?;
         let (m, w, sd) = npz.array(samples_name)?.into_matrix(path, samples_name)?;
         check_finite(path, contexts_name, c, &cd)?;
@@ -204,7 +213,15 @@ pub fn demos_to_npz_bytes(demos: &[Demonstration]) -> Vec<u8> {
 /// stacked), `lengths` (N integers T_i), `contexts` (N x C) and optionally `timestamps`
 /// (sum T_i values).
 pub fn demos_from_npz(path: &Path, contexts_name: &str) -> Result<Vec<Demonstration>, TrainError> {
-    let mut npz = npy::Npz::open(path)?;
+    demos_from_archive(&mut npy::Npz::open(path)?, path, contexts_name)
+}
+
+/// [`demos_from_npz`] on an archive already open (`path` names it in errors).
+pub fn demos_from_archive<R: std::io::Read + std::io::Seek>(
+    npz: &mut npy::Npz<R>,
+    path: &Path,
+    contexts_name: &str,
+) -> Result<Vec<Demonstration>, TrainError> {
     let (n, c, cd) = npz.array(contexts_name)?.into_matrix(path, contexts_name)?;
     check_finite(path, contexts_name, c, &cd)?;
     let (total, d, td) = npz.array("trajectories")?.into_matrix(path, "trajectories")?;
@@ -212,6 +229,9 @@ pub fn demos_from_npz(path: &Path, contexts_name: &str) -> Result<Vec<Demonstrat
     let lengths = npz.array("lengths")?.data;
     let stamps =
         if npz.contains("timestamps") { Some(npz.array("timestamps")?.data) } else { None };
+    if let Some(s) = &stamps {
+        check_finite(path, "timestamps", 1, s)?;
+    }
     if lengths.len() != n {
         return Err(TrainError::data(path, format!("{} lengths for {n} contexts", lengths.len())));
     }
@@ -224,13 +244,14 @@ pub fn demos_from_npz(path: &Path, contexts_name: &str) -> Result<Vec<Demonstrat
                 format!("lengths: row {i} is {len}, expected a count >= 1"),
             ));
         }
-        let len = len as usize;
-        if start + len > total {
+        // Compared as floats first: a length of 1e30 would wrap start + len.
+        if len > (total - start) as f64 {
             return Err(TrainError::data(
                 path,
                 format!("lengths sum past the {total} rows of 'trajectories' at demonstration {i}"),
             ));
         }
+        let len = len as usize;
         let timestamps = match &stamps {
             Some(s) if s.len() == total => Some(s[start..start + len].to_vec()),
             Some(s) => {

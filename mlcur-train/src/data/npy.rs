@@ -8,6 +8,11 @@ use std::path::Path;
 use npyz::{NpyFile, WriterBuilder};
 
 use crate::error::TrainError;
+use crate::memory;
+
+/// The largest dimension an empty array may have. An empty array holds no values to bound its
+/// shape, and a (0, 2^62) matrix costs time in every loop over its columns.
+pub const MAX_EMPTY_DIM: u64 = 1 << 20;
 
 /// The entries of the `'shape': (...)` tuple of an .npy header's text, if it has one.
 fn shape_in_header(header: &[u8]) -> Option<Vec<String>> {
@@ -72,6 +77,7 @@ fn read_npy<R: Read>(
         }
     }
     let mut header = Vec::new();
+    let mut header_bytes = 0u64;
     if got >= 10 && head[..6] == *b"\x93NUMPY" {
         let (len, preamble) = match head[6] {
             1 => (u64::from(u16::from_le_bytes([head[8], head[9]])), 10),
@@ -122,6 +128,7 @@ fn read_npy<R: Read>(
             }
         }
         got = preamble as usize;
+        header_bytes = preamble + len;
     }
     let file =
         NpyFile::new(std::io::Read::chain(&head[..got], std::io::Read::chain(&header[..], reader)))
@@ -136,23 +143,51 @@ fn read_npy<R: Read>(
             "header claims {count} values but the file holds {available} bytes"
         )));
     }
-    let data = match file.try_data::<f64>() {
-        Ok(r) => r.collect::<std::io::Result<Vec<f64>>>(),
-        Err(file) => match file.try_data::<f32>() {
-            Ok(r) => r.map(|v| v.map(f64::from)).collect(),
-            Err(file) => match file.try_data::<i64>() {
-                Ok(r) => r.map(|v| v.map(|x| x as f64)).collect(),
-                Err(file) => match file.try_data::<i32>() {
-                    Ok(r) => r.map(|v| v.map(f64::from)).collect(),
-                    Err(file) => {
-                        return Err(bad(format!(
-                            "dtype {} is not a float or integer type",
-                            file.dtype().descr()
-                        )));
-                    }
-                },
-            },
-        },
+    if count == 0 {
+        if let Some(d) = shape.iter().find(|&&d| d as u64 > MAX_EMPTY_DIM) {
+            return Err(bad(format!(
+                "empty array of shape {shape:?}: a dimension of {d} holds nothing (at most \
+                 {MAX_EMPTY_DIM} in an empty array)"
+            )));
+        }
+    }
+    // The data's size is known before a byte of it is read or inflated: a zip entry whose
+    // declared size is short of it is truncated, and one that is long enough is bounded by the
+    // memory limit (the values and one copy of them).
+    if let Some(item) = file.dtype().num_bytes() {
+        let needed = count.checked_mul(item as u64).and_then(|b| b.checked_add(header_bytes));
+        if needed.is_none_or(|b| b > available) {
+            return Err(bad(format!(
+                "shape {shape:?} needs {} bytes of data but the file holds {available} \
+                 (truncated, or a lying header)",
+                count.saturating_mul(item as u64)
+            )));
+        }
+    }
+    memory::check(
+        || format!("array '{name}' of shape {shape:?}"),
+        memory::f64s(count).and_then(|b| b.checked_mul(2)),
+    )?;
+    // Each supported dtype in turn; `try_data` hands the file back when the dtype differs.
+    macro_rules! read_as {
+        ($done:lifetime, $file:expr, $($t:ty),*) => {{
+            let file = $file;
+            $(
+                let file = match file.try_data::<$t>() {
+                    Ok(r) => break $done r.map(|v| v.map(|x| x as f64)).collect::<std::io::Result<Vec<f64>>>(),
+                    Err(file) => file,
+                };
+            )*
+            file
+        }};
+    }
+    let data = 'read: {
+        let file = read_as!('read, file, f64, f32, i64, i32, i16, i8, u64, u32, u16, u8);
+        return Err(bad(format!(
+            "dtype {} is not read: save a float (float64, float32) or integer (8 to 64 bits) \
+             array (numpy: a.astype(np.float64))",
+            file.dtype().descr()
+        )));
     }
     .map_err(|e| bad(format!("truncated or unreadable data ({e})")))?;
     if data.len() as u64 != count {
@@ -168,8 +203,17 @@ fn read_npy<R: Read>(
     Ok(Array { shape, data })
 }
 
+/// Refuses a file larger than the memory limit before reading it whole.
+pub(crate) fn check_file_size(path: &Path) -> Result<(), TrainError> {
+    let len = std::fs::metadata(path)
+        .map_err(|source| TrainError::Io { path: path.into(), source })?
+        .len();
+    memory::check(|| format!("reading {}", path.display()), Some(len))
+}
+
 /// Reads a `.npy` file.
 pub fn read_npy_file(path: &Path) -> Result<Array, TrainError> {
+    check_file_size(path)?;
     let bytes =
         std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
     read_npy_bytes(&bytes, path, "")
@@ -190,6 +234,7 @@ pub struct Npz<R: Read + Seek> {
 impl Npz<std::io::Cursor<Vec<u8>>> {
     /// Opens an `.npz` file.
     pub fn open(path: &Path) -> Result<Self, TrainError> {
+        check_file_size(path)?;
         let bytes =
             std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
         Self::from_bytes(bytes, path)

@@ -1,5 +1,6 @@
 //! A chain, its solids and obstacles made of arbitrary numbers: building them either fails with
-//! an error or gives a chain whose checks never panic and never hang, whatever the joints say.
+//! an error or gives a chain whose checks (per state, swept, and over a movement) never panic
+//! and never hang, whatever the joints say.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -71,5 +72,13 @@ fuzz_target!(|data: &[u8]| {
         let state = State { position: q, velocity: [f.next(), f.next()] };
         let _ = clearance.admits(0, 2, &state);
         let _ = clearance.admits(1, 2, &state);
+        let half = [f.next(), f.next()];
+        let mut margins = [0.0f32; 3];
+        chain.sweep_margins(&q, &half, &mut margins);
+        let _ = chain.first_contact_swept(&q, &obstacles, &half);
     }
+    // A movement of arbitrary states, steps split by the sweep.
+    let states: Vec<State<f32, 2>> =
+        (0..4).map(|_| State { position: [f.next(), f.next()], velocity: [0.0; 2] }).collect();
+    let _ = clearance.admits_movement(states.iter().copied(), states.len());
 });

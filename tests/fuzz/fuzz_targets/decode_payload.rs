@@ -1,14 +1,12 @@
 //! Payloads behind a valid header: the golden files' headers with the payload length and the
 //! CRC made to fit the fuzzer's bytes, so every input reaches the payload decoder: both ProMP
-//! files (version 1, and version 2 with stored log-determinants) and the vector file.
+//! files (version 1, and version 2 with stored log-determinants) and the vector file. The
+//! properties of `decode_model` are asserted on each.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use mlcur_core::{Mixture, ProMpModel, Rule};
+use mlcur_fuzz::{GOLDEN_LOG_DET, GOLDEN_PROMP, GOLDEN_VECTOR, check_decoders};
 
-const PROMP: &[u8] = include_bytes!("../../../models/golden-promp-f32.mlcur");
-const VECTOR: &[u8] = include_bytes!("../../../models/golden-vector-f64.mlcur");
-const LOG_DET: &[u8] = include_bytes!("../../../models/golden-promp-f32-log-det.mlcur");
 const HEADER: usize = 44;
 const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -22,11 +20,7 @@ fn framed(header: &[u8], payload: &[u8]) -> Vec<u8> {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let mut promp = Box::new(ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed());
-    let _ = promp.decode_into(&framed(PROMP, data));
-    if promp.decode_into(&framed(LOG_DET, data)).is_ok() {
-        let _ = promp.mixture().choose(&[0.5, -0.5], Rule::HighestPeak);
+    for header in [GOLDEN_PROMP, GOLDEN_LOG_DET, GOLDEN_VECTOR] {
+        check_decoders(&framed(header, data));
     }
-    let mut vector = Box::new(Mixture::<f64, 2, 3, 4, 5, 5>::zeroed());
-    let _ = vector.decode_into(&framed(VECTOR, data));
 });

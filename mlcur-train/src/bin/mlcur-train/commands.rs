@@ -7,6 +7,7 @@ use anyhow::{Context, Result, bail};
 use faer::Mat;
 use indicatif::{ProgressBar, ProgressStyle};
 use mlcur_core::{ModelSource, ScalarType};
+use mlcur_train::output::{Outputs, check_target, same_target};
 use mlcur_train::synthetic::{Shape, random_model};
 use mlcur_train::{
     Ablation, Alpha, CommonParams, EffectiveSamples, EmParams, FitReport, GatingModel, Init,
@@ -50,6 +51,7 @@ pub fn run(command: Command) -> Result<()> {
         }
         Command::Inspect { model } => inspect(&model),
         Command::Convert { model, out, scalar, no_covariance, no_log_det } => {
+            check_target(&out).with_context(|| format!("--out {}", out.display()))?;
             let mut m = MixtureModel::load(&model)?;
             if no_covariance {
                 m = m.without_covariance();
@@ -62,6 +64,21 @@ pub fn run(command: Command) -> Result<()> {
             Ok(())
         }
         Command::Synth { out, components, context, joints, basis, covariance, scalar, seed } => {
+            check_target(&out).with_context(|| format!("--out {}", out.display()))?;
+            let w = (joints as u64).checked_mul(basis.max(1) as u64);
+            let values = w.and_then(|w| {
+                let cov = if covariance { w.checked_mul(w)? } else { 0 };
+                (components as u64)
+                    .checked_mul(w.checked_mul(context as u64 + 1)?.checked_add(cov)?)
+            });
+            mlcur_train::memory::check(
+                || {
+                    format!(
+                        "a synthetic model of K = {components}, C = {context}, D = {joints}, B = {basis}"
+                    )
+                },
+                values.and_then(|v| v.checked_mul(4)).and_then(mlcur_train::memory::f64s),
+            )?;
             let model =
                 random_model(Shape { components, context, joints, basis, covariance }, seed);
             model.save(&out, scalar.into())?;
@@ -70,16 +87,6 @@ pub fn run(command: Command) -> Result<()> {
         }
         Command::Demo { out, context, steps } => demo(out.as_deref(), &context, steps),
     }
-}
-
-/// Whether two output paths name one file: the same folder (as the system resolves it) and
-/// the same name.
-fn same_file(a: &Path, b: &Path) -> bool {
-    let folder = |p: &Path| {
-        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf())
-    };
-    a == b || (a.file_name() == b.file_name() && folder(a) == folder(b))
 }
 
 /// "100" is a count, "0.1" a fraction, "10%" a percentage.
@@ -103,10 +110,22 @@ fn parse_n_eff(s: &str) -> Result<EffectiveSamples> {
 
 fn fit(a: &FitArgs) -> Result<()> {
     let started = Instant::now();
-    if a.trace.as_ref().is_some_and(|t| same_file(t, &a.out)) {
+    if a.trace.as_ref().is_some_and(|t| same_target(t, &a.out)) {
         bail!("--trace and --out name the same file, {}: give the trace its own", a.out.display());
     }
+    // Before the work: a path that cannot be written fails now, not after the fit.
+    for (flag, path) in [("--out", Some(&a.out)), ("--trace", a.trace.as_ref())] {
+        if let Some(p) = path {
+            check_target(p).with_context(|| format!("{flag} {}", p.display()))?;
+        }
+    }
+    if a.data.demos.is_some() {
+        a.promp.check(a.scalar.into())?;
+    }
     let loaded = a.data.load(&a.promp)?;
+    if let Some(p) = &loaded.projection {
+        p.settings.check(a.scalar.into())?;
+    }
     let set = &loaded.set;
     let defaults = MlCurParams::new(a.components).common;
     let init = match a.init {
@@ -185,18 +204,14 @@ fn fit(a: &FitArgs) -> Result<()> {
     if let Some(p) = &loaded.projection {
         model.promp = Some(p.settings.clone());
     }
-    // The trace first: if it cannot be written, no model is either; if the model cannot be,
-    // the trace written for it goes too.
+    // Every output is written and synced before any is put in place: all of them, or none.
     let bytes = model.to_bytes(a.scalar.into())?;
+    let mut outputs = Outputs::new();
+    outputs.stage(&a.out, &bytes)?;
     if let Some(path) = &a.trace {
-        mlcur_train::write_atomically(path, report.trace_csv().as_bytes())?;
+        outputs.stage(path, report.trace_csv().as_bytes())?;
     }
-    if let Err(e) = mlcur_train::write_atomically(&a.out, &bytes) {
-        if let Some(path) = &a.trace {
-            let _ = std::fs::remove_file(path);
-        }
-        return Err(e.into());
-    }
+    outputs.commit()?;
     if a.quiet {
         for w in &report.warnings {
             eprintln!("warning: {w}");
@@ -319,6 +334,7 @@ fn predict(
     seed: u64,
     out: &Path,
 ) -> Result<()> {
+    check_target(out).with_context(|| format!("--out {}", out.display()))?;
     let m = MixtureModel::load(model)?;
     if rule == Rule::Peak && m.experts.iter().any(|e| e.half_log_det.is_none()) {
         bail!(
@@ -345,6 +361,14 @@ fn predict(
             m.context_dim
         );
     }
+    // The rows, the matrix and its bytes on the way out.
+    mlcur_train::memory::check(
+        || format!("{} predictions of {} values", ctx.nrows(), m.output_dim),
+        (ctx.nrows() as u64)
+            .checked_mul(m.output_dim as u64)
+            .and_then(|v| v.checked_mul(3))
+            .and_then(mlcur_train::memory::f64s),
+    )?;
     let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
     let rows: Option<Vec<Vec<f64>>> = (0..ctx.nrows())
         .map(|i| {
@@ -539,7 +563,16 @@ fn inspect(path: &Path) -> Result<()> {
 /// The model shape of the Franka Panda obstacle task, as firmware instantiates it.
 type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
 
+/// The most trajectory steps `demo` prints.
+const MAX_DEMO_STEPS: usize = 100_000;
+
 fn demo(out: Option<&Path>, context: &[f32], steps: usize) -> Result<()> {
+    if steps > MAX_DEMO_STEPS {
+        bail!("--steps {steps}: at most {MAX_DEMO_STEPS}");
+    }
+    if let Some(out) = out {
+        check_target(out).with_context(|| format!("--out {}", out.display()))?;
+    }
     let model: MixtureModel = random_model(Shape::PANDA, 0);
     let bytes = model.to_bytes(ScalarType::F32)?;
     match out {

@@ -56,6 +56,24 @@ pub struct ProMpArgs {
     pub sample_period: Option<f64>,
 }
 
+impl ProMpArgs {
+    /// The basis layout these flags give.
+    pub fn spec(&self) -> promp_fit::BasisSpec {
+        promp_fit::BasisSpec {
+            count: self.basis,
+            margin: self.basis_margin,
+            bandwidth_factor: self.bandwidth_factor,
+        }
+    }
+
+    /// Checks the basis as a model file of `scalar` would hold it, before any projection.
+    pub fn check(&self, scalar: mlcur_core::ScalarType) -> Result<()> {
+        let (centres, width) = self.spec().resolve()?;
+        mlcur_train::ProMpSettings { joints: 1, centres, width, duration: None }.check(scalar)?;
+        Ok(())
+    }
+}
+
 /// What was loaded: a sample set, and the projection when it came from demonstrations.
 pub struct Loaded {
     pub set: SampleSet,
@@ -125,11 +143,7 @@ impl DataArgs {
                 (data::demos_from_npz(path, &self.contexts_name)?, None)
             };
             let params = ProjectionParams {
-                basis: promp_fit::BasisSpec {
-                    count: promp.basis,
-                    margin: promp.basis_margin,
-                    bandwidth_factor: promp.bandwidth_factor,
-                },
+                basis: promp.spec(),
                 ridge: promp.ridge,
                 sample_period: promp.sample_period,
             };

@@ -23,6 +23,10 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Memory limit: bytes or a size such as 8G. Reading, projection and fitting estimate
+    /// their memory from the shapes first and refuse above it. Default: 75% of physical memory.
+    #[arg(long, global = true, value_name = "SIZE")]
+    max_memory: Option<String>,
 }
 
 #[derive(Clone, Copy, ValueEnum, Debug)]
@@ -267,7 +271,12 @@ enum Command {
 fn main() -> ExitCode {
     mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let cli = Cli::parse();
-    match commands::run(cli.command) {
+    let limit = cli.max_memory.as_deref().map(mlcur_train::memory::parse_size).transpose();
+    match limit
+        .and_then(mlcur_train::memory::set_limit)
+        .map_err(anyhow::Error::from)
+        .and_then(|()| commands::run(cli.command))
+    {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

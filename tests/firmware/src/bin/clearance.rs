@@ -60,8 +60,9 @@ fn main() -> ! {
             Err(_) => hprintln!("K {} none {}", i, ticks * INSTRUCTIONS_PER_TICK),
         }
     }
-    // Per state, over the trajectory of the first context's pick: the kinematics alone (the
-    // tool point), and the whole check with the obstacles far away and where they are.
+    // Per state, over the trajectory of the first context's component without obstacles: the
+    // kinematics alone (the tool point), and the whole check with the obstacles far away and
+    // where they are.
     let _ = pick(model, &TASK_CONTEXTS[0], steps, &clearance_of(&limits, &chain, &[]), &mut w);
     let mut states = [[0.0f32; 7]; 137];
     let n = steps.min(states.len());
@@ -81,6 +82,17 @@ fn main() -> ! {
             let _ = black_box(chain.first_contact(black_box(q), obstacles));
         }
         hprintln!("ICOUNT state-{} {}", name, ticks_since(t0) * INSTRUCTIONS_PER_TICK / n as u32);
+    }
+    // Per step between states: one swept test (the obstacles grown by the step's sweep margins),
+    // what a step costs where it needs no halving.
+    for (name, obstacles) in [("far", &far), ("near", &near)] {
+        let t0 = cortex_m::peripheral::SYST::get_current();
+        for pair in states[..n].windows(2) {
+            let half: [f32; 7] = core::array::from_fn(|j| 0.5 * (pair[1][j] - pair[0][j]).abs());
+            let _ = black_box(chain.first_contact_swept(black_box(&pair[0]), obstacles, &half));
+        }
+        let per = ticks_since(t0) * INSTRUCTIONS_PER_TICK / (n as u32 - 1);
+        hprintln!("ICOUNT step-{} {}", name, per);
     }
     hprintln!("STACK clearance {}", sp_peak);
     hprintln!("DONE");
