@@ -59,6 +59,8 @@ pub fn check_settings<T: Real>(centres: &[T], width: T) -> Result<(), ModelError
 /// phase in [0, 1] gives finite values and derivatives: the exponent scale 1 / (2 h) (a normal
 /// number), the largest exponent (max |c_i| + 1)^2 / (2 h), and the slope bound `4 (max |c_i|
 /// + 1) / (2 h)`, twice the largest |d phi_i / dz| / phi_i. Returns the slope bound.
+// One copy in flash: the decoder, `Basis::new` and `derive` share it.
+#[inline(never)]
 pub(crate) fn check_derived<T: Real>(centres: &[T], width: T) -> Result<T, ModelError> {
     let scale = exponent_scale(width);
     if !(width >= T::MIN_POSITIVE && scale.is_finite() && scale >= T::MIN_POSITIVE) {

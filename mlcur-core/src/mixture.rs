@@ -38,6 +38,9 @@ pub struct Mixture<
     pub(crate) expert_covariance: [SMatrix<T, S, S>; K],
     /// 1/2 ln |S_o|: from the factor (S = W) or as stored in the file; valid if `has_log_det`.
     pub(crate) expert_half_log_det: [T; K],
+    /// 2 (C + 1) max |A_o|: with max(1, max |c|) it bounds every entry of the expert mean and
+    /// its partial sums, so a finite product proves the mean finite without checking it.
+    pub(crate) expert_bound: [T; K],
     /// Whether `expert_half_log_det` is known, so [`Rule::HighestPeak`] can be used.
     pub(crate) has_log_det: bool,
     /// Softmax gating weights g_o (slopes, then bias); used when `softmax` is set.
@@ -102,6 +105,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 [[T::ZERO; S]; S],
             )); K],
             expert_half_log_det: [T::ZERO; K],
+            expert_bound: [T::ZERO; K],
             has_log_det: false,
             gating_weights: [[T::ZERO; C1]; K],
             softmax: false,
@@ -375,6 +379,13 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             }
             *y = acc;
         }
+        let mut largest = T::ONE;
+        for &c in context {
+            largest = if c.abs() > largest { c.abs() } else { largest };
+        }
+        if (self.expert_bound[o] * largest).is_finite() {
+            return Ok(());
+        }
         finite_or_zeroed(out, InputError::ContextOutOfRange)
     }
 
@@ -458,7 +469,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
 
 /// `Ok` when every value is finite; otherwise zeros `values` and returns `error`, so no caller
 /// ever sees NaN, infinity or half a result.
-#[inline]
+#[cold]
+#[inline(never)]
 fn finite_or_zeroed<T: Real>(values: &mut [T], error: InputError) -> Result<(), InputError> {
     if values.iter().all(|v| v.is_finite()) {
         return Ok(());

@@ -136,6 +136,11 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         self.has_log_det = S > 0 || dims.expert_log_det;
         let half_c = T::HALF * T::from_usize(C);
         for o in 0..K {
+            let mut largest = T::ZERO;
+            for &a in self.expert[o].as_slice() {
+                largest = if a.abs() > largest { a.abs() } else { largest };
+            }
+            self.expert_bound[o] = T::from_usize(2 * (C + 1)) * largest;
             if S > 0 {
                 let mut half_log_det = T::ZERO;
                 for i in 0..S {

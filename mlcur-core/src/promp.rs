@@ -68,7 +68,7 @@ pub(crate) fn check_duration_derived<T: Real>(slope: T, duration: T) -> Result<T
 /// Refuses weights whose playback could overflow. Positions are convex combinations of the
 /// weights (|q| <= max |w|); a velocity is at most half the basis slope bound times max |w|,
 /// before and after the division by the duration.
-#[inline]
+#[inline(never)]
 pub(crate) fn check_weights<T: Real>(
     slope: T,
     weights: &[T],
