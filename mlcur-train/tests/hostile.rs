@@ -10,6 +10,9 @@ use faer::Mat;
 use mlcur_train::SampleSet;
 use mlcur_train::data::{self, npy};
 
+mod common;
+use common::npy_raw;
+
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mlcur-hostile-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -83,21 +86,6 @@ fn refused_limited(args: &[&str], words: &[&str], ulimit_kib: Option<u64>) -> St
     t
 }
 
-/// A .npy file by hand (header padded as numpy pads it), then `data`.
-fn npy_raw(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
-    let dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
-    let mut header = dict.into_bytes();
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(b' ');
-    }
-    header.push(b'\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(&header);
-    out.extend_from_slice(data);
-    out
-}
-
 /// A small valid sample set (C = 1, W = 2) and a model fitted to it.
 fn model(name: &str, unconditional: bool) -> (PathBuf, PathBuf) {
     let set = tmp(&format!("{name}.npz"));
@@ -123,7 +111,7 @@ fn empty_arrays_with_huge_dimensions_are_refused_at_once() {
     let out = dir.join("p.npy");
     for (model, shape) in [(&m, "(0, 4611686018427387904)"), (&m0, "(1000000000000, 0)")] {
         let ctx = tmp("empty-contexts.npy");
-        std::fs::write(&ctx, npy_raw("<f8", shape, &[])).unwrap();
+        std::fs::write(&ctx, npy_raw("<f8", false, shape, &[])).unwrap();
         let started = Instant::now();
         refused(
             &[
@@ -145,7 +133,7 @@ fn empty_arrays_with_huge_dimensions_are_refused_at_once() {
         let stored = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Stored);
         zip.start_file("contexts.npy", stored).unwrap();
-        zip.write_all(&npy_raw("<f8", shape, &[])).unwrap();
+        zip.write_all(&npy_raw("<f8", false, shape, &[])).unwrap();
         let mut archive = zip::ZipArchive::new(std::io::Cursor::new(bytes)).unwrap();
         zip.raw_copy_file(archive.by_name("samples.npy").unwrap()).unwrap();
         std::fs::write(&set, zip.finish().unwrap().into_inner()).unwrap();
@@ -169,7 +157,7 @@ fn zip_bomb(path: &Path, rows: u64) {
     zip.start_file("contexts.npy", deflated).unwrap();
     zip.write_all(&npy::npy_bytes(2, 1, &[0.0, 1.0])).unwrap();
     zip.start_file("samples.npy", deflated).unwrap();
-    zip.write_all(&npy_raw("<f8", &format!("({rows}, 2)"), &[])).unwrap();
+    zip.write_all(&npy_raw("<f8", false, &format!("({rows}, 2)"), &[])).unwrap();
     let zeros = vec![0u8; 1 << 20];
     let mut left = rows * 16;
     while left > 0 {
@@ -211,7 +199,7 @@ fn a_zip_bomb_is_refused_before_it_inflates_with_memory_bounded() {
     zip.start_file("contexts.npy", stored).unwrap();
     zip.write_all(&npy::npy_bytes(2, 1, &[0.0, 1.0])).unwrap();
     zip.start_file("samples.npy", stored).unwrap();
-    zip.write_all(&npy_raw("<f8", "(20, 2)", &[0; 64])).unwrap();
+    zip.write_all(&npy_raw("<f8", false, "(20, 2)", &[0; 64])).unwrap();
     zip.finish().unwrap();
     refused(
         &["fit", "--samples", lying.to_str().unwrap(), "--out", out.to_str().unwrap()],
@@ -363,32 +351,12 @@ fn a_typo_in_the_first_csv_row_is_an_error_not_a_header() {
     std::fs::write(&ctx, "0.1x\n0.2\n0.3\n").unwrap();
     let out = tmp("typo-out.csv");
     let _ = std::fs::remove_file(&out);
-    refused(
-        &[
-            "predict",
-            "--model",
-            m.to_str().unwrap(),
-            "--contexts",
-            ctx.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &["line 1, column 1: '0.1x' is not a number"],
-    );
+    let (m, c, o) = (m.to_str().unwrap(), ctx.to_str().unwrap(), out.to_str().unwrap());
+    let predict = ["predict", "--model", m, "--contexts", c, "--out", o];
+    refused(&predict, &["line 1, column 1: '0.1x' is not a number"]);
     // A row of names is still a header.
     std::fs::write(&ctx, "c\n0.1\n0.2\n").unwrap();
-    let ok = run_limited(
-        &[
-            "predict",
-            "--model",
-            m.to_str().unwrap(),
-            "--contexts",
-            ctx.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        None,
-    );
+    let ok = run_limited(&predict, None);
     assert!(ok.status.success(), "{}", text(&ok));
     assert_eq!(std::fs::read_to_string(&out).unwrap().lines().count(), 2);
 }
@@ -397,7 +365,8 @@ fn a_typo_in_the_first_csv_row_is_an_error_not_a_header() {
 fn a_decode_error_prints_its_cause_once() {
     let (_, m) = model("once", false);
     let mut bytes = std::fs::read(&m).unwrap();
-    // Flip the gating kind byte's value and fix nothing else: the checksum names it.
+    // A flipped checksum byte: the decoder's reason must appear once, not once more as the
+    // error's source.
     let last = bytes.len() - 1;
     bytes[last] ^= 0xff;
     let bad = tmp("once-bad.mlcur");
