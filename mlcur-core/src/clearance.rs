@@ -448,7 +448,9 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
         for f in 0..=J {
             if f > 0 {
                 pose = pose.then(&self.joints[f - 1]).turned(q[f - 1]);
-                axes[f - 1] = axis_of(&pose);
+                if half.is_some() {
+                    axes[f - 1] = axis_of(&pose);
+                }
             }
             for (solid, s) in self.solids.iter().enumerate() {
                 if s.frame != f {

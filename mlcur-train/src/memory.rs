@@ -64,6 +64,14 @@ pub fn check(what: impl FnOnce() -> String, bytes: Option<u64>) -> Result<(), Tr
     }
 }
 
+/// Refuses a file larger than the limit before it is read whole.
+pub fn check_file(path: &std::path::Path) -> Result<(), TrainError> {
+    let len = std::fs::metadata(path)
+        .map_err(|source| TrainError::Io { path: path.into(), source })?
+        .len();
+    check(|| format!("reading {}", path.display()), Some(len))
+}
+
 /// Bytes of `count` f64 values, `None` on overflow.
 pub fn f64s(count: u64) -> Option<u64> {
     count.checked_mul(8)

@@ -330,7 +330,7 @@ impl MixtureModel {
 
     /// Reads a model file of either scalar type.
     pub fn load(path: &Path) -> Result<Self, TrainError> {
-        crate::data::npy::check_file_size(path)?;
+        crate::memory::check_file(path)?;
         let bytes =
             std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
         Self::from_bytes(&bytes).map_err(|reason| TrainError::Decode { path: path.into(), reason })

@@ -467,7 +467,8 @@ fn outputs_are_written_whole_or_not_at_all() {
         "--trace",
         "/nonexistent-folder/t.csv",
     ]);
-    assert!(err.contains("/nonexistent-folder/t.csv"), "{err}");
+    assert!(err.contains("--trace /nonexistent-folder/t.csv"), "{err}");
+    assert!(err.contains("its folder does not exist"), "{err}");
     assert!(!model.exists(), "the model was written though the trace failed");
     // The trace on the model's path, spelled two ways: refused before fitting.
     let dir = model.parent().unwrap();

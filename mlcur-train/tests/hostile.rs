@@ -289,28 +289,6 @@ fn demonstration_lengths_and_timestamps_are_checked_not_trusted() {
 }
 
 #[test]
-fn a_failing_command_writes_nothing() {
-    let (set, _) = model("atomic", false);
-    let dir = folder("atomic-out");
-    let out = dir.join("m.mlcur");
-    let started = Instant::now();
-    refused(
-        &[
-            "fit",
-            "--samples",
-            set.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--trace",
-            "/nonexistent/t.csv",
-        ],
-        &["--trace /nonexistent/t.csv", "folder does not exist"],
-    );
-    assert!(started.elapsed() < Duration::from_secs(20));
-    assert!(listing(&dir).is_empty());
-}
-
-#[test]
 fn a_killed_write_leaves_the_old_file_or_the_new_one_and_nothing_else() {
     let (_, m) = model("kill", false);
     let dir = folder("kill-out");

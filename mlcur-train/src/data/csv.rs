@@ -26,7 +26,7 @@ impl Table {
 
 /// Reads a numeric CSV file. Errors name the row (1-based, as an editor shows it) and column.
 pub fn read_table(path: &Path) -> Result<Table, TrainError> {
-    super::npy::check_file_size(path)?;
+    crate::memory::check_file(path)?;
     let bytes =
         std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
     parse_table(&bytes, path)
@@ -40,7 +40,7 @@ pub fn parse_table(bytes: &[u8], path: &Path) -> Result<Table, TrainError> {
 /// Reads a numeric CSV file in which one column, named `text_column` in the header (any
 /// case), may hold text: its cells come back in [`Table::text`], the other columns as numbers.
 pub fn read_table_with(path: &Path, text_column: &str) -> Result<Table, TrainError> {
-    super::npy::check_file_size(path)?;
+    crate::memory::check_file(path)?;
     let bytes =
         std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
     parse_table_with(&bytes, path, Some(text_column))

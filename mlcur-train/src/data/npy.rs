@@ -203,17 +203,9 @@ fn read_npy<R: Read>(
     Ok(Array { shape, data })
 }
 
-/// Refuses a file larger than the memory limit before reading it whole.
-pub(crate) fn check_file_size(path: &Path) -> Result<(), TrainError> {
-    let len = std::fs::metadata(path)
-        .map_err(|source| TrainError::Io { path: path.into(), source })?
-        .len();
-    memory::check(|| format!("reading {}", path.display()), Some(len))
-}
-
 /// Reads a `.npy` file.
 pub fn read_npy_file(path: &Path) -> Result<Array, TrainError> {
-    check_file_size(path)?;
+    memory::check_file(path)?;
     let bytes =
         std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
     read_npy_bytes(&bytes, path, "")
@@ -234,7 +226,7 @@ pub struct Npz<R: Read + Seek> {
 impl Npz<std::io::Cursor<Vec<u8>>> {
     /// Opens an `.npz` file.
     pub fn open(path: &Path) -> Result<Self, TrainError> {
-        check_file_size(path)?;
+        memory::check_file(path)?;
         let bytes =
             std::fs::read(path).map_err(|source| TrainError::Io { path: path.into(), source })?;
         Self::from_bytes(bytes, path)
