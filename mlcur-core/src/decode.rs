@@ -5,9 +5,10 @@
 
 use serde::Deserialize;
 
+use crate::dims::Dims;
 use crate::error::{DecodeError, Field};
-use crate::format::{self, Dims, Header, Slot, Validator, for_each_slot};
-use crate::real::{Real, ScalarType};
+use crate::format::{self, Header, Slot, Validator, for_each_slot};
+use crate::real::Real;
 
 /// Checks header, lengths and checksum of a model file; the payload values are not checked.
 pub fn read_header(bytes: &[u8]) -> Result<Header, DecodeError> {
@@ -73,10 +74,11 @@ pub fn read<T: Real>(bytes: &[u8], visit: impl FnMut(&Slot, T)) -> Result<Header
     decode_checked::<T>(bytes, None, visit)
 }
 
+#[cfg(feature = "host")]
 /// [`read`] for a file of either scalar type, with values widened to `f64`.
 pub fn read_f64(bytes: &[u8], mut visit: impl FnMut(&Slot, f64)) -> Result<Header, DecodeError> {
     match read_header(bytes)?.scalar {
-        ScalarType::F32 => read::<f32>(bytes, |s, v| visit(s, f64::from(v))),
-        ScalarType::F64 => read::<f64>(bytes, visit),
+        crate::real::ScalarType::F32 => read::<f32>(bytes, |s, v| visit(s, f64::from(v))),
+        crate::real::ScalarType::F64 => read::<f64>(bytes, visit),
     }
 }

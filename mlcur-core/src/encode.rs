@@ -14,7 +14,7 @@ pub fn encoded_len<T: Real>(src: &impl ModelSource) -> Result<usize, EncodeError
     if !dims.is_valid() {
         return Err(EncodeError::InvalidDimensions);
     }
-    let has_duration = dims.kind == format::ModelKind::ProMp && src.duration().is_some();
+    let has_duration = dims.kind == crate::dims::ModelKind::ProMp && src.duration().is_some();
     dims.file_len(T::TYPE, has_duration).ok_or(EncodeError::InvalidDimensions)
 }
 

@@ -2,9 +2,22 @@
 
 use core::fmt;
 
-use crate::clearance::ChainPart;
-use crate::format::{Dimension, ModelKind};
+use crate::dims::{Dimension, ModelKind};
 use crate::real::ScalarType;
+
+/// Which part of a [`crate::Chain`] description is invalid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChainPart {
+    /// The base pose.
+    Base,
+    /// The fixed pose of joint `j` (0-based).
+    Joint(usize),
+    /// Solid `s`: a value not finite, a frame past the last joint, a negative radius, or box
+    /// edges that are not mutually orthogonal.
+    Solid(usize),
+    /// The tool point.
+    Tool,
+}
 
 /// A part of a model, named in errors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -359,21 +372,9 @@ pub enum InputError {
     /// [`Rule::HighestPeak`](crate::Rule::HighestPeak) on a model that knows no 1/2 ln |S_o|:
     /// its file stores neither covariances nor log-determinants.
     LogDetUnknown,
-    /// Joint limits with a bound that is not finite, `lower > upper`, or a speed bound <= 0.
-    InvalidLimits {
-        /// The first joint whose bounds are invalid.
-        joint: usize,
-    },
     /// No component's trajectory passes the check (the joint limits, or the caller's) at this
     /// context.
     NoComponentPasses,
-    /// A [`crate::Chain`] description with an invalid part.
-    InvalidChain {
-        /// The first invalid part.
-        part: ChainPart,
-    },
-    /// An obstacle with a value that is not finite, a negative radius or `bottom > top`.
-    InvalidObstacle,
     /// A joint position given to [`crate::Chain`] is NaN, infinite or beyond 10,000 rad.
     InvalidPosition {
         /// The first such joint.
@@ -410,15 +411,41 @@ impl fmt::Display for InputError {
                 "the highest-peak rule needs the experts' log-determinants, which this model \
                  file does not store (export it with covariances or log-determinants)",
             ),
-            InputError::InvalidLimits { joint } => write!(
-                f,
-                "joint {joint}: limits must be finite, with lower <= upper and a speed bound > 0"
-            ),
             InputError::NoComponentPasses => f.write_str(
                 "no component's trajectory passes the check (the joint limits, or the caller's) at \
                  this context; do not start the movement",
             ),
-            InputError::InvalidChain { part } => match part {
+            InputError::InvalidPosition { joint } => {
+                write!(f, "joint position {joint} is not finite or beyond 10,000 rad")
+            }
+            InputError::Overflow => f.write_str(
+                "the weights are not finite, or too large for this basis and duration: a position \
+                 or velocity would overflow",
+            ),
+        }
+    }
+}
+
+impl core::error::Error for InputError {}
+
+/// A robot or world description the collision check cannot use: found once, when the controller
+/// builds its [`crate::Chain`] and obstacles, never during a movement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum GeometryError {
+    /// A [`crate::Chain`] description with an invalid part.
+    InvalidChain {
+        /// The first invalid part.
+        part: ChainPart,
+    },
+    /// An obstacle with a value that is not finite, a negative radius or `bottom > top`.
+    InvalidObstacle,
+}
+
+impl fmt::Display for GeometryError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            GeometryError::InvalidChain { part } => match part {
                 ChainPart::Base => f.write_str("chain base: not a finite rotation and translation"),
                 ChainPart::Joint(j) => {
                     write!(f, "chain joint {j}: not a finite rotation and translation")
@@ -432,18 +459,36 @@ impl fmt::Display for InputError {
                     "chain tool: the point must be finite and its frame at most the joint count",
                 ),
             },
-            InputError::InvalidObstacle => {
+            GeometryError::InvalidObstacle => {
                 f.write_str("obstacle: values must be finite, with radius >= 0 and bottom <= top")
             }
-            InputError::InvalidPosition { joint } => {
-                write!(f, "joint position {joint} is not finite or beyond 10,000 rad")
-            }
-            InputError::Overflow => f.write_str(
-                "the weights are not finite, or too large for this basis and duration: a position \
-                 or velocity would overflow",
+        }
+    }
+}
+
+impl core::error::Error for GeometryError {}
+
+/// Joint limits a controller cannot check against, found when it builds its
+/// [`crate::JointLimits`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum LimitsError {
+    /// Joint limits with a bound that is not finite, `lower > upper`, or a speed bound <= 0.
+    InvalidLimits {
+        /// The first joint whose bounds are invalid.
+        joint: usize,
+    },
+}
+
+impl fmt::Display for LimitsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            LimitsError::InvalidLimits { joint } => write!(
+                f,
+                "joint {joint}: limits must be finite, with lower <= upper and a speed bound > 0"
             ),
         }
     }
 }
 
-impl core::error::Error for InputError {}
+impl core::error::Error for LimitsError {}

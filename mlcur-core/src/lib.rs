@@ -64,29 +64,49 @@
 extern crate std;
 
 pub mod basis;
+mod chain;
 mod clearance;
 mod decode;
+mod dims;
+#[cfg(feature = "host")]
+mod enclosure;
+#[cfg(feature = "host")]
 mod encode;
 mod error;
 pub mod format;
+mod gjk;
 mod limits;
 mod mixture;
 mod model;
+pub mod panda;
+mod pose;
 pub mod promp;
 mod real;
+mod solid;
+#[cfg(feature = "host")]
 mod source;
+mod state;
 
 pub use basis::Basis;
-pub use clearance::{
-    Chain, ChainPart, Clearance, Contact, Cylinder, Goal, Pose, SWEEP_DEPTH, Solid,
-};
-pub use decode::{read, read_f64, read_header};
+pub use chain::{Chain, Contact};
+pub use clearance::{Clearance, Goal, SWEEP_DEPTH};
+#[cfg(feature = "host")]
+pub use decode::read_f64;
+pub use decode::{read, read_header};
+pub use dims::{Dimension, Dims, Gating, ModelKind};
+#[cfg(feature = "host")]
 pub use encode::{encode, encoded_len};
-pub use error::{DecodeError, EncodeError, Field, InputError, ModelError};
-pub use format::{Dimension, Dims, Gating, Header, ModelKind, Slot};
+pub use error::{
+    ChainPart, DecodeError, EncodeError, Field, GeometryError, InputError, LimitsError, ModelError,
+};
+pub use format::{Header, Slot};
 pub use limits::{JointLimits, Limit, Violation};
 pub use mixture::{Mixture, Rule, argmax};
 pub use model::ProMpModel;
-pub use promp::{ProMp, State, Steps};
+pub use pose::Pose;
+pub use promp::{ProMp, Steps};
 pub use real::{Real, ScalarType};
+pub use solid::{Cylinder, Solid};
+#[cfg(feature = "host")]
 pub use source::ModelSource;
+pub use state::State;

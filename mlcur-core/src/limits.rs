@@ -6,9 +6,9 @@
 //! accepts is exactly the one the loop will play; [`crate::ProMpModel::weights_within_limits`]
 //! falls back through the components in the order a rule prefers them.
 
-use crate::error::InputError;
-use crate::promp::State;
+use crate::error::LimitsError;
 use crate::real::Real;
+use crate::state::State;
 
 /// Which bound a trajectory breaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,13 +43,13 @@ pub struct JointLimits<T, const D: usize> {
 
 impl<T: Real, const D: usize> JointLimits<T, D> {
     /// Limits from per-joint bounds. Every bound must be finite, `lower <= upper` and
-    /// `speed > 0`; otherwise [`InputError::InvalidLimits`] names the first joint that is not.
-    pub fn new(lower: [T; D], upper: [T; D], speed: [T; D]) -> Result<Self, InputError> {
+    /// `speed > 0`; otherwise [`LimitsError::InvalidLimits`] names the first joint that is not.
+    pub fn new(lower: [T; D], upper: [T; D], speed: [T; D]) -> Result<Self, LimitsError> {
         for joint in 0..D {
             let (lo, hi, s) = (lower[joint], upper[joint], speed[joint]);
             let finite = lo.is_finite() && hi.is_finite() && s.is_finite();
             if !(finite && lo <= hi && s > T::ZERO) {
-                return Err(InputError::InvalidLimits { joint });
+                return Err(LimitsError::InvalidLimits { joint });
             }
         }
         Ok(JointLimits { lower, upper, speed })

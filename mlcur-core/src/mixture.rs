@@ -130,8 +130,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     }
 
     /// How this model computes its gating.
-    pub fn gating_kind(&self) -> crate::format::Gating {
-        if self.softmax { crate::format::Gating::Softmax } else { crate::format::Gating::Context }
+    pub fn gating_kind(&self) -> crate::dims::Gating {
+        if self.softmax { crate::dims::Gating::Softmax } else { crate::dims::Gating::Context }
     }
 
     /// Prior p(o); `None` for softmax-gated models (they have none) or `o` >= K.

@@ -8,6 +8,7 @@ use crate::basis::Basis;
 use crate::error::{Field, InputError, ModelError};
 use crate::limits::{JointLimits, Violation};
 use crate::real::Real;
+use crate::state::State;
 
 /// Clamps a finite phase to [0, 1]; NaN and infinities are an error.
 #[inline]
@@ -96,6 +97,15 @@ pub fn phase_of_step<T: Real>(t: usize, steps: usize) -> T {
     if steps <= 1 { T::ZERO } else { T::from_usize(t) / T::from_usize(steps - 1) }
 }
 
+/// Control steps of a movement of `duration` (s) at `rate` (Hz), both ends included: the
+/// duration in control periods, rounded half away from zero, plus one. A duration or rate that
+/// is not finite and positive gives one step.
+pub fn steps_at_rate(duration: f64, rate: f64) -> usize {
+    let periods = libm::round(duration * rate);
+    // `as` saturates; the check keeps NaN and negative values at one step.
+    if periods > 0.0 { (periods as usize).saturating_add(1) } else { 1 }
+}
+
 /// `out[j] = sum_b basis[b] * weights[j * B + b]` for every joint j, where B = basis.len() and the
 /// number of joints is out.len(). The one combination rule shared by trainer and firmware.
 pub fn combine<T: Real>(basis: &[T], weights: &[T], out: &mut [T]) -> Result<(), InputError> {
@@ -116,15 +126,6 @@ fn combine_same_len<T: Real>(basis: &[T], weights: &[T], out: &mut [T]) {
         }
         *o = acc;
     }
-}
-
-/// Positions and velocities of all joints at one time step.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct State<T, const D: usize> {
-    /// Joint positions.
-    pub position: [T; D],
-    /// Joint velocities (position units per second when the duration is in seconds).
-    pub velocity: [T; D],
 }
 
 /// A ProMP with `D` joints, `B` basis functions per joint and `W = D * B` weights.
@@ -317,4 +318,21 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> Iterator for Steps
 impl<T: Real, const D: usize, const B: usize, const W: usize> ExactSizeIterator
     for Steps<'_, T, D, B, W>
 {
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn control_steps_round_half_away_from_zero_and_never_vanish() {
+        assert_eq!(steps_at_rate(2.0, 50.0), 101);
+        assert_eq!(steps_at_rate(0.01, 50.0), 2);
+        assert_eq!(steps_at_rate(0.009, 50.0), 1);
+        assert_eq!(steps_at_rate(f64::NAN, 50.0), 1);
+        assert_eq!(steps_at_rate(-1.0, 50.0), 1);
+        assert_eq!(steps_at_rate(1e300, 1e300), usize::MAX);
+        assert_eq!(phase_of_step::<f64>(3, 7), 0.5);
+        assert_eq!(phase_of_step::<f32>(0, 1), 0.0);
+    }
 }

@@ -2,7 +2,7 @@
 //! exact distance in the plane from the cylinder's axis to the outline of the solid (the 2-D hull
 //! of its projected vertices), for solids that lie within the cylinder's height.
 
-use mlcur_core::{Chain, ChainPart, Contact, Cylinder, InputError, Pose, Solid};
+use mlcur_core::{Chain, ChainPart, Contact, Cylinder, GeometryError, InputError, Pose, Solid};
 use proptest::prelude::*;
 
 /// Rotation by `angle` about the unit `axis` (Rodrigues), row-major.
@@ -241,7 +241,7 @@ fn invalid_descriptions_name_the_part() {
     let ok = |base, joint, solid, vertices: [[f64; 3]; 2], frame, tool| {
         Chain::<f64, 1, 1>::new(base, [joint], [solid], &vertices, frame, tool).map(|_| ())
     };
-    let err = |part| Err(InputError::InvalidChain { part });
+    let err = |part| Err(GeometryError::InvalidChain { part });
     assert!(ok(pose, pose, solid, points, 1, [0.0; 3]).is_ok());
     let scaled = Pose {
         rotation: [[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
@@ -285,9 +285,9 @@ fn invalid_descriptions_name_the_part() {
         Cylinder::new(0.0, 0.0, 0.1, 1.0, 0.0),
         Cylinder::new(0.0, 0.0, 0.1, 0.0, f64::INFINITY),
     ] {
-        assert_eq!(bad, Err(InputError::InvalidObstacle));
+        assert_eq!(bad, Err(GeometryError::InvalidObstacle));
     }
-    let message = InputError::InvalidChain { part: ChainPart::Solid(4) }.to_string();
+    let message = GeometryError::InvalidChain { part: ChainPart::Solid(4) }.to_string();
     assert!(message.contains("solid 4"), "{message}");
 }
 

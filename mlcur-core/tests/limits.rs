@@ -4,8 +4,8 @@
 mod reference;
 
 use mlcur_core::{
-    Chain, Clearance, Cylinder, Goal, InputError, JointLimits, Limit, ModelKind, Pose, ProMpModel,
-    Rule, Solid, Violation, encode, encoded_len,
+    Chain, Clearance, Cylinder, Goal, InputError, JointLimits, Limit, LimitsError, ModelKind, Pose,
+    ProMpModel, Rule, Solid, Violation, encode, encoded_len,
 };
 use proptest::prelude::*;
 use reference::{RefModel, random_model};
@@ -232,20 +232,20 @@ fn invalid_limits_name_the_joint() {
     let ok = [1.0f32, 1.0];
     assert_eq!(
         JointLimits::new([0.0, f32::NAN], ok, ok),
-        Err(InputError::InvalidLimits { joint: 1 })
+        Err(LimitsError::InvalidLimits { joint: 1 })
     );
-    assert_eq!(JointLimits::new([2.0, 0.0], ok, ok), Err(InputError::InvalidLimits { joint: 0 }));
+    assert_eq!(JointLimits::new([2.0, 0.0], ok, ok), Err(LimitsError::InvalidLimits { joint: 0 }));
     assert_eq!(
         JointLimits::new([0.0; 2], ok, [1.0, 0.0]),
-        Err(InputError::InvalidLimits { joint: 1 })
+        Err(LimitsError::InvalidLimits { joint: 1 })
     );
     assert_eq!(
         JointLimits::new([0.0; 2], [1.0, f32::INFINITY], ok),
-        Err(InputError::InvalidLimits { joint: 1 })
+        Err(LimitsError::InvalidLimits { joint: 1 })
     );
     let l = JointLimits::new([0.0; 2], ok, ok).unwrap();
     assert_eq!((l.lower(), l.upper(), l.speed()), (&[0.0; 2], &ok, &ok));
-    let text = InputError::InvalidLimits { joint: 1 }.to_string();
+    let text = LimitsError::InvalidLimits { joint: 1 }.to_string();
     assert!(text.contains("joint 1"), "{text}");
 }
 

@@ -3,6 +3,7 @@
 
 use faer::Mat;
 use mlcur_core::basis::{uniform_centres, width_from_spacing};
+use mlcur_core::panda;
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 
@@ -24,9 +25,14 @@ pub struct Shape {
 }
 
 impl Shape {
-    /// The Franka Panda obstacle task: 12 components, 4-D context, 7 joints, 20 basis functions.
-    pub const PANDA: Shape =
-        Shape { components: 12, context: 4, joints: 7, basis: 20, covariance: false };
+    /// The Franka Panda obstacle task's shape ([`mlcur_core::panda`]).
+    pub const PANDA: Shape = Shape {
+        components: panda::COMPONENTS,
+        context: panda::CONTEXT,
+        joints: panda::JOINTS,
+        basis: panda::BASIS,
+        covariance: false,
+    };
 }
 
 /// A random model of `shape`: context Gaussians spread over [0, 1]^C, smooth joint trajectories

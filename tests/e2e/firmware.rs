@@ -82,7 +82,7 @@ fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
     // The firmware's module is what the MuJoCo model gives today.
     let module = mlcur_tests::root().join("tests/firmware/src/panda.rs");
     assert!(
-        std::fs::read_to_string(&module).unwrap() == geometry.firmware_source(SAFETY),
+        std::fs::read_to_string(&module).unwrap() == geometry.firmware_source(),
         "{} is out of date: cargo run -p mlcur-sim -- panda-firmware --rust {}",
         module.display(),
         module.display()

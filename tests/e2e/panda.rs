@@ -7,8 +7,8 @@ use mlcur_sim::panda::demonstrator::{PandaDemo, PandaDemonstrator};
 use mlcur_sim::panda::experiment::{
     BETWEEN, FirmwareModel, GOAL_TOLERANCE, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig,
     PandaModel, SAFETY, WEIGHTS, checked_trajectory, core_trajectory, firmware_checked_trajectory,
-    firmware_limits, firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory,
-    interpolated, mujoco_passes, nearest_approach, play, projection, steps_at, track,
+    firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, interpolated,
+    mujoco_passes, nearest_approach, play, projection, steps_at, track,
 };
 use mlcur_sim::panda::geometry::PandaGeometry;
 use mlcur_sim::panda::scene::{
@@ -103,7 +103,7 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // trajectory against the Panda's joint ranges and speed limits before the movement and falls
     // back to the next component in the rule's order. Every trajectory it lets through respects
     // the limits in playback, and it loses no safe context.
-    let limits = firmware_limits(&scene).unwrap();
+    let limits = mlcur_core::panda::limits::<f32>().unwrap();
     let (mut guarded_free, mut fell_back, mut refused) = (0, 0, 0);
     for d in demos.iter().take(60) {
         let c32 = d.context.map(|v| v as f32);

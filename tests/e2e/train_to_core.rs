@@ -17,7 +17,7 @@ fn demos() -> Vec<Demonstration> {
             let way = [0, 0, 1, 0, 2, 1, 0, 0, 1, 0][i % 10] as f64;
             let t = 30 + (i * 13) % 30;
             let traj = Mat::from_fn(t, 2, |k, j| {
-                let z = k as f64 / (t - 1) as f64;
+                let z = mlcur_core::promp::phase_of_step::<f64>(k, t);
                 let bump = (std::f64::consts::PI * z).sin() * (way - 1.0);
                 if j == 0 { c[0] * z + bump } else { c[1] + 0.5 * z * z - bump }
             });

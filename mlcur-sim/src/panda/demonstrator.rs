@@ -198,10 +198,10 @@ impl PandaDemonstrator {
     ) -> Option<Vec<[f64; JOINTS]>> {
         scene.place(data, context);
         let (mut q, down) = (start.q, start.orientation);
-        let steps = (duration * self.rate).round() as usize + 1;
+        let steps = mlcur_core::promp::steps_at_rate(duration, self.rate);
         let mut trajectory = Vec::with_capacity(steps);
         for i in 0..steps {
-            let s = min_jerk(i as f64 / (steps - 1) as f64);
+            let s = min_jerk(mlcur_core::promp::phase_of_step(i, steps));
             let target = path_point(context, sides, self.clearance, s);
             let error = reach(scene, data, &mut q, target, &down, 8);
             let check = scene.check(data, &q);

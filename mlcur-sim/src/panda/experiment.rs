@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use faer::Mat;
-use mlcur_core::{Clearance, Goal, InputError, JointLimits, ProMpModel, Rule, ScalarType};
+use mlcur_core::{Clearance, InputError, JointLimits, Rule, ScalarType};
 use mlcur_train::knn::Knn;
 use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
 use mlcur_train::{
@@ -20,18 +20,10 @@ use super::geometry::{self, PandaChain};
 use super::scene::{GOAL_X, HEIGHT, JOINTS, Scene, SceneError, VELOCITY_LIMIT};
 use crate::evaluate::{Metrics, Outcome, Row};
 
-/// Components of the shipped model (the paper's 12).
-pub const K: usize = 12;
-/// Basis functions per joint.
-pub const BASIS: usize = 20;
-/// ProMP weights per trajectory.
-pub const WEIGHTS: usize = JOINTS * BASIS;
-/// Distance from the goal (m) within which a movement must end, as the host test and the
-/// firmware check require it.
-pub const GOAL_TOLERANCE: f64 = 0.02;
-/// Distance (m) the firmware check keeps from the obstacles: half a millimetre, for the f32
-/// rounding of the kinematics and of the obstacles' positions.
-pub const SAFETY: f64 = 5e-4;
+pub use mlcur_core::panda::{
+    BASIS, COMPONENTS as K, GOAL_TOLERANCE, Model as PandaModel, SAFETY, WEIGHTS,
+    limits as core_limits,
+};
 /// Components of the model behind the firmware's collision check. The check discards every
 /// component whose trajectory does not fit the context, so more, narrower components pay off
 /// (BENCHMARKS.md: a safe one at 99 % of the training contexts, against 93 to 97 % with 12).
@@ -39,9 +31,6 @@ pub const K_CHECKED: usize = 24;
 /// Minimum effective samples per component of that model (0.9 N / K = 8.6 is the most the
 /// entropy constraint allows with 228 demonstrations).
 pub const N_EFF_CHECKED: usize = 8;
-/// A Panda model in the core: `T`, `K` components, 4-D context, 7 joints x 20 basis functions, no
-/// expert covariances.
-pub type PandaModel<T, const K: usize> = ProMpModel<T, K, 4, 5, JOINTS, BASIS, WEIGHTS, 0>;
 /// The model type firmware embeds: f32, the paper's 12 components.
 pub type FirmwareModel = PandaModel<f32, K>;
 /// The same model in f64, for the host comparison.
@@ -348,8 +337,7 @@ pub fn core_trajectory<const K: usize>(
 
 /// Samples of a movement over the model's duration at `rate` Hz, both ends included.
 pub fn steps_at<const K: usize>(model: &PandaModel<f32, K>, rate: f64) -> usize {
-    let duration = model.promp().duration().unwrap_or(1.0) as f64;
-    (duration * rate).round() as usize + 1
+    mlcur_core::promp::steps_at_rate(f64::from(model.promp().duration().unwrap_or(1.0)), rate)
 }
 
 /// The trajectory firmware computes for `context`: the core's f32 gating picks the component by
@@ -365,17 +353,6 @@ pub fn firmware_trajectory<const K: usize>(
         Ok(_) => core_trajectory(model, &w, rate),
         Err(_) => vec![[f64::NAN; JOINTS]],
     }
-}
-
-/// The Panda's limits as firmware checks them ([`JointLimits`]): the model's joint ranges, 0.1 mrad
-/// inside (their f32 rounding may not cross them), and 95 % of the speed limits, since the check
-/// samples the velocity at the control steps while playback measures the finite differences
-/// between them.
-pub fn firmware_limits(scene: &Scene) -> Result<JointLimits<f32, JOINTS>, InputError> {
-    let lower = scene.range.map(|r| (r[0] + 1e-4) as f32);
-    let upper = scene.range.map(|r| (r[1] - 1e-4) as f32);
-    let speed = VELOCITY_LIMIT.map(|v| (0.95 * v) as f32);
-    JointLimits::new(lower, upper, speed)
 }
 
 /// The trajectory firmware runs when it guards the limits
@@ -431,12 +408,13 @@ pub fn firmware_checked_trajectory<const K: usize>(
     safety: f64,
     rate: f64,
 ) -> Option<(usize, Vec<[f64; JOINTS]>)> {
-    let obstacles = geometry::obstacles(context, safety).ok()?;
+    let context32 = context.map(|v| v as f32);
+    let obstacles = mlcur_core::panda::obstacles(&context32, safety).ok()?;
     let clearance = Clearance {
         limits,
         chain,
         obstacles: &obstacles,
-        goal: Some(Goal { point: geometry::goal(context), tolerance: GOAL_TOLERANCE as f32 }),
+        goal: Some(mlcur_core::panda::goal(&context32)),
     };
     picked_trajectory(model, context, rate, |c, steps, w| {
         model.weights_clear(c, rule, None, steps, &clearance, w)
@@ -601,7 +579,7 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
     }
     // The peak rule behind the firmware's limits guard; where no component is within the limits
     // the robot does not move.
-    let limits = firmware_limits(scene)?;
+    let limits = core_limits::<f32>()?;
     let o = outcomes(&|d| {
         guarded_trajectory(&cur_core, &d.context, Rule::HighestPeak, &limits, cfg.rate)
             .map(|(_, t)| t)

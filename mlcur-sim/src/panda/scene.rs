@@ -11,26 +11,13 @@ use std::path::{Path, PathBuf};
 
 use mujoco_rs::prelude::*;
 
-/// x of the three obstacles (m).
-pub const OBSTACLE_X: [f64; 3] = [0.41, 0.525, 0.64];
-/// Obstacle y range (m).
-pub const OBSTACLE_Y: [f64; 2] = [-0.12, 0.12];
-/// Goal y range (m).
-pub const GOAL_Y: [f64; 2] = [-0.15, 0.15];
-/// x of the goal (m).
-pub const GOAL_X: f64 = 0.74;
-/// Height of the end-effector path and of the goal (m).
-pub const HEIGHT: f64 = 0.25;
+pub use mlcur_core::panda::{
+    GOAL_X, GOAL_Y, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, OBSTACLE_X, OBSTACLE_Y,
+    VELOCITY_LIMIT,
+};
+
 /// Start of the end effector (m).
 pub const START: [f64; 3] = [0.30, 0.0, HEIGHT];
-/// Obstacle radius (m).
-pub const OBSTACLE_RADIUS: f64 = 0.02;
-/// Obstacle top (m): above the fingers and the hand, so going over them is no way around.
-pub const OBSTACLE_TOP: f64 = 0.38;
-/// The Panda's seven arm joints.
-pub const JOINTS: usize = 7;
-/// Velocity limits of the arm joints (rad/s, Franka's datasheet).
-pub const VELOCITY_LIMIT: [f64; JOINTS] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
 /// The home keyframe of the arm (Menagerie's).
 #[allow(clippy::approx_constant)] // the Menagerie keyframe, verbatim (not exactly pi / 2)
 pub const HOME: [f64; JOINTS] = [0.0, 0.0, 0.0, -1.57079, 0.0, 1.57079, -0.7853];
@@ -161,6 +148,12 @@ impl Scene {
             qpos[i] = model.jnt_qposadr()[j] as usize;
             if i < JOINTS {
                 range[i] = model.jnt_range()[j];
+                // The task's limits are defined once, in the core; the model must agree.
+                if range[i] != mlcur_core::panda::JOINT_RANGE[i] {
+                    return Err(SceneError::Element(
+                        "Panda joint range (differs from mlcur_core::panda::JOINT_RANGE)",
+                    ));
+                }
             }
         }
         Ok(Scene { model, ee, obstacles, qpos, range })

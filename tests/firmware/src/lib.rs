@@ -3,12 +3,31 @@
 #![no_std]
 
 use cortex_m::peripheral::{SYST, syst::SystClkSource};
+use mlcur_core::panda::JOINTS;
+use mlcur_core::{Chain, Cylinder, GeometryError};
 
 #[rustfmt::skip]
 pub mod panda;
 
 /// The Franka Panda model shape with f32 and no expert covariance, as a controller holds it.
-pub type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
+pub type PandaModel = mlcur_core::panda::Model<f32, { mlcur_core::panda::COMPONENTS }>;
+
+/// The Panda's chain over the generated parts.
+pub fn chain() -> Result<Chain<'static, f32, JOINTS, { panda::SOLIDS }>, GeometryError> {
+    Chain::new(
+        panda::BASE,
+        panda::JOINT_POSES,
+        panda::SOLID_PARTS,
+        &panda::VERTICES,
+        JOINTS,
+        panda::TOOL,
+    )
+}
+
+/// The obstacles of `context` as the check sees them: grown by the task's safety distance.
+pub fn obstacles(context: &[f32; 4]) -> Result<[Cylinder<f32>; 3], GeometryError> {
+    mlcur_core::panda::obstacles(context, mlcur_core::panda::SAFETY)
+}
 
 const MODEL_LEN: usize = include_bytes!("../../../models/panda-synthetic-f32.mlcur").len();
 
@@ -41,9 +60,7 @@ pub const TASK_CONTEXTS: [[f32; 4]; 9] = [
 
 /// Control steps of a Panda movement at 50 Hz over the shipped model's duration (both ends).
 pub fn task_steps(model: &PandaModel) -> usize {
-    // As the host rounds it (f64, half away from zero; the value is positive).
-    let duration = model.promp().duration().unwrap_or(1.0) as f64;
-    (duration * 50.0 + 0.5) as usize + 1
+    mlcur_core::promp::steps_at_rate(f64::from(model.promp().duration().unwrap_or(1.0)), 50.0)
 }
 
 /// Contexts the check evaluates (printed, so the host test evaluates the same ones). The last

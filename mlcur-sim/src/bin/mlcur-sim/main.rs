@@ -327,7 +327,7 @@ fn main() -> std::process::ExitCode {
         Command::PandaFirmware { rust } => panda_experiment::scene()
             .map_err(anyhow::Error::from)
             .and_then(|scene| Ok(mlcur_sim::panda::geometry::PandaGeometry::from_scene(&scene)?))
-            .and_then(|g| write(&rust, g.firmware_source(panda_experiment::SAFETY).as_bytes())),
+            .and_then(|g| write(&rust, g.firmware_source().as_bytes())),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -561,7 +561,7 @@ fn inspect(path: &Path) -> Result<()> {
 }
 
 /// The model shape of the Franka Panda obstacle task, as firmware instantiates it.
-type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
+type PandaModel = mlcur_core::panda::Model<f32, { mlcur_core::panda::COMPONENTS }>;
 
 /// The most trajectory steps `demo` prints.
 const MAX_DEMO_STEPS: usize = 100_000;

@@ -25,7 +25,7 @@ fn main() -> ! {
     if model.decode_into(black_box(&SHIPPED_MODEL_FILE)).is_err() {
         fail("DECODE error");
     }
-    let (Ok(chain), Ok(limits)) = (panda::chain(), panda::limits()) else {
+    let (Ok(chain), Ok(limits)) = (chain(), mlcur_core::panda::limits()) else {
         fail("CHAIN invalid");
     };
     let steps = task_steps(model);
@@ -39,14 +39,14 @@ fn main() -> ! {
             hprint!(" {:08x}", v.to_bits());
         }
         hprintln!();
-        let Ok(obstacles) = panda::obstacles(ctx) else {
+        let Ok(obstacles) = obstacles(ctx) else {
             fail("OBSTACLES invalid");
         };
         let clearance = Clearance {
             limits: &limits,
             chain: &chain,
             obstacles: &obstacles,
-            goal: Some(panda::goal(ctx)),
+            goal: Some(mlcur_core::panda::goal(ctx)),
         };
         let sp = paint_stack();
         let t0 = cortex_m::peripheral::SYST::get_current();
@@ -69,8 +69,8 @@ fn main() -> ! {
     for (t, s) in model.promp().steps(&w, None, steps).unwrap().take(n).enumerate() {
         states[t] = s.position;
     }
-    let far = panda::obstacles(&[5.0, 5.0, 5.0, 0.0]).unwrap_or_else(|_| fail("OBSTACLES invalid"));
-    let near = panda::obstacles(&TASK_CONTEXTS[0]).unwrap_or_else(|_| fail("OBSTACLES invalid"));
+    let far = obstacles(&[5.0, 5.0, 5.0, 0.0]).unwrap_or_else(|_| fail("OBSTACLES invalid"));
+    let near = obstacles(&TASK_CONTEXTS[0]).unwrap_or_else(|_| fail("OBSTACLES invalid"));
     let t0 = cortex_m::peripheral::SYST::get_current();
     for q in &states[..n] {
         black_box(chain.tool(black_box(q)));

@@ -10,7 +10,7 @@ use core::hint::black_box;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug;
 use mlcur_core::{Clearance, Rule};
-use mlcur_firmware_check::{MODEL_FILE, PandaModel, TASK_CONTEXTS, panda};
+use mlcur_firmware_check::{MODEL_FILE, PandaModel, TASK_CONTEXTS, chain, obstacles};
 
 static mut MODEL: PandaModel = PandaModel::zeroed();
 
@@ -24,9 +24,9 @@ fn main() -> ! {
     let mut w = [0.0f32; 140];
     let mut acc = 0.0f32;
     let ctx = black_box(&TASK_CONTEXTS[0]);
-    match (panda::chain(), panda::limits(), panda::obstacles(ctx)) {
+    match (chain(), mlcur_core::panda::limits(), obstacles(ctx)) {
         (Ok(chain), Ok(limits), Ok(obstacles)) => {
-            let goal = Some(panda::goal(ctx));
+            let goal = Some(mlcur_core::panda::goal(ctx));
             let clearance =
                 Clearance { limits: &limits, chain: &chain, obstacles: &obstacles, goal };
             let rule = Rule::HighestPeak;
