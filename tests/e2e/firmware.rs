@@ -70,12 +70,14 @@ fn bits(v: &[f32]) -> Vec<u32> {
 
 #[test]
 fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
-    use mlcur_sim::panda::experiment::{
-        BETWEEN, K, SAFETY, core_trajectory, firmware_checked_trajectory, firmware_model,
-        interpolated, mujoco_passes, nearest_approach, play, steps_at,
-    };
+    use mlcur_core::panda::{COMPONENTS as K, SAFETY};
+    use mlcur_sim::panda::fits::firmware_model;
     use mlcur_sim::panda::geometry::PandaGeometry;
+    use mlcur_sim::panda::playback::{
+        BETWEEN, core_trajectory, interpolated, mujoco_passes, nearest_approach, play, steps_at,
+    };
     use mlcur_sim::panda::scene::Scene;
+    use mlcur_sim::panda::selection::Selection;
 
     let scene = Scene::load().expect("MuJoCo and the Panda: run bash tests/scripts/setup.sh");
     let geometry = PandaGeometry::from_scene(&scene).unwrap();
@@ -99,8 +101,13 @@ fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
     assert!(report.instructions_step_far > 0 && report.instructions_step_near > 0);
     for (i, ctx) in &report.contexts {
         let c64 = ctx.map(f64::from);
-        let host =
-            firmware_checked_trajectory(&model, &chain, &c64, rule, &geometry.limits, SAFETY, 50.0);
+        let host = Selection::FirmwareCheck {
+            rule,
+            limits: &geometry.limits,
+            chain: &chain,
+            safety: SAFETY,
+        }
+        .trajectory(&*model, &c64, 50.0);
         let (fw, instructions) = report.picks[i];
         assert_eq!(
             fw,

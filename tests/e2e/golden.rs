@@ -17,7 +17,7 @@ fn panda_obstacle_model_is_reproducible() {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/panda-obstacles.mlcur");
     let scene = mlcur_sim::panda::scene::Scene::load().expect("run bash tests/scripts/setup.sh");
-    let run = mlcur_sim::panda::experiment::run(&scene, &Default::default()).unwrap();
+    let run = mlcur_sim::panda::run::run(&scene, &Default::default()).unwrap();
     // And the model behind the firmware's collision check.
     let checked = path.with_file_name("panda-obstacles-k24.mlcur");
     for (path, bytes) in [(&path, &run.ml_cur), (&checked, &run.ml_cur_checked)] {

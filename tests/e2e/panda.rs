@@ -2,18 +2,21 @@
 //! demonstrations is decoded by `mlcur-core` in f32 (the firmware's type), evaluated step by step
 //! as firmware would, and played back in MuJoCo; the same model in f64 on the host agrees.
 
+use mlcur_core::panda::{GOAL_TOLERANCE, SAFETY, WEIGHTS};
 use mlcur_core::{Clearance, Cylinder, Goal, Rule, ScalarType};
 use mlcur_sim::panda::demonstrator::{PandaDemo, PandaDemonstrator};
-use mlcur_sim::panda::experiment::{
-    BETWEEN, FirmwareModel, GOAL_TOLERANCE, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig,
-    PandaModel, SAFETY, WEIGHTS, checked_trajectory, core_trajectory, firmware_checked_trajectory,
-    firmware_model, firmware_trajectory, fit_ml_cur, guarded_trajectory, interpolated,
-    mujoco_passes, nearest_approach, play, projection, steps_at, track,
+use mlcur_sim::panda::fits::{
+    FirmwareModel, HostModel, K_CHECKED, N_EFF_CHECKED, PandaConfig, PandaModel, firmware_model,
+    fit_ml_cur, projection,
 };
 use mlcur_sim::panda::geometry::PandaGeometry;
+use mlcur_sim::panda::playback::{
+    BETWEEN, core_trajectory, interpolated, mujoco_passes, nearest_approach, play, steps_at, track,
+};
 use mlcur_sim::panda::scene::{
     GOAL_X, HEIGHT, JOINTS, OBSTACLE_RADIUS, OBSTACLE_TOP, OBSTACLE_X, Scene,
 };
+use mlcur_sim::panda::selection::Selection;
 
 #[test]
 fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
@@ -38,7 +41,9 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
             let c32 = d.context.map(|v| v as f32);
             let mut w32 = [0.0f32; WEIGHTS];
             let o = fw.mixture().predict_by(&c32, rule, &mut w32).unwrap();
-            let traj = firmware_trajectory(&fw, &d.context, rule, cfg.rate);
+            let (picked, traj) =
+                Selection::Rule(rule).trajectory(&fw, &d.context, cfg.rate).unwrap();
+            assert_eq!(picked, o);
             assert_eq!(traj, core_trajectory(&fw, &w32, cfg.rate));
             let result = play(&scene, &d.context, &traj, cfg.rate);
             if rule == Rule::MostLikely {
@@ -108,8 +113,8 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     for d in demos.iter().take(60) {
         let c32 = d.context.map(|v| v as f32);
         let chosen = fw.mixture().choose(&c32, Rule::HighestPeak).unwrap();
-        let Some((o, traj)) =
-            guarded_trajectory(&fw, &d.context, Rule::HighestPeak, &limits, cfg.rate)
+        let Some((o, traj)) = Selection::LimitsGuard { rule: Rule::HighestPeak, limits: &limits }
+            .trajectory(&fw, &d.context, cfg.rate)
         else {
             refused += 1;
             continue;
@@ -140,7 +145,8 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     let (mut checked_free, mut checked_moved) = (0, 0);
     for d in demos.iter().take(60) {
         let rule = Rule::HighestPeak;
-        let Some((_, traj)) = checked_trajectory(&scene, &fw, &d.context, rule, &limits, cfg.rate)
+        let Some((_, traj)) = Selection::SceneCheck { rule, limits: &limits, scene: &scene }
+            .trajectory(&fw, &d.context, cfg.rate)
         else {
             continue;
         };
@@ -277,7 +283,8 @@ fn firmware_checked<const K: usize>(
     for d in demos {
         let rule = Rule::HighestPeak;
         let Some((_, traj)) =
-            firmware_checked_trajectory(model, &chain, &d.context, rule, limits, SAFETY, rate)
+            Selection::FirmwareCheck { rule, limits, chain: &chain, safety: SAFETY }
+                .trajectory(model, &d.context, rate)
         else {
             // A refusal: MuJoCo finds no component passing either.
             for o in 0..K {
@@ -349,15 +356,13 @@ fn the_firmware_check_moves_only_on_safe_trajectories() {
     let (mut agree, mut gap) = (0, 0.0f64);
     for d in &demos {
         let rule = Rule::HighestPeak;
-        let f32_pick = firmware_checked_trajectory(
-            &wide,
-            &chain,
-            &d.context,
+        let check = Selection::FirmwareCheck {
             rule,
-            &geometry.limits,
-            SAFETY,
-            cfg.rate,
-        );
+            limits: &geometry.limits,
+            chain: &chain,
+            safety: SAFETY,
+        };
+        let f32_pick = check.trajectory(&*wide, &d.context, cfg.rate);
         let radius = f64::from((OBSTACLE_RADIUS + SAFETY) as f32);
         let obstacles: Vec<Cylinder<f64>> = (0..3)
             .map(|k| Cylinder::new(OBSTACLE_X[k], d.context[k], radius, 0.0, OBSTACLE_TOP).unwrap())

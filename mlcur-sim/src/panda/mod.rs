@@ -1,6 +1,9 @@
 //! The Franka Panda obstacle-avoidance task (the paper's real-robot task) in MuJoCo.
 
 pub mod demonstrator;
-pub mod experiment;
+pub mod fits;
 pub mod geometry;
+pub mod playback;
+pub mod run;
 pub mod scene;
+pub mod selection;

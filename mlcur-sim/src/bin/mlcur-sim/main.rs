@@ -6,7 +6,9 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use mlcur_sim::core_model::load_planar;
 use mlcur_sim::evaluate::table;
-use mlcur_sim::panda::experiment::{self as panda_experiment, Execution, PandaConfig};
+use mlcur_sim::panda::fits::{self as panda_fits, PandaConfig};
+use mlcur_sim::panda::playback::Execution;
+use mlcur_sim::panda::run as panda_run;
 use mlcur_sim::planar::experiment::{self, PlanarConfig};
 use mlcur_sim::planar::plot::{self, ArmPanel};
 use mlcur_train::write_atomically;
@@ -223,19 +225,16 @@ fn panda(
     compare: Option<usize>,
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let scene = panda_experiment::scene()?;
+    let scene = panda_run::scene()?;
     let t = std::time::Instant::now();
-    let run = panda_experiment::run(&scene, cfg)?;
-    let demos = panda_experiment::to_demonstrations(&run.train);
+    let run = panda_run::run(&scene, cfg)?;
+    let demos = panda_fits::to_demonstrations(&run.train);
     let npz = |d: &[mlcur_train::Demonstration]| mlcur_train::data::demos_to_npz_bytes(d);
     write(&out.join("train-demos.npz"), &npz(&demos))?;
-    write(&out.join("test-demos.npz"), &npz(&panda_experiment::to_demonstrations(&run.test)))?;
+    write(&out.join("test-demos.npz"), &npz(&panda_fits::to_demonstrations(&run.test)))?;
     write(&out.join("ml-cur-k12.mlcur"), &run.ml_cur)?;
     write(&out.join("em-k12.mlcur"), &run.em)?;
-    write(
-        &out.join(format!("ml-cur-k{}.mlcur", panda_experiment::K_CHECKED)),
-        &run.ml_cur_checked,
-    )?;
+    write(&out.join(format!("ml-cur-k{}.mlcur", panda_fits::K_CHECKED)), &run.ml_cur_checked)?;
     if let Some(path) = ship {
         write(path, &run.ml_cur)?;
     }
@@ -259,10 +258,10 @@ fn panda(
     print!("{}", table(&run.rows, "m"));
     let mut json = serde_json::json!({ "config": {
         "n_train": cfg.n_train, "n_test": cfg.n_test, "seed": cfg.seed, "n_eff": cfg.n_eff,
-        "components": panda_experiment::K, "max_iter": cfg.max_iter, "rate_hz": cfg.rate },
+        "components": panda_fits::K, "max_iter": cfg.max_iter, "rate_hz": cfg.rate },
         "projection_rmse": run.projection_rmse, "rows": run.rows });
     if let Some(seeds) = compare {
-        let rows = panda_experiment::compare(&scene, cfg, seeds)?;
+        let rows = panda_run::compare(&scene, cfg, seeds)?;
         println!("\nover {seeds} seeds (mean +- std):");
         let w = rows.iter().map(|r| r.method.len()).fold(16, usize::max);
         println!(
@@ -324,7 +323,7 @@ fn main() -> std::process::ExitCode {
         Command::PlanarStarts { out, seeds, sizes, only, method } => {
             planar_starts(&out, seeds, sizes, &only, method)
         }
-        Command::PandaFirmware { rust } => panda_experiment::scene()
+        Command::PandaFirmware { rust } => panda_run::scene()
             .map_err(anyhow::Error::from)
             .and_then(|scene| Ok(mlcur_sim::panda::geometry::PandaGeometry::from_scene(&scene)?))
             .and_then(|g| write(&rust, g.firmware_source().as_bytes())),

@@ -1,0 +1,193 @@
+//! The Panda task end to end: demonstrations in MuJoCo, ProMP projection and ML-Cur / EM fits
+//! through `mlcur-train`, model files decoded by `mlcur-core` in f32 (the firmware's type and code
+//! path) and played back step by step in MuJoCo, with 1-NN, 10-NN and the demonstrations as
+//! reference rows.
+
+use mlcur_core::panda::SAFETY;
+use mlcur_core::{Rule, ScalarType};
+use mlcur_train::knn::Knn;
+use serde::Serialize;
+
+use super::demonstrator::{PandaDemo, PandaDemonstrator};
+use super::fits::{
+    K, K_CHECKED, N_EFF_CHECKED, PandaConfig, PandaModel, firmware_model, fit_em, fit_ml_cur,
+    projection,
+};
+use super::geometry;
+use super::playback::{core_trajectory, execute, weights32};
+use super::scene::{JOINTS, Scene, SceneError};
+use super::selection::Selection;
+use crate::evaluate::{Metrics, Outcome, Row};
+
+/// Everything one run produced.
+#[derive(Debug)]
+pub struct PandaRun {
+    /// Training demonstrations.
+    pub train: Vec<PandaDemo>,
+    /// Test demonstrations (their contexts are the test contexts).
+    pub test: Vec<PandaDemo>,
+    /// One row per method.
+    pub rows: Vec<Row>,
+    /// ML-Cur's model file (f32, firmware type).
+    pub ml_cur: Vec<u8>,
+    /// The model file behind the firmware check ([`K_CHECKED`] components, f32).
+    pub ml_cur_checked: Vec<u8>,
+    /// EM's model file (f32, firmware type).
+    pub em: Vec<u8>,
+    /// RMSE of the ProMP reconstruction of the training demonstrations (rad).
+    pub projection_rmse: f64,
+}
+
+fn row(method: &str, outcomes: &[Outcome], fit_seconds: Option<f64>) -> Row {
+    Row { method: method.into(), mode: Metrics::from_outcomes(outcomes), sample: None, fit_seconds }
+}
+
+/// Generates the data, fits every method, plays every prediction back in MuJoCo.
+pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
+    let demonstrator = PandaDemonstrator { rate: cfg.rate, ..PandaDemonstrator::default() };
+    let train = demonstrator.generate(scene, cfg.n_train, cfg.seed);
+    let test = demonstrator.generate(scene, cfg.n_test, cfg.seed.wrapping_add(0x5EED_0000));
+    let p = projection(&train, cfg.rate)?;
+    let cur = fit_ml_cur(&p, cfg)?;
+    let em_fit = fit_em(&p, cfg)?;
+    let ml_cur = cur.model.to_bytes(ScalarType::F32)?;
+    let em_bytes = em_fit.model.to_bytes(ScalarType::F32)?;
+    let cur_core = firmware_model::<K>(&ml_cur)?;
+    let em_core = firmware_model::<K>(&em_bytes)?;
+    // Every method's trajectory at every test context, executed in the scene; `None` where the
+    // controller declines to move.
+    let outcomes = |trajectory: &dyn Fn(&PandaDemo) -> Option<Vec<[f64; JOINTS]>>| -> Vec<Outcome> {
+        test.iter()
+            .map(|d| match trajectory(d) {
+                Some(t) => execute(scene, &d.context, &t, cfg.rate, cfg.execution).outcome(),
+                None => Outcome::REFUSED,
+            })
+            .collect()
+    };
+    let mut rows = vec![row("demonstrations", &outcomes(&|d| Some(d.trajectory.clone())), None)];
+    for k in [1, 10] {
+        let knn = Knn::fit(&p.samples, k)?;
+        let o = outcomes(&|d| {
+            Some(core_trajectory(&cur_core, &weights32(&knn.predict(&d.context)), cfg.rate))
+        });
+        rows.push(row(&format!("{k}-NN"), &o, None));
+    }
+    // The firmware's code path: the core decodes the f32 file, picks the component by the rule,
+    // and evaluates the ProMP step by step.
+    let chosen = |model: &PandaModel<f32, K>, selection: Selection<'_>| {
+        outcomes(&|d| selection.trajectory(model, &d.context, cfg.rate).map(|(_, t)| t))
+    };
+    for (name, model, rule, fit) in [
+        (format!("EM K={K}"), &em_core, Rule::MostLikely, Some(em_fit.fit_seconds)),
+        (format!("ML-Cur K={K}"), &cur_core, Rule::MostLikely, Some(cur.fit_seconds)),
+        (format!("EM K={K} peak"), &em_core, Rule::HighestPeak, None),
+        (format!("ML-Cur K={K} peak"), &cur_core, Rule::HighestPeak, None),
+    ] {
+        rows.push(row(&name, &chosen(model, Selection::Rule(rule)), fit));
+    }
+    // The peak rule behind the firmware's limits guard; where no component is within the limits
+    // the robot does not move.
+    let limits = mlcur_core::panda::limits::<f32>()?;
+    let rule = Rule::HighestPeak;
+    let o = chosen(&cur_core, Selection::LimitsGuard { rule, limits: &limits });
+    rows.push(row(&format!("ML-Cur K={K} peak, limits guard"), &o, None));
+    // The firmware's own check of every state (limits, the chain clear of the obstacles, the
+    // goal): with the paper's model, and with the model made for it.
+    let geometry = geometry::PandaGeometry::from_scene(scene)?;
+    let chain = geometry.chain()?;
+    let check = Selection::FirmwareCheck { rule, limits: &limits, chain: &chain, safety: SAFETY };
+    rows.push(row(&format!("ML-Cur K={K} peak, firmware check"), &chosen(&cur_core, check), None));
+    let wide = PandaConfig { components: K_CHECKED, n_eff: N_EFF_CHECKED, ..cfg.clone() };
+    let checked_fit = fit_ml_cur(&p, &wide)?;
+    let ml_cur_checked = checked_fit.model.to_bytes(ScalarType::F32)?;
+    let checked_core = firmware_model::<K_CHECKED>(&ml_cur_checked)?;
+    let o = outcomes(&|d| check.trajectory(&*checked_core, &d.context, cfg.rate).map(|(_, t)| t));
+    rows.push(row(
+        &format!("ML-Cur K={K_CHECKED} peak, firmware check"),
+        &o,
+        Some(checked_fit.fit_seconds),
+    ));
+    Ok(PandaRun {
+        train,
+        test,
+        rows,
+        ml_cur,
+        ml_cur_checked,
+        em: em_bytes,
+        projection_rmse: p.rmse_overall(),
+    })
+}
+
+/// Loads the scene, with the setup hint if MuJoCo or the model is missing.
+pub fn scene() -> Result<Scene, SceneError> {
+    Scene::load()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// One method over many seeds: mean and std of the collision rate and of the mean distance of
+/// the collision-free trajectories.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeedSummary {
+    /// Method.
+    pub method: String,
+    /// Seeds.
+    pub seeds: usize,
+    /// Collision rate, mean and std over seeds.
+    pub collision_rate: [f64; 2],
+    /// Share of contexts where the controller declined to move, mean and std over seeds.
+    pub refusal_rate: [f64; 2],
+    /// Mean distance of collision-free trajectories (m), mean and std over seeds.
+    pub distance_collision_free: [f64; 2],
+}
+
+/// [`run`] for `seeds` seeds, summarised per method.
+pub fn compare(
+    scene: &Scene,
+    base: &PandaConfig,
+    seeds: usize,
+) -> anyhow::Result<Vec<SeedSummary>> {
+    /// One method's figures, one per seed.
+    #[derive(Default)]
+    struct PerSeed {
+        method: String,
+        collision: Vec<f64>,
+        refusal: Vec<f64>,
+        distance: Vec<f64>,
+    }
+    let mut per: Vec<PerSeed> = Vec::new();
+    for s in 0..seeds as u64 {
+        let r = run(scene, &PandaConfig { seed: base.seed.wrapping_add(s), ..base.clone() })?;
+        for row in r.rows {
+            let i = match per.iter().position(|e| e.method == row.method) {
+                Some(i) => i,
+                None => {
+                    per.push(PerSeed { method: row.method.clone(), ..PerSeed::default() });
+                    per.len() - 1
+                }
+            };
+            let entry = &mut per[i];
+            entry.collision.push(row.mode.collision_rate);
+            entry.refusal.push(row.mode.refusal_rate);
+            if row.mode.mean_distance_collision_free.is_finite() {
+                entry.distance.push(row.mode.mean_distance_collision_free);
+            }
+        }
+    }
+    let stats = |v: &[f64]| {
+        let m = mean(v);
+        [m, (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()]
+    };
+    Ok(per
+        .into_iter()
+        .map(|e| SeedSummary {
+            method: e.method,
+            seeds,
+            collision_rate: stats(&e.collision),
+            refusal_rate: stats(&e.refusal),
+            distance_collision_free: stats(&e.distance),
+        })
+        .collect())
+}
