@@ -75,6 +75,7 @@ mod encode;
 mod error;
 pub mod format;
 mod gjk;
+pub mod inference;
 mod limits;
 mod mixture;
 mod model;
@@ -100,8 +101,9 @@ pub use error::{
     ChainPart, DecodeError, EncodeError, Field, GeometryError, InputError, LimitsError, ModelError,
 };
 pub use format::{Header, Slot};
+pub use inference::argmax;
 pub use limits::{JointLimits, Limit, Violation};
-pub use mixture::{Mixture, Rule, argmax};
+pub use mixture::{Mixture, Rule};
 pub use model::ProMpModel;
 pub use pose::Pose;
 pub use promp::{ProMp, Steps};

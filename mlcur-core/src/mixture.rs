@@ -5,6 +5,7 @@
 use nalgebra::SMatrix;
 
 use crate::error::InputError;
+use crate::inference;
 use crate::real::Real;
 
 /// A mixture of `K` linear experts over contexts of dimension `C` (`C1 = C + 1`) predicting
@@ -62,18 +63,6 @@ pub enum Rule {
     /// Needs the expert covariances or their stored log-determinants
     /// ([`Mixture::has_log_det`]).
     HighestPeak,
-}
-
-/// Index of the largest value; ties go to the lowest index.
-#[inline]
-pub fn argmax<T: Real>(values: &[T]) -> usize {
-    let mut best = 0;
-    for (i, &v) in values.iter().enumerate() {
-        if v > values[best] {
-            best = i;
-        }
-    }
-    best
 }
 
 impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, const S: usize>
@@ -196,52 +185,22 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 return Err(InputError::NonFiniteContext { index });
             }
         }
-        let mut max = -T::MAX;
-        let mut any = false;
         for o in 0..K {
-            let v = if self.softmax {
-                let g = &self.gating_weights[o];
-                let mut v = g[C];
-                for (&gi, &c) in g.iter().zip(context) {
-                    v += gi * c;
-                }
-                v
+            out[o] = if self.softmax {
+                inference::softmax_logit(&self.gating_weights[o], context)
             } else {
-                self.context_log_joint(o, context)
+                inference::context_log_joint(
+                    context,
+                    &self.context_mean[o],
+                    self.context_precision[o].as_slice(),
+                    self.log_prior[o],
+                    self.context_log_norm[o],
+                )
             };
-            // A finite context with a finite model only fails to give a finite value by overflow:
-            // the component is infinitely far away (or infinitely unlikely).
-            if v.is_finite() {
-                out[o] = v;
-                any = true;
-                if v > max {
-                    max = v;
-                }
-            } else {
-                out[o] = -T::MAX;
-            }
         }
-        if any { Ok(max) } else { Err(InputError::ContextOutOfRange) }
-    }
-
-    /// ln p(c|o) + ln p(o).
-    #[inline]
-    fn context_log_joint(&self, o: usize, context: &[T; C]) -> T {
-        let mut diff = [T::ZERO; C];
-        for ((d, &c), &m) in diff.iter_mut().zip(context).zip(&self.context_mean[o]) {
-            *d = c - m;
-        }
-        // q = |L^T d|^2; column j of L holds rows j..C below the diagonal.
-        let l = self.context_precision[o].as_slice();
-        let mut q = T::ZERO;
-        for j in 0..C {
-            let mut y = T::ZERO;
-            for (&lij, &di) in l[j * C + j..(j + 1) * C].iter().zip(&diff[j..]) {
-                y += lij * di;
-            }
-            q += y * y;
-        }
-        self.log_prior[o] + self.context_log_norm[o] - T::HALF * q
+        // A finite context with a finite model only fails to give a finite value by overflow:
+        // the component is infinitely far away (or infinitely unlikely).
+        inference::finite_max(out).ok_or(InputError::ContextOutOfRange)
     }
 
     /// Gating p(o|c) into `gating`, with a log-sum-exp per context: a context far from every
@@ -249,8 +208,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// Returns the most likely component.
     pub fn gating(&self, context: &[T; C], gating: &mut [T; K]) -> Result<usize, InputError> {
         let max = self.joint_log(context, gating)?;
-        normalise(gating, max);
-        Ok(argmax(gating))
+        inference::normalise(gating, max);
+        Ok(inference::argmax(gating))
     }
 
     /// ln p(o|c) for every component (finite; -inf is replaced by a very negative finite value).
@@ -260,16 +219,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         log_gating: &mut [T; K],
     ) -> Result<usize, InputError> {
         let max = self.joint_log(context, log_gating)?;
-        let mut sum = T::ZERO;
-        for &g in log_gating.iter() {
-            sum += (g - max).exp();
-        }
-        let log_z = max + sum.ln();
-        for g in log_gating.iter_mut() {
-            let v = *g - log_z;
-            *g = if v.is_finite() { v } else { -T::MAX };
-        }
-        Ok(argmax(log_gating))
+        inference::log_normalise(log_gating, max);
+        Ok(inference::argmax(log_gating))
     }
 
     /// Components ordered from most to least likely for `context`, with their gating
@@ -294,7 +245,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             }
             Rule::HighestPeak => {
                 let (keys, max) = self.peak_scores(context, &mut gating)?;
-                normalise(&mut gating, max);
+                inference::normalise(&mut gating, max);
                 keys
             }
         };
@@ -337,12 +288,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         }
         let max = self.joint_log(context, joint)?;
         let mut scores = [None; K];
-        for ((s, &j), &h) in scores.iter_mut().zip(joint.iter()).zip(&self.expert_half_log_det) {
-            // A component whose likelihood overflowed is out of reach, however sharp.
-            if j != -T::MAX {
-                *s = Some(j - h);
-            }
-        }
+        inference::peak_scores(joint, &self.expert_half_log_det, &mut scores);
         Ok((scores, max))
     }
 
@@ -371,14 +317,7 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         context: &[T; C],
         out: &mut [T; W],
     ) -> Result<(), InputError> {
-        let a = self.expert[o].as_slice();
-        for (y, col) in out.iter_mut().zip(a.chunks_exact(C1)) {
-            let mut acc = col[C];
-            for (&aij, &c) in col.iter().zip(context) {
-                acc += aij * c;
-            }
-            *y = acc;
-        }
+        inference::expert_mean(self.expert[o].as_slice(), context, out);
         let mut largest = T::ONE;
         for &c in context {
             largest = if c.abs() > largest { c.abs() } else { largest };
@@ -404,16 +343,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
             Rule::HighestPeak => {
                 let mut joint = [T::ZERO; K];
                 let (scores, _) = self.peak_scores(context, &mut joint)?;
-                let mut best = None::<(usize, T)>;
-                for (o, score) in scores.iter().enumerate() {
-                    if let Some(score) = *score {
-                        if best.is_none_or(|(_, b)| score > b) {
-                            best = Some((o, score));
-                        }
-                    }
-                }
                 // joint_log succeeded, so at least one component took part.
-                Ok(best.map_or(0, |(o, _)| o))
+                Ok(inference::best_scored(&scores).unwrap_or(0))
             }
         }
     }
@@ -452,16 +383,9 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         }
         let mut gating = [T::ZERO; K];
         let mode = self.gating(context, &mut gating)?;
-        let o = pick(&gating, uniform, mode);
+        let o = inference::pick(&gating, uniform, mode);
         self.expert_mean_unchecked_inputs(o, context, out)?;
-        // out += L z, column by column: column j of L holds rows j..S.
-        let l = self.expert_covariance[o].as_slice();
-        for j in 0..S {
-            let zj = normal[j];
-            for (y, &lij) in out[j..].iter_mut().zip(&l[j * S + j..(j + 1) * S]) {
-                *y += lij * zj;
-            }
-        }
+        inference::add_noise(self.expert_covariance[o].as_slice(), normal, out);
         finite_or_zeroed(out, InputError::Overflow)?;
         Ok(o)
     }
@@ -479,39 +403,6 @@ fn finite_or_zeroed<T: Real>(values: &mut [T], error: InputError) -> Result<(), 
         *v = T::ZERO;
     }
     Err(error)
-}
-
-/// exp(log - max), normalised to sum 1, in place (`max` is the largest entry).
-fn normalise<T: Real, const K: usize>(values: &mut [T; K], max: T) {
-    let mut sum = T::ZERO;
-    for g in values.iter_mut() {
-        let p = (*g - max).exp();
-        *g = p;
-        sum += p;
-    }
-    // sum >= 1 because the maximum contributes exp(0).
-    let inv = T::ONE / sum;
-    for g in values.iter_mut() {
-        *g *= inv;
-    }
-}
-
-/// Component whose cumulative probability first exceeds `u`; never one with probability 0.
-fn pick<T: Real>(p: &[T], u: T, fallback: usize) -> usize {
-    let u = if u < T::ZERO { T::ZERO } else { u };
-    let mut cumulative = T::ZERO;
-    let mut last_positive = fallback;
-    for (o, &po) in p.iter().enumerate() {
-        if po > T::ZERO {
-            cumulative += po;
-            last_positive = o;
-            if u < cumulative {
-                return o;
-            }
-        }
-    }
-    // u >= 1, or rounding left the sum just below u.
-    last_positive
 }
 
 #[inline]

@@ -8,6 +8,7 @@ use crate::decode::decode_checked;
 use crate::dims::{Dims, Gating, ModelKind};
 use crate::error::{DecodeError, Field, InputError};
 use crate::format::Slot;
+use crate::inference;
 use crate::limits::JointLimits;
 use crate::mixture::{Mixture, Rule};
 use crate::promp::ProMp;
@@ -131,7 +132,6 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     fn derive(&mut self, dims: &Dims) {
         self.softmax = dims.gating == Gating::Softmax;
         self.has_log_det = S > 0 || dims.expert_log_det;
-        let half_c = T::HALF * T::from_usize(C);
         for o in 0..K {
             let mut largest = T::ZERO;
             for &a in self.expert[o].as_slice() {
@@ -154,11 +154,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 continue;
             }
             self.log_prior[o] = self.prior[o].ln();
-            let mut log_det = T::ZERO;
-            for i in 0..C {
-                log_det += self.context_precision[o][(i, i)].ln();
-            }
-            self.context_log_norm[o] = log_det - half_c * T::LN_2PI;
+            self.context_log_norm[o] =
+                inference::context_log_norm(self.context_precision[o].as_slice(), C);
         }
     }
 }

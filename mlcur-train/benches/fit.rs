@@ -7,7 +7,9 @@
 use std::time::{Duration, Instant};
 
 use faer::Mat;
-use mlcur_train::{Alpha, EffectiveSamples, MlCurParams, Overcommit, SampleSet, StepTimes, mlcur};
+use mlcur_train::{
+    Alpha, EffectiveSamples, MlCurParams, Overcommit, SampleSet, StepTimer, StepTimes, mlcur,
+};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
@@ -74,17 +76,18 @@ fn starts(set: &SampleSet, k: usize, rounds: usize) -> (Duration, Duration) {
 fn fit_time(set: &SampleSet, k: usize, runs: usize) -> (Duration, StepTimes, usize) {
     let params = params(k, Some(1));
     let mut times = Vec::new();
-    let mut steps = StepTimes::default();
     let mut iters = 0;
     for _ in 0..runs {
         let t = Instant::now();
         let fit = mlcur::fit(set, &params).unwrap();
         times.push(t.elapsed());
-        steps = fit.report.times;
         iters = fit.report.n_iter;
     }
     times.sort();
-    (times[times.len() / 2], steps, iters)
+    // One more fit under a timer for where the time goes (the medians above run without it).
+    let timer = StepTimer::default();
+    mlcur::fit_observed(set, &params, &timer).unwrap();
+    (times[times.len() / 2], timer.times(), iters)
 }
 
 /// The machine's speed now: vector f64 multiply-adds per second on this thread, from 16
@@ -124,12 +127,11 @@ fn main() {
         let v: Vec<usize> = cell.split(',').map(|x| x.parse().expect("--cell N,C,W,K")).collect();
         let (t, s, _) = fit_time(&data(v[0], v[1], v[2], 11), v[3], 3);
         println!(
-            "{cell}: median {:.1} ms (init {:.1}, densities {:.1}, alpha {:.1}, weights {:.1}, M-step {:.1})",
+            "{cell}: median {:.1} ms (init {:.1}, densities {:.1}, curriculum {:.1}, M-step {:.1})",
             ms(t),
             ms(s.init),
             ms(s.densities),
-            ms(s.alpha),
-            ms(s.weights),
+            ms(s.curriculum),
             ms(s.m_step)
         );
         return;
@@ -163,20 +165,19 @@ fn main() {
     let (t, s, it) = fit_time(&set, 2, 31);
     println!(
         "planar size N=1780 C=2 W=10 K=2, {it} iterations, n_eff 10%: median {:.2} ms \
-         (last run: init {:.2}, densities {:.2}, alpha {:.2}, weights {:.2}, M-step {:.2} ms)",
+         (a timed run: init {:.2}, densities {:.2}, curriculum {:.2}, M-step {:.2} ms)",
         ms(t),
         ms(s.init),
         ms(s.densities),
-        ms(s.alpha),
-        ms(s.weights),
+        ms(s.curriculum),
         ms(s.m_step)
     );
     if quick {
         return;
     }
     println!();
-    println!("| N | C | W | K | median fit (ms) | init | densities | alpha | weights | M-step |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("| N | C | W | K | median fit (ms) | init | densities | curriculum | M-step |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for &n in &[1000usize, 4000, 16000] {
         for &c in &[2usize, 4] {
             for &w in &[10usize, 30] {
@@ -185,12 +186,11 @@ fn main() {
                     let runs = if n >= 16000 { 3 } else { 5 };
                     let (t, s, _) = fit_time(&set, k, runs);
                     println!(
-                        "| {n} | {c} | {w} | {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+                        "| {n} | {c} | {w} | {k} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
                         ms(t),
                         ms(s.init),
                         ms(s.densities),
-                        ms(s.alpha),
-                        ms(s.weights),
+                        ms(s.curriculum),
                         ms(s.m_step)
                     );
                 }

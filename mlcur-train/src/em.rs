@@ -12,14 +12,14 @@ use rand::rngs::ChaCha8Rng;
 
 use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
+use crate::driver::{Iterations, Restart, Trace, best_of, iterate};
 use crate::error::TrainError;
 use crate::export::to_model;
 use crate::fastexp::log_sum_exp;
 use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
 use crate::params::{EmValidParams, Init};
-use crate::report::{FitReport, Iteration};
-use crate::restarts::{Restart, best_of};
+use crate::report::{FitReport, Iteration, Observer, Step, Unobserved, timed};
 
 /// A fitted EM model with its report.
 #[derive(Debug, Clone)]
@@ -122,24 +122,25 @@ fn fit_gating(x: &Mat<f64>, gamma: &[Vec<f64>], l2: f64, start: Vec<f64>) -> Vec
 
 /// Fits EM to `data`.
 pub fn fit(data: &SampleSet, params: &EmValidParams) -> Result<EmFit, TrainError> {
-    fit_observed(data, params, &mut |_, _| {})
+    fit_observed(data, params, &Unobserved)
 }
 
-/// [`fit`], calling `observe(restart, iteration)` after every iteration (progress bars, logs).
+/// [`fit`] under `observer`: it sees every iteration (progress bars, logs) and every step (a
+/// [`crate::StepTimer`] times them).
 pub fn fit_observed(
     data: &SampleSet,
     params: &EmValidParams,
-    observe: &mut (dyn FnMut(usize, &Iteration) + Send),
+    observer: &dyn Observer,
 ) -> Result<EmFit, TrainError> {
     // On a worker thread of rayon's pool, the parallel loops of every iteration start without
     // waking the pool from outside (which costs more than a small fit's loops).
-    rayon::scope(|_| fit_on_worker(data, params, observe))
+    rayon::scope(|_| fit_on_worker(data, params, observer))
 }
 
 fn fit_on_worker(
     data: &SampleSet,
     params: &EmValidParams,
-    observe: &mut (dyn FnMut(usize, &Iteration) + Send),
+    observer: &dyn Observer,
 ) -> Result<EmFit, TrainError> {
     let p = params.get();
     let k = p.common.n_components;
@@ -155,76 +156,79 @@ fn fit_on_worker(
     }
     .check()?;
     let prepared = Prepared::new(data);
-    let runs = best_of(&p.common, observe, |init, seed, observe| {
-        run(&prepared, params, init, seed, observe)
+    let runs = best_of(&p.common, |init, seed, restart| {
+        let mut run = EmRun::start(&prepared, params, init, seed, restart, observer)?;
+        let trace = iterate(&mut run, &p.common, restart, observer, "log-likelihood")?;
+        Ok(Finished { run, trace })
     })?;
-    let EmRun { components, gating: g, trace, converged, .. } = runs.best;
+    let report = runs.report(&p.common, runs.best.trace.clone(), None, Vec::new());
+    let Finished { run, .. } = runs.best;
     let cols = data.context_dim() + 1;
-    let weights = Mat::from_fn(k, cols, |o, j| g[o * cols + j]);
-    let model = to_model(data, &components, Some(weights), p.common.store_covariance)?;
-    Ok(EmFit {
-        model,
-        report: FitReport {
-            n_iter: trace.len(),
-            trace,
-            converged,
-            best_init: runs.best_index,
-            init_objectives: runs.objectives,
-            init_kinds: runs.kinds,
-            seed: p.common.seed,
-            n_eff: None,
-            warnings: runs.warnings,
-            times: Default::default(),
-        },
-    })
+    let weights = Mat::from_fn(k, cols, |o, j| run.gating[o * cols + j]);
+    let model = to_model(data, &run.components, Some(weights), p.common.store_covariance)?;
+    Ok(EmFit { model, report })
 }
 
-/// One restart's result.
-struct EmRun {
-    objective: f64,
-    components: Vec<Component>,
-    gating: Vec<f64>,
-    trace: Vec<Iteration>,
-    converged: bool,
+/// A restart, iterated to its end.
+struct Finished<'a> {
+    run: EmRun<'a>,
+    trace: Trace,
 }
 
-impl Restart for EmRun {
+impl Restart for Finished<'_> {
     fn objective(&self) -> f64 {
-        self.objective
+        self.trace.objective()
     }
 }
 
-fn run(
-    p: &Prepared<'_>,
-    params: &EmValidParams,
-    init: Init,
-    seed: u64,
-    observe: &mut dyn FnMut(&Iteration),
-) -> Result<EmRun, TrainError> {
-    let prm = params.get();
-    let (k, n) = (prm.common.n_components, p.data.len());
-    let cols = p.data.context_dim() + 1;
-    let reg = prm.common.reg_covar;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let begin = start(p, init, k, n / k, reg, &mut rng)?;
-    let mut components = begin.components;
-    // The gating starts uniform, or from the clusters' responsibilities.
-    let mut g = vec![0.0; k * cols];
-    if let Some(labels) = begin.labels {
-        let other = 0.05 / (k.max(2) - 1) as f64;
-        let gamma: Vec<Vec<f64>> = (0..k)
-            .map(|o| labels.iter().map(|&l| if l == o { 0.95 } else { other }).collect())
-            .collect();
-        g = fit_gating(&p.design, &gamma, prm.gating_l2, g);
+/// The state of one restart.
+struct EmRun<'a> {
+    prepared: &'a Prepared<'a>,
+    params: &'a EmValidParams,
+    observer: &'a dyn Observer,
+    restart: usize,
+    components: Vec<Component>,
+    /// Softmax gating weights, K rows of C + 1, row-major.
+    gating: Vec<f64>,
+}
+
+impl<'a> EmRun<'a> {
+    /// The start: components from k-means++ or a random draw; the gating uniform, or fitted
+    /// to the clusters' responsibilities.
+    fn start(
+        prepared: &'a Prepared<'a>,
+        params: &'a EmValidParams,
+        init: Init,
+        seed: u64,
+        restart: usize,
+        observer: &'a dyn Observer,
+    ) -> Result<Self, TrainError> {
+        let prm = params.get();
+        let (k, n) = (prm.common.n_components, prepared.data.len());
+        let cols = prepared.data.context_dim() + 1;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let begin = timed(observer, restart, Step::Start, || {
+            start(prepared, init, k, n / k, prm.common.reg_covar, &mut rng)
+        })?;
+        let mut gating = vec![0.0; k * cols];
+        if let Some(labels) = begin.labels {
+            let other = 0.05 / (k.max(2) - 1) as f64;
+            let gamma: Vec<Vec<f64>> = (0..k)
+                .map(|o| labels.iter().map(|&l| if l == o { 0.95 } else { other }).collect())
+                .collect();
+            gating = fit_gating(&prepared.design, &gamma, prm.gating_l2, gating);
+        }
+        Ok(EmRun { prepared, params, observer, restart, components: begin.components, gating })
     }
-    let mut trace = Vec::new();
-    let mut converged = false;
-    let mut previous = f64::NAN;
-    let mut objective = f64::NEG_INFINITY;
-    for iteration in 1..=prm.common.max_iter {
-        // E-step.
+
+    /// The E-step: the responsibilities gamma_oi = p(o | c_i, w_i) and the mean log-likelihood.
+    fn e_step(&self) -> (Vec<Vec<f64>>, f64) {
+        let p = self.prepared;
+        let (k, n) = (self.components.len(), p.data.len());
+        let cols = p.data.context_dim() + 1;
+        let g = &self.gating;
         let expert: Vec<Vec<f64>> =
-            p.log_densities(&components).into_iter().map(|(e, _)| e).collect();
+            p.log_densities(&self.components).into_iter().map(|(e, _)| e).collect();
         let mut gamma = vec![vec![0.0; n]; k];
         let mut total = 0.0;
         let mut logits = vec![0.0; k];
@@ -240,14 +244,14 @@ fn run(
                 gamma[o][i] = (joint[o] - ll).exp();
             }
         }
-        objective = total / n as f64;
-        if !objective.is_finite() {
-            return Err(TrainError::Infeasible(format!(
-                "the log-likelihood became non-finite at iteration {iteration} (try standardising the data or a \
-                 larger --reg-covar)"
-            )));
-        }
-        // M-step: experts with normalised responsibilities, then the gating.
+        (gamma, total / n as f64)
+    }
+
+    /// The M-step: the experts with normalised responsibilities, then the gating. Returns the
+    /// responsibilities' sums.
+    fn m_step(&mut self, gamma: &[Vec<f64>]) -> Result<Vec<f64>, TrainError> {
+        let prm = self.params.get();
+        let n = self.prepared.data.len();
         let sums: Vec<f64> = gamma.iter().map(|row| row.iter().sum::<f64>()).collect();
         let weights: Vec<Vec<f64>> = gamma
             .iter()
@@ -261,24 +265,36 @@ fn run(
             })
             .collect();
         let rows: Vec<&[f64]> = weights.iter().map(Vec::as_slice).collect();
-        components = p.fit(&rows, reg)?;
-        g = fit_gating(&p.design, &gamma, prm.gating_l2, g);
-        trace.push(Iteration {
+        self.components = self.prepared.fit(&rows, prm.common.reg_covar)?;
+        let previous = std::mem::take(&mut self.gating);
+        self.gating = fit_gating(&self.prepared.design, gamma, prm.gating_l2, previous);
+        Ok(sums)
+    }
+}
+
+impl Iterations for EmRun<'_> {
+    fn iteration(&mut self, iteration: usize) -> Result<Iteration, TrainError> {
+        let (observer, restart) = (self.observer, self.restart);
+        let (gamma, objective) = timed(observer, restart, Step::Densities, || self.e_step());
+        // A non-finite likelihood stops before the M-step fits to it.
+        if !objective.is_finite() {
+            return Ok(Iteration {
+                iteration,
+                objective,
+                avg_log_likelihood: objective,
+                effective_samples: Vec::new(),
+                alpha: Vec::new(),
+                alpha_at_bound: Vec::new(),
+            });
+        }
+        let sums = timed(observer, restart, Step::MStep, || self.m_step(&gamma))?;
+        Ok(Iteration {
             iteration,
             objective,
             avg_log_likelihood: objective,
             effective_samples: sums,
             alpha: Vec::new(),
             alpha_at_bound: Vec::new(),
-        });
-        if let Some(last) = trace.last() {
-            observe(last);
-        }
-        if (objective - previous).abs() <= prm.common.tol * objective.abs().max(1.0) {
-            converged = true;
-            break;
-        }
-        previous = objective;
+        })
     }
-    Ok(EmRun { objective, components, gating: g, trace, converged })
 }

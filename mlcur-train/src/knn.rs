@@ -16,12 +16,50 @@ pub struct Knn {
     data: SampleSet,
 }
 
-impl Knn {
-    /// Keeps `data` for queries with `k` neighbours.
-    pub fn fit(data: &SampleSet, k: usize) -> Result<Knn, TrainError> {
-        if k == 0 {
+/// k-NN's parameters, to check before a fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KnnParams {
+    /// Neighbours per query.
+    pub k: usize,
+}
+
+/// [`KnnParams`] that passed [`KnnParams::check`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KnnValidParams(KnnParams);
+
+impl KnnParams {
+    /// `k` neighbours.
+    pub fn new(k: usize) -> Self {
+        KnnParams { k }
+    }
+
+    /// Checks the parameters: at least one neighbour.
+    pub fn check(self) -> Result<KnnValidParams, TrainError> {
+        if self.k == 0 {
             return Err(TrainError::param("k", "must be at least 1"));
         }
+        Ok(KnnValidParams(self))
+    }
+}
+
+impl KnnValidParams {
+    /// The checked parameters.
+    pub fn get(&self) -> &KnnParams {
+        &self.0
+    }
+}
+
+impl Knn {
+    /// Keeps `data` for queries with `k` neighbours ([`KnnParams`] checked, then fitted).
+    pub fn fit(data: &SampleSet, k: usize) -> Result<Knn, TrainError> {
+        Knn::fit_checked(data, &KnnParams::new(k).check()?)
+    }
+
+    pub(crate) fn fit_checked(
+        data: &SampleSet,
+        params: &KnnValidParams,
+    ) -> Result<Knn, TrainError> {
+        let k = params.get().k;
         if k > data.len() {
             return Err(TrainError::param(
                 "k",

@@ -19,6 +19,7 @@
 mod batch;
 mod component;
 pub mod data;
+mod driver;
 mod dual;
 pub mod em;
 mod error;
@@ -27,6 +28,7 @@ mod fastexp;
 mod fastln;
 mod init;
 pub mod knn;
+mod learner;
 mod linalg;
 pub mod memory;
 pub mod mlcur;
@@ -36,7 +38,6 @@ mod params;
 pub mod pipe;
 pub mod promp_fit;
 mod report;
-mod restarts;
 pub mod synthetic;
 mod wide;
 
@@ -44,10 +45,12 @@ pub use data::{Demonstration, SampleSet};
 pub use dual::{ALPHA_MAX, ALPHA_MIN, AlphaSolution};
 pub use error::TrainError;
 pub use fastexp::log_sum_exp;
+pub use learner::Fit;
+pub use mlcur::CurriculumWeights;
 pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings};
 pub use output::{Outputs, write_atomically};
 pub use params::{
     Ablation, Alpha, CommonParams, DEFAULT_N_INIT, EffectiveSamples, EmParams, EmValidParams, Init,
     MAX_COMPONENTS, MAX_ITER, MAX_N_INIT, MlCurParams, MlCurValidParams, Overcommit,
 };
-pub use report::{FitReport, Iteration, StepTimes};
+pub use report::{FitReport, Iteration, Observer, Step, StepTimer, StepTimes, Unobserved};

@@ -1,16 +1,17 @@
 //! The trainer's model: run-time sizes, f64, heap. It is written and read through `mlcur-core`'s
-//! encoder and reader, so the file format has one definition; its predictions are computed here
-//! in batch form and cross-checked against `mlcur-core` by the end-to-end tests.
+//! encoder and reader, so the file format has one definition, and it predicts through
+//! `mlcur-core`'s inference over slices ([`mlcur_core::inference`]), so the mixture's inference
+//! has one definition too.
 
 use std::path::Path;
 
 use faer::Mat;
-use mlcur_core::{Dims, Field, Gating, ModelKind, ModelSource, ScalarType, Slot};
+use mlcur_core::{Dims, Field, Gating, ModelKind, ModelSource, ScalarType, Slot, inference};
 use rand::RngExt;
 
 use crate::error::TrainError;
 use crate::fastexp::log_sum_exp;
-use crate::linalg::{LN_2PI, design, gaussian_log_density_rows, half_log_det, residuals};
+use crate::linalg::{design, gaussian_log_density_rows, half_log_det, residuals};
 
 /// How a model computes p(o|c).
 #[derive(Debug, Clone, PartialEq)]
@@ -188,44 +189,48 @@ impl MixtureModel {
         self.experts.len()
     }
 
-    /// ln p(o|c) for every component (one log-sum-exp per context).
-    pub fn log_gating(&self, context: &[f64]) -> Vec<f64> {
+    /// The unnormalised log gating: ln p(c|o) + ln p(o) (context gating) or g_o^T [c; 1]
+    /// (softmax) for every component.
+    fn log_joint(&self, context: &[f64]) -> Vec<f64> {
         let c = self.context_dim;
-        let logits: Vec<f64> = match &self.gating {
+        match &self.gating {
             GatingModel::Context { prior, means, precision_cholesky } => (0..self.components())
                 .map(|o| {
-                    let l = &precision_cholesky[o];
-                    let d: Vec<f64> = (0..c).map(|i| context[i] - means[o][i]).collect();
-                    let q: f64 =
-                        (0..c).map(|j| (j..c).map(|i| l[(i, j)] * d[i]).sum::<f64>().powi(2)).sum();
-                    prior[o].ln() + half_log_det(l.as_ref()) - 0.5 * c as f64 * LN_2PI - 0.5 * q
+                    let l = column_major(&precision_cholesky[o]);
+                    let log_norm = inference::context_log_norm(&l, c);
+                    inference::context_log_joint(context, &means[o], &l, prior[o].ln(), log_norm)
                 })
                 .collect(),
             GatingModel::Softmax { weights } => (0..self.components())
                 .map(|o| {
-                    weights[(o, c)] + (0..c).map(|i| weights[(o, i)] * context[i]).sum::<f64>()
+                    let row: Vec<f64> = (0..=c).map(|j| weights[(o, j)]).collect();
+                    inference::softmax_logit(&row, context)
                 })
                 .collect(),
-        };
-        let logits: Vec<f64> =
-            logits.iter().map(|v| if v.is_finite() { *v } else { -f64::MAX }).collect();
-        let z = log_sum_exp(&logits);
-        logits.iter().map(|v| v - z).collect()
+        }
+    }
+
+    /// ln p(o|c) for every component (one log-sum-exp per context). Where no component is in
+    /// reach (the likelihoods overflow), every component is equally likely.
+    pub fn log_gating(&self, context: &[f64]) -> Vec<f64> {
+        let mut g = self.log_joint(context);
+        match inference::finite_max(&mut g) {
+            Some(max) => inference::log_normalise(&mut g, max),
+            None => g.fill(-(self.components() as f64).ln()),
+        }
+        g
     }
 
     /// Expert mean A_o^T [c; 1].
     pub fn expert_mean(&self, o: usize, context: &[f64]) -> Vec<f64> {
-        let a = &self.experts[o].matrix;
-        let c = self.context_dim;
-        (0..self.output_dim)
-            .map(|j| a[(c, j)] + (0..c).map(|i| a[(i, j)] * context[i]).sum::<f64>())
-            .collect()
+        let mut out = vec![0.0; self.output_dim];
+        inference::expert_mean(&column_major(&self.experts[o].matrix), context, &mut out);
+        out
     }
 
     /// Mode prediction: the mean of the most likely component, and that component.
     pub fn predict(&self, context: &[f64]) -> (usize, Vec<f64>) {
-        let g = self.log_gating(context);
-        let o = (0..g.len()).fold(0, |best, i| if g[i] > g[best] { i } else { best });
+        let o = inference::argmax(&self.log_gating(context));
         (o, self.expert_mean(o, context))
     }
 
@@ -236,39 +241,26 @@ impl MixtureModel {
     /// whose curriculum averaged several ways). `None` when the log-determinants are unknown
     /// (a file with neither covariances nor log-determinants).
     pub fn predict_peak(&self, context: &[f64]) -> Option<(usize, Vec<f64>)> {
+        let half_log_det: Vec<f64> =
+            self.experts.iter().map(|e| e.half_log_det).collect::<Option<_>>()?;
         let g = self.log_gating(context);
-        let mut best: Option<(usize, f64)> = None;
-        for (o, (lg, e)) in g.iter().zip(&self.experts).enumerate() {
-            let score = lg - e.half_log_det?;
-            if best.is_none_or(|(_, b)| score > b) {
-                best = Some((o, score));
-            }
-        }
-        best.map(|(o, _)| (o, self.expert_mean(o, context)))
+        let mut scores = vec![None; g.len()];
+        inference::peak_scores(&g, &half_log_det, &mut scores);
+        let o = inference::best_scored(&scores).unwrap_or(0);
+        Some((o, self.expert_mean(o, context)))
     }
 
     /// A sample: o ~ p(o|c), then w ~ N(A_o^T [c; 1], S_o) (the mean when no covariance is stored).
     pub fn sample(&self, context: &[f64], rng: &mut impl rand::Rng) -> (usize, Vec<f64>) {
         let g = self.log_gating(context);
         let u: f64 = rng.random();
-        let mut cum = 0.0;
-        let mut o = g.len() - 1;
-        for (i, lg) in g.iter().enumerate() {
-            cum += lg.exp();
-            if u < cum {
-                o = i;
-                break;
-            }
-        }
+        let p: Vec<f64> = g.iter().map(|v| v.exp()).collect();
+        let o = inference::pick(&p, u, inference::argmax(&g));
         let mut w = self.expert_mean(o, context);
         if let Some(l) = &self.experts[o].covariance_cholesky {
             let z: Vec<f64> =
                 (0..self.output_dim).map(|_| rng.sample(rand_distr::StandardNormal)).collect();
-            for i in 0..self.output_dim {
-                for j in 0..=i {
-                    w[i] += l[(i, j)] * z[j];
-                }
-            }
+            inference::add_noise(&column_major(l), &z, &mut w);
         }
         (o, w)
     }
@@ -413,6 +405,11 @@ impl MixtureModel {
             _ => {}
         }
     }
+}
+
+/// The values of `m` column by column, as the core's inference reads a matrix.
+fn column_major(m: &Mat<f64>) -> Vec<f64> {
+    (0..m.ncols()).flat_map(|j| (0..m.nrows()).map(move |i| m[(i, j)])).collect()
 }
 
 fn encode_vec<T: mlcur_core::Real>(m: &MixtureModel) -> Result<Vec<u8>, TrainError> {

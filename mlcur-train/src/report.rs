@@ -21,29 +21,114 @@ pub struct Iteration {
     pub alpha_at_bound: Vec<bool>,
 }
 
-/// Where a fit spent its time (summed over iterations and restarts).
+/// A step of a fit, as an [`Observer`] sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// The start: k-means++ (or the random draw) and the first fit of the components.
+    Start,
+    /// Log-densities of every sample under every component (ML-Cur's r_oi; EM's E-step).
+    Densities,
+    /// ML-Cur's curriculum step: the responsibilities, the alpha step and the weight step, with
+    /// the objective (one parallel task per component).
+    Curriculum,
+    /// The M-step: weighted fits of the experts and the context Gaussians (EM: and the gating).
+    MStep,
+}
+
+/// Watches a fit: after every iteration, and around every step. Restarts run in parallel, so
+/// both are called from several threads. Every method has a default that does nothing more.
+pub trait Observer: Sync {
+    /// After iteration `it` of restart `restart` (0-based).
+    fn iteration(&self, restart: usize, it: &Iteration) {
+        let _ = (restart, it);
+    }
+
+    /// Runs `step` of restart `restart` by calling `run` once; a timer measures it.
+    fn step(&self, restart: usize, step: Step, run: &mut dyn FnMut()) {
+        let _ = (restart, step);
+        run();
+    }
+}
+
+/// A closure called after every iteration (progress bars, logs).
+impl<F: Fn(usize, &Iteration) + Sync> Observer for F {
+    fn iteration(&self, restart: usize, it: &Iteration) {
+        self(restart, it);
+    }
+}
+
+/// Observes nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Unobserved;
+
+impl Observer for Unobserved {}
+
+/// Runs `f` as `step` of `restart` under `observer`, and returns what it gives.
+pub(crate) fn timed<R>(
+    observer: &dyn Observer,
+    restart: usize,
+    step: Step,
+    f: impl FnOnce() -> R,
+) -> R {
+    let (mut f, mut out) = (Some(f), None);
+    observer.step(restart, step, &mut || {
+        if let Some(f) = f.take() {
+            out = Some(f());
+        }
+    });
+    match (out, f) {
+        (Some(v), _) => v,
+        // An observer that did not run the step: it runs here.
+        (None, Some(f)) => f(),
+        (None, None) => unreachable!("a step taken out of its closure has run"),
+    }
+}
+
+/// Where a fit spent its time, summed over iterations and restarts.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepTimes {
-    /// The start: k-means++ (or the random draw) and the first fit of the components.
+    /// [`Step::Start`].
     pub init: std::time::Duration,
-    /// Log-densities of every sample under every component (the r_oi).
+    /// [`Step::Densities`].
     pub densities: std::time::Duration,
-    /// The alpha step (the dual, per component).
-    pub alpha: std::time::Duration,
-    /// The weight step and objective.
-    pub weights: std::time::Duration,
-    /// The M-step (weighted fits of context Gaussians and experts).
+    /// [`Step::Curriculum`].
+    pub curriculum: std::time::Duration,
+    /// [`Step::MStep`].
     pub m_step: std::time::Duration,
 }
 
 impl StepTimes {
-    /// Adds `other`'s times to these.
-    pub fn add(&mut self, other: &StepTimes) {
-        self.init += other.init;
-        self.densities += other.densities;
-        self.alpha += other.alpha;
-        self.weights += other.weights;
-        self.m_step += other.m_step;
+    /// The time of `step`.
+    pub fn of(&mut self, step: Step) -> &mut std::time::Duration {
+        match step {
+            Step::Start => &mut self.init,
+            Step::Densities => &mut self.densities,
+            Step::Curriculum => &mut self.curriculum,
+            Step::MStep => &mut self.m_step,
+        }
+    }
+}
+
+/// An [`Observer`] that times every step: pass it to `fit_observed`, then read
+/// [`StepTimer::times`].
+#[derive(Debug, Default)]
+pub struct StepTimer {
+    times: std::sync::Mutex<StepTimes>,
+}
+
+impl StepTimer {
+    /// The times so far.
+    pub fn times(&self) -> StepTimes {
+        *self.times.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Observer for StepTimer {
+    fn step(&self, _: usize, step: Step, run: &mut dyn FnMut()) {
+        let started = std::time::Instant::now();
+        run();
+        let spent = started.elapsed();
+        *self.times.lock().unwrap_or_else(|e| e.into_inner()).of(step) += spent;
     }
 }
 
@@ -68,8 +153,6 @@ pub struct FitReport {
     pub n_eff: Option<f64>,
     /// Adjustments and conditions the user should know about.
     pub warnings: Vec<String>,
-    /// Time per step of the algorithm.
-    pub times: StepTimes,
 }
 
 impl FitReport {

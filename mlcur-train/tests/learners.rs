@@ -164,7 +164,7 @@ fn alpha_meets_the_entropy_constraint_and_weights_stay_normalised() {
             }
         }
     }
-    for row in &fit.weights {
+    for row in fit.weights.rows() {
         let sum: f64 = row.iter().sum();
         assert!((sum - 1.0).abs() < 1e-12);
         assert!(row.iter().all(|w| *w > 0.0 && *w < 1.0));
@@ -182,7 +182,9 @@ fn ablations_change_what_they_should() {
 
     // No data weights: every component sees all data equally, so they are all the same fit.
     let flat = fit(Ablation { no_data_weights: true, ..Ablation::default() });
-    assert!(flat.weights.iter().all(|row| row.iter().all(|w| (w - 1.0 / 400.0).abs() < 1e-15)));
+    assert!(
+        flat.weights.rows().iter().all(|row| row.iter().all(|w| (w - 1.0 / 400.0).abs() < 1e-15))
+    );
     let (e0, e1) = (&flat.model.experts[0].matrix, &flat.model.experts[1].matrix);
     assert!((e0[(0, 0)] - e1[(0, 0)]).abs() < 1e-9 && (e0[(1, 0)] - e1[(1, 0)]).abs() < 1e-9);
 
@@ -195,15 +197,15 @@ fn ablations_change_what_they_should() {
     let base1 = MlCurParams::new(2).seed(7).alpha(Alpha::Auto(EffectiveSamples::Fraction(0.3)));
     let fit1 =
         |ablation| mlcur::fit(&single, &base1.clone().ablation(ablation).check().unwrap()).unwrap();
-    let overlap = |w: &Vec<Vec<f64>>| w[0].iter().zip(&w[1]).map(|(a, b)| a.min(*b)).sum::<f64>();
+    let overlap = |w: &[Vec<f64>]| w[0].iter().zip(&w[1]).map(|(a, b)| a.min(*b)).sum::<f64>();
     let shared = fit1(Ablation::default());
     let nores = fit1(Ablation { no_responsibilities: true, ..Ablation::default() });
     assert!(
-        overlap(&nores.weights) > 0.03
-            && overlap(&nores.weights) > 100.0 * overlap(&shared.weights),
+        overlap(nores.weights.rows()) > 0.03
+            && overlap(nores.weights.rows()) > 100.0 * overlap(shared.weights.rows()),
         "{} vs {}",
-        overlap(&nores.weights),
-        overlap(&shared.weights)
+        overlap(nores.weights.rows()),
+        overlap(shared.weights.rows())
     );
 
     // Without context components during training the context Gaussians, fitted afterwards on

@@ -74,7 +74,7 @@ proptest! {
             .unwrap();
         let fit = mlcur::fit(&set, &params).unwrap();
         prop_assert!(all_finite(&fit.model));
-        for row in &fit.weights {
+        for row in fit.weights.rows() {
             let total: f64 = row.iter().sum();
             prop_assert!((total - 1.0).abs() < 1e-9, "a curriculum sums to {}", total);
             prop_assert!(row.iter().all(|v| *v >= 0.0 && v.is_finite()));

@@ -134,7 +134,7 @@ pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> 
     let t = Instant::now();
     let fit = mlcur::fit(&p.samples, &params)?;
     let fit_seconds = t.elapsed().as_secs_f64();
-    Ok(Trained::new(fit.model, p, fit_seconds, fit.weights))
+    Ok(Trained::new(fit.model, p, fit_seconds, fit.weights.into_rows()))
 }
 
 /// EM for the softmax-gated mixture with `cfg.components` components.

@@ -149,7 +149,7 @@ fn fit(a: &FitArgs) -> Result<()> {
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     // Restarts run in parallel, so the bar counts iterations done over all of them.
-    let mut observe = |restart: usize, it: &mlcur_train::Iteration| {
+    let observe = |restart: usize, it: &mlcur_train::Iteration| {
         bar.inc(1);
         bar.set_message(format!("restart {} objective {:.4}", restart + 1, it.objective));
     };
@@ -184,7 +184,7 @@ fn fit(a: &FitArgs) -> Result<()> {
                 .overcommit(if a.adjust_n_eff { Overcommit::Adjust } else { Overcommit::Error })
                 .ablation(ablation)
                 .check()?;
-            let fit = mlcur::fit_observed(set, &params, &mut observe)?;
+            let fit = mlcur::fit_observed(set, &params, &observe)?;
             (fit.model, fit.report)
         }
         Method::Em => {
@@ -196,7 +196,7 @@ fn fit(a: &FitArgs) -> Result<()> {
             let params = EmParams { common, ..EmParams::new(a.components) }
                 .gating_l2(a.gating_l2)
                 .check()?;
-            let fit = em::fit_observed(set, &params, &mut observe)?;
+            let fit = em::fit_observed(set, &params, &observe)?;
             (fit.model, fit.report)
         }
     };

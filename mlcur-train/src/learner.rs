@@ -1,0 +1,42 @@
+//! The learners' one entry point, in the shape of linfa's `Fit`: parameters that passed their
+//! `check` fit a data set.
+
+use crate::data::SampleSet;
+use crate::em::{self, EmFit};
+use crate::error::TrainError;
+use crate::knn::{Knn, KnnValidParams};
+use crate::mlcur::{self, MlCurFit};
+use crate::params::{EmValidParams, MlCurValidParams};
+
+/// Checked parameters that fit a [`SampleSet`].
+pub trait Fit {
+    /// What a fit gives.
+    type Object;
+
+    /// Fits `data` with these parameters.
+    fn fit(&self, data: &SampleSet) -> Result<Self::Object, TrainError>;
+}
+
+impl Fit for MlCurValidParams {
+    type Object = MlCurFit;
+
+    fn fit(&self, data: &SampleSet) -> Result<MlCurFit, TrainError> {
+        mlcur::fit(data, self)
+    }
+}
+
+impl Fit for EmValidParams {
+    type Object = EmFit;
+
+    fn fit(&self, data: &SampleSet) -> Result<EmFit, TrainError> {
+        em::fit(data, self)
+    }
+}
+
+impl Fit for KnnValidParams {
+    type Object = Knn;
+
+    fn fit(&self, data: &SampleSet) -> Result<Knn, TrainError> {
+        Knn::fit_checked(data, self)
+    }
+}
