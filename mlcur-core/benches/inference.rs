@@ -4,9 +4,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mlcur_core::ProMpModel;
 
-type Panda = ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
+type Panda = mlcur_core::panda::Model<f32, { mlcur_core::panda::COMPONENTS }>;
 
 fn model_bytes() -> Vec<u8> {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/panda-synthetic-f32.mlcur");

@@ -229,7 +229,7 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
                 let placed = Placed::new(s, &pose);
                 let hull = &self.vertices[s.hull[0]..s.hull[1]];
                 // The sphere test again per obstacle: cheaper on the M4F than placing the solid
-                // lazily inside one loop (measured: 9,741 against 8,407 instructions a state).
+                // lazily inside one loop (fewer instructions a state, BENCHMARKS.md).
                 let touches = |c: &Cylinder<T>| {
                     let c = &grown(c);
                     sphere_may_touch(&centre, reach2, c)

@@ -12,16 +12,20 @@ use crate::real::Real;
 /// factor L of a C x C precision (column-major).
 pub fn context_log_norm<T: Real>(precision_cholesky: &[T], c: usize) -> T {
     let mut log_det = T::ZERO;
-    let stride = c.saturating_add(1);
-    for l in precision_cholesky.iter().step_by(stride).take(c) {
-        log_det += l.ln();
+    if c > 0 {
+        // The diagonal: entry j of column j.
+        for (j, column) in precision_cholesky.chunks_exact(c).enumerate() {
+            if let Some(l) = column.get(j) {
+                log_det += l.ln();
+            }
+        }
     }
     log_det - T::HALF * T::from_usize(c) * T::LN_2PI
 }
 
 /// ln p(c|o) + ln p(o) of a context Gaussian with mean `mean` and precision L L^T (`L` lower,
 /// column-major), given ln p(o) and [`context_log_norm`]: ln p(o) + log_norm - 1/2 |L^T d|^2
-/// with d = c - m.
+/// with d = c - m. `diff` is scratch for d, as long as the context.
 #[inline]
 pub fn context_log_joint<T: Real>(
     context: &[T],
@@ -29,15 +33,20 @@ pub fn context_log_joint<T: Real>(
     precision_cholesky: &[T],
     log_prior: T,
     log_norm: T,
+    diff: &mut [T],
 ) -> T {
+    for ((d, &c), &m) in diff.iter_mut().zip(context).zip(mean) {
+        *d = c - m;
+    }
     let c = context.len();
     let mut q = T::ZERO;
     if c > 0 {
         // Column j of L holds rows j..C below the diagonal: y_j = sum_{i >= j} L_ij d_i.
         for (j, column) in precision_cholesky.chunks_exact(c).enumerate() {
+            let (Some(below), Some(d)) = (column.get(j..), diff.get(j..)) else { break };
             let mut y = T::ZERO;
-            for ((&lij, &ci), &mi) in column.iter().zip(context).zip(mean).skip(j) {
-                y += lij * (ci - mi);
+            for (&lij, &di) in below.iter().zip(d) {
+                y += lij * di;
             }
             q += y * y;
         }
@@ -55,22 +64,51 @@ pub fn softmax_logit<T: Real>(weights: &[T], context: &[T]) -> T {
     v
 }
 
-/// Replaces every value of an unnormalised log gating that is not finite (an overflow: that
-/// component is out of reach) by -MAX, and returns the largest finite value, or `None` when no
-/// component is in reach.
-#[inline]
-pub fn finite_max<T: Real>(joint: &mut [T]) -> Option<T> {
-    let mut max = None::<T>;
-    for v in joint.iter_mut() {
+/// The largest finite value of an unnormalised log gating, built up component by component:
+/// a value that is not finite (an overflow: that component is out of reach) becomes -MAX.
+#[derive(Debug, Clone, Copy)]
+pub struct Reach<T> {
+    max: T,
+    any: bool,
+}
+
+impl<T: Real> Default for Reach<T> {
+    fn default() -> Self {
+        Reach { max: -T::MAX, any: false }
+    }
+}
+
+impl<T: Real> Reach<T> {
+    /// Takes one component's value into account: stores it in `slot`, or -MAX where it is not
+    /// finite.
+    #[inline(always)]
+    pub fn include(&mut self, v: T, slot: &mut T) {
         if v.is_finite() {
-            if max.is_none_or(|m| *v > m) {
-                max = Some(*v);
+            *slot = v;
+            self.any = true;
+            if v > self.max {
+                self.max = v;
             }
         } else {
-            *v = -T::MAX;
+            *slot = -T::MAX;
         }
     }
-    max
+
+    /// The largest finite value, or `None` when no component is in reach.
+    #[inline(always)]
+    pub fn max(&self) -> Option<T> {
+        if self.any { Some(self.max) } else { None }
+    }
+}
+
+/// [`Reach`] over a whole unnormalised log gating, in place.
+#[inline]
+pub fn finite_max<T: Real>(joint: &mut [T]) -> Option<T> {
+    let mut reach = Reach::default();
+    for v in joint.iter_mut() {
+        reach.include(*v, v);
+    }
+    reach.max()
 }
 
 /// p(o|c) in place from the unnormalised log gating and its largest value:
@@ -108,9 +146,11 @@ pub fn log_normalise<T: Real>(values: &mut [T], max: T) {
 #[inline]
 pub fn argmax<T: Real>(values: &[T]) -> usize {
     let mut best = 0;
+    let mut top = None::<T>;
     for (i, &v) in values.iter().enumerate() {
-        if values.get(best).is_some_and(|&b| v > b) {
+        if top.is_none_or(|b| v > b) {
             best = i;
+            top = Some(v);
         }
     }
     best
@@ -201,7 +241,7 @@ mod tests {
         assert_eq!(out, [6.0, 0.0, 0.0]);
         add_noise(&[1.0; 3], &[1.0, 1.0], &mut out);
         add_noise::<f64>(&[], &[], &mut out);
-        assert_eq!(context_log_joint::<f64>(&[], &[], &[], -1.0, 0.5), -0.5);
+        assert_eq!(context_log_joint::<f64>(&[], &[], &[], -1.0, 0.5, &mut []), -0.5);
         assert_eq!(softmax_logit(&[2.0], &[3.0, 4.0]), 6.0);
         assert_eq!(argmax::<f32>(&[]), 0);
         assert_eq!(finite_max(&mut [f64::NAN, f64::INFINITY]), None);

@@ -13,8 +13,14 @@
 //! - [`Chain`] / [`Cylinder`]: the robot's collision geometry and the task's obstacles, for the
 //!   check a controller runs before it moves ([`ProMpModel::weights_passing`]);
 //! - [`ProMpModel`]: both, decoded from a model file (format in `docs/model-format.md`);
-//! - [`encode`] and [`read`]: the encoder the trainer writes files with and the run-time-sized
-//!   reader host tools use, so there is one definition of the format.
+//! - [`inference`]: the mixture's inference over run-time-sized slices, which [`Mixture`] and
+//!   the trainer's model both call;
+//! - [`panda`]: the Franka Panda obstacle task's constants, limits, obstacles and goal;
+//! - `encode` (feature `host`) and [`read`]: the encoder the trainer writes files with and the
+//!   run-time-sized reader host tools use, so there is one definition of the format.
+//!
+//! Without features the crate is decoding and inference only. The `host` feature adds the
+//! encoder, `ModelSource`, `read_f64` and the fitting of a solid's enclosures.
 //!
 //! Sizes are const generics: `K` components, context dimension `C` (and `C1 = C + 1`), `D` joints,
 //! `B` basis functions (and `W = D * B` weights), `S` in {0, W} for the stored expert covariance.

@@ -185,8 +185,12 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                 return Err(InputError::NonFiniteContext { index });
             }
         }
+        let mut diff = [T::ZERO; C];
+        // A finite context with a finite model only fails to give a finite value by overflow:
+        // the component is infinitely far away (or infinitely unlikely).
+        let mut reach = inference::Reach::default();
         for o in 0..K {
-            out[o] = if self.softmax {
+            let v = if self.softmax {
                 inference::softmax_logit(&self.gating_weights[o], context)
             } else {
                 inference::context_log_joint(
@@ -195,12 +199,12 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
                     self.context_precision[o].as_slice(),
                     self.log_prior[o],
                     self.context_log_norm[o],
+                    &mut diff,
                 )
             };
+            reach.include(v, &mut out[o]);
         }
-        // A finite context with a finite model only fails to give a finite value by overflow:
-        // the component is infinitely far away (or infinitely unlikely).
-        inference::finite_max(out).ok_or(InputError::ContextOutOfRange)
+        reach.max().ok_or(InputError::ContextOutOfRange)
     }
 
     /// Gating p(o|c) into `gating`, with a log-sum-exp per context: a context far from every
@@ -251,8 +255,8 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
         };
         // Each component's place is the number of components ranked before it: those with a
         // better key, and those with an equal key and a lower index (components out of reach,
-        // None, go last). Placing by counting moves nothing, so no memmove is linked (1.5 KiB on
-        // a Cortex-M4F); K is small.
+        // None, go last). Placing by counting moves nothing, so no memmove is linked into the
+        // firmware; K is small.
         // A key that is not finite (an overflow) counts as out of reach, so `before` is a strict
         // order and every place is taken once.
         let keys = keys.map(|k| k.filter(|v| v.is_finite()));

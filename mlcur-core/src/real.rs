@@ -225,8 +225,8 @@ impl Real for f64 {
 }
 
 /// Sine and cosine in single precision only. libm's `sinf` and `cosf` evaluate in double
-/// precision, which a Cortex-M4F emulates in software (about 1,200 instructions a call, most of
-/// the forward kinematics, and 9 KiB of flash); this reduces by pi/2 in three f32 parts (Cody
+/// precision, which a Cortex-M4F emulates in software (most of the forward kinematics' time and
+/// a large share of the flash, BENCHMARKS.md); this reduces by pi/2 in three f32 parts (Cody
 /// and Waite) and uses Cephes' minimax polynomials on [-pi/4, pi/4]: within 2e-7 of the true
 /// values for |x| <= [`MAX_ANGLE`]. Joint angles are a few radians; beyond that, and for NaN,
 /// both are NaN (the chain rejects such positions before it gets here).

@@ -6,9 +6,9 @@ use crate::error::GeometryError;
 use crate::pose::{Pose, dot};
 use crate::real::Real;
 
-/// One rigid part of the robot, fixed in a frame of the [`Chain`]: the convex hull of its
+/// One rigid part of the robot, fixed in a frame of the [`crate::Chain`]: the convex hull of its
 /// vertices, and a box and a capsule that must both contain it (the quick tests in front of the
-/// exact one; [`Solid::around`] fits them).
+/// exact one; `Solid::around`, with the `host` feature, fits them).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Solid<T> {
     /// The frame it moves with: 0 is the base, `j` the frame after joint `j` (1-based).

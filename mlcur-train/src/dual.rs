@@ -9,8 +9,8 @@
 //! reference's bounds (argmin has no L-BFGS-B: a step that leaves them ends the run), to a
 //! gradient of 1e-3, then polished by safeguarded Newton steps on g'(alpha) = 0 inside a
 //! bracket, so the constraint holds to 1e-10 whenever the optimum is inside the bounds (Newton
-//! converges quadratically there, which is cheaper than driving L-BFGS further: about 4.6
-//! evaluations per solve in all, from the previous iteration's alpha).
+//! converges quadratically there, which is cheaper than driving L-BFGS further; the solve starts
+//! from the previous iteration's alpha).
 
 use std::cell::RefCell;
 
@@ -61,7 +61,7 @@ impl pulp::WithSimd for Sums<'_> {
             *x = exp(*x - u_max);
         }
         // Explicit vectors: as plain loops over [[f64; 8]; 3] the vectoriser shuffled the three
-        // sums together (a quarter of an evaluation, measured).
+        // sums together, a large share of an evaluation.
         let zero = Wide::splat(simd, 0.0);
         let (mut a0, mut a1, mut a2) = (zero, zero, zero);
         let n8 = e.len() / LANES * LANES;

@@ -21,6 +21,14 @@ use crate::model::MixtureModel;
 use crate::params::{EmValidParams, Init};
 use crate::report::{FitReport, Iteration, Observer, Step, Unobserved, timed};
 
+/// A sample's responsibility for its own k-means++ cluster in the start's gating fit, and the
+/// share the other clusters split (the reference's smoothing; 1 - 0.95 is not 0.05 in f64).
+const CLUSTER_SHARE: f64 = 0.95;
+const OTHER_CLUSTERS_SHARE: f64 = 0.05;
+
+/// Responsibilities summing to at most this leave a component empty.
+const EMPTY: f64 = 1e-300;
+
 /// A fitted EM model with its report.
 #[derive(Debug, Clone)]
 pub struct EmFit {
@@ -212,9 +220,11 @@ impl<'a> EmRun<'a> {
         })?;
         let mut gating = vec![0.0; k * cols];
         if let Some(labels) = begin.labels {
-            let other = 0.05 / (k.max(2) - 1) as f64;
+            let other = OTHER_CLUSTERS_SHARE / (k.max(2) - 1) as f64;
             let gamma: Vec<Vec<f64>> = (0..k)
-                .map(|o| labels.iter().map(|&l| if l == o { 0.95 } else { other }).collect())
+                .map(|o| {
+                    labels.iter().map(|&l| if l == o { CLUSTER_SHARE } else { other }).collect()
+                })
                 .collect();
             gating = fit_gating(&prepared.design, &gamma, prm.gating_l2, gating);
         }
@@ -257,7 +267,7 @@ impl<'a> EmRun<'a> {
             .iter()
             .zip(&sums)
             .map(|(row, &s)| {
-                if s > 1e-300 {
+                if s > EMPTY {
                     row.iter().map(|v| v / s).collect()
                 } else {
                     vec![1.0 / n as f64; n] // an empty component restarts from all data

@@ -15,7 +15,7 @@ const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 /// Above this e^x overflows.
 const OVERFLOW: f64 = 709.782_712_893_384;
 /// Below this e^x is subnormal: flushed to 0, because arithmetic on subnormals takes a slow
-/// microcode path on x86 (it made whole sums 20 times slower), and no sum here needs them.
+/// microcode path on x86 (whole sums ran many times slower), and no sum here needs them.
 const UNDERFLOW: f64 = -708.396_418_532_264_1;
 
 /// 2^k for an integer-valued k in [-1022, 1023], built from the exponent bits.
@@ -103,7 +103,7 @@ pub fn log_sum_exp(values: &[f64]) -> f64 {
             let (v, max, e) = (self.0, self.1, self.2);
             // The exponentials in a plain loop of their own, then the sums: with exp inside
             // the 8-lane sum loop it did not vectorise, and inside a closure it lost the
-            // dispatch's FMA (6x slower, measured).
+            // dispatch's FMA (several times slower).
             e.clear();
             e.extend_from_slice(v);
             for x in e.iter_mut() {

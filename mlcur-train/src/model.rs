@@ -194,13 +194,19 @@ impl MixtureModel {
     fn log_joint(&self, context: &[f64]) -> Vec<f64> {
         let c = self.context_dim;
         match &self.gating {
-            GatingModel::Context { prior, means, precision_cholesky } => (0..self.components())
-                .map(|o| {
-                    let l = column_major(&precision_cholesky[o]);
-                    let log_norm = inference::context_log_norm(&l, c);
-                    inference::context_log_joint(context, &means[o], &l, prior[o].ln(), log_norm)
-                })
-                .collect(),
+            GatingModel::Context { prior, means, precision_cholesky } => {
+                let mut diff = vec![0.0; c];
+                (0..self.components())
+                    .map(|o| {
+                        let l = column_major(&precision_cholesky[o]);
+                        let log_norm = inference::context_log_norm(&l, c);
+                        let log_prior = prior[o].ln();
+                        inference::context_log_joint(
+                            context, &means[o], &l, log_prior, log_norm, &mut diff,
+                        )
+                    })
+                    .collect()
+            }
             GatingModel::Softmax { weights } => (0..self.components())
                 .map(|o| {
                     let row: Vec<f64> = (0..=c).map(|j| weights[(o, j)]).collect();

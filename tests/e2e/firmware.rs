@@ -2,7 +2,7 @@
 
 use mlcur_tests::qemu;
 
-type PandaModel = mlcur_core::ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>;
+type PandaModel = mlcur_core::panda::Model<f32, { mlcur_core::panda::COMPONENTS }>;
 
 #[test]
 fn firmware_output_is_bit_identical_to_the_host() {

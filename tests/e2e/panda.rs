@@ -101,7 +101,7 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     // rarer way than the component that wins there (the model keeps the main ways, by design).
     assert!(free >= 36, "only {free} of 60 trajectories at training contexts are collision-free");
     // The highest-peak rule avoids the broad experts of the components that mix ways: the rule
-    // to use on firmware (measured 49).
+    // to use on firmware.
     assert!(peak_free >= free + 6, "highest peak {peak_free} of 60, most likely component {free}");
     assert!(peak_free >= 45, "only {peak_free} of 60 collision-free with the highest-peak rule");
     // With the limits guard, the way to run the rule on firmware: the core checks the
@@ -198,7 +198,7 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     eprintln!("{safe_at_means} of 12 component means safe and on the goal");
     // Where the demonstrations are, for the component that answers: every training context whose
     // demonstration is in the curriculum of the component the gating picks there (weight of at
-    // least half an effective sample) should get a collision-free trajectory; measured: 79 %.
+    // least half an effective sample) should get a collision-free trajectory.
     let (mut covered, mut covered_free) = (0, 0);
     for (i, d) in demos.iter().enumerate() {
         let mut w = [0.0f32; WEIGHTS];
@@ -219,8 +219,8 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
 
     // The core's ProMP trajectory path on the demonstrations' own weights: f32 through the
     // firmware's code, played back in MuJoCo, reproduces the (collision-free) demonstrations
-    // where they are; measured 58 of 60 (the other 2 graze an obstacle through the projection's
-    // error with 20 basis functions).
+    // where they are (a few graze an obstacle through the projection's error with 20 basis
+    // functions).
     let mut reproduced = 0;
     for (i, d) in demos.iter().enumerate().take(60) {
         let w32: [f32; WEIGHTS] = core::array::from_fn(|j| p.samples.samples[(i, j)] as f32);
@@ -237,9 +237,8 @@ fn core_trajectories_are_safe_reach_the_goal_and_match_f64() {
     );
 
     // Where the collisions come from: a component whose curriculum holds one way around the
-    // obstacles (at least 90 % of its weight) answers safely (measured 33 of 34 training
-    // contexts); the components that mix ways (forced where a way has fewer demonstrations than
-    // n_eff) average them into the obstacles (measured 7 of 26 safe).
+    // obstacles (at least 90 % of its weight) answers safely; the components that mix ways
+    // (forced where a way has fewer demonstrations than n_eff) average them into the obstacles.
     let purity: Vec<f64> = trained
         .curricula
         .iter()
@@ -386,8 +385,8 @@ fn the_firmware_check_moves_only_on_safe_trajectories() {
     eprintln!("f64 check: the same pick at {agree} of 228, largest f32-f64 gap {gap:.2e} rad");
     assert!(agree >= 220, "the f32 and f64 checks pick differently at {} of 228", 228 - agree);
     assert!(gap < 1e-4, "f32 and f64 checked trajectories differ by {gap} rad");
-    // The actuators execute them too (the first 60): within 10 mrad (measured 9.3), so a
-    // trajectory that passes an obstacle within the lag may touch it (measured: none does).
+    // The actuators execute them too (the first 60): within 10 mrad, so a trajectory that
+    // passes an obstacle within the lag may touch it.
     let (mut tracked_free, mut worst_lag) = (0, 0.0f64);
     for (context, traj) in moved.iter().take(60) {
         let r = track(&scene, context, traj, cfg.rate);
@@ -407,10 +406,10 @@ fn the_firmware_check_moves_only_on_safe_trajectories() {
 #[test]
 fn the_physics_tracks_demonstrations_closely() {
     // The position actuators follow the demonstrations within a few mrad (without the velocity
-    // lead the lag reached 0.14 rad, and 16 of the first 100 of seed 7 collided; with it 2).
+    // lead of `track` the lag was two orders larger, and tracked demonstrations collided).
     // Most tracked demonstrations stay collision-free; the rest pass an obstacle so closely
     // that the mrad of lag, or a state between the 50 Hz samples the demonstrator checks,
-    // touches it (measured 26 of these 30).
+    // touches it.
     let scene = Scene::load().expect("MuJoCo and the Panda: run bash tests/scripts/setup.sh");
     let demos = PandaDemonstrator::default().generate(&scene, 30, 11);
     let (mut free, mut worst) = (0, 0.0f64);

@@ -19,6 +19,8 @@ cargo clippy --workspace --all-targets --quiet -- -D warnings
 
 step "docs"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+# The core as firmware sees it: without the host feature.
+RUSTDOCFLAGS="-D warnings" cargo doc -p mlcur-core --no-deps --no-default-features --quiet
 
 step "mlcur-core builds for thumbv7em-none-eabihf (no_std)"
 cargo build -p mlcur-core --target thumbv7em-none-eabihf --release --quiet

@@ -18,7 +18,7 @@ pub use mlcur_core::panda::{BASIS, COMPONENTS as K, Model as PandaModel, WEIGHTS
 
 /// Components of the model behind the firmware's collision check. The check discards every
 /// component whose trajectory does not fit the context, so more, narrower components pay off
-/// (BENCHMARKS.md: a safe one at 99 % of the training contexts, against 93 to 97 % with 12).
+/// (BENCHMARKS.md, the Panda table: safe ones at more of the training contexts than with 12).
 pub const K_CHECKED: usize = 24;
 /// Minimum effective samples per component of that model (0.9 N / K = 8.6 is the most the
 /// entropy constraint allows with 228 demonstrations).

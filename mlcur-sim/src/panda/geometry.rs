@@ -1,6 +1,6 @@
 //! The Panda as firmware sees it: a [`Chain`] (`mlcur-core`'s forward kinematics and collision
-//! enclosures) built from the MuJoCo model, and the obstacles of a context as [`Cylinder`]s. With
-//! these the controller checks a trajectory against the obstacles itself, in f32, before it moves;
+//! enclosures) built from the MuJoCo model; the obstacles of a context are
+//! [`mlcur_core::panda::obstacles`]. With these the controller checks a trajectory against the obstacles itself, in f32, before it moves;
 //! MuJoCo only verifies the result.
 //!
 //! Each collision geom of the arm, the hand and the fingers becomes one [`Solid`]: the vertices of
@@ -383,7 +383,7 @@ mod tests {
         );
         assert!(contacts >= 50, "too few contacts to test: {contacts}");
         assert_eq!(found, contacts, "the chain missed a contact");
-        // The hull test is exact up to rounding (measured: no false alarm at all).
+        // The hull test is exact up to rounding, so false alarms stay rare.
         assert!(false_alarms * 100 <= clear, "{false_alarms} false alarms of {clear}");
         assert!(flagged * 1000 <= states, "{flagged} of {states} demonstration states reported");
     }

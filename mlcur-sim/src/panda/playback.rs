@@ -104,10 +104,10 @@ pub fn execute(
 ///
 /// A Menagerie position actuator applies kp (ctrl - q) - kv qdot, so with ctrl = q_ref its
 /// damping brakes the arm in proportion to the speed; with kv = 200 on the wrist joints and
-/// their 12 Nm force range that saturates, and the arm lags by up to 0.14 rad (16 of 100
-/// demonstrations then collided). ctrl = q_ref + (kv / kp) qdot_ref cancels the damping at the
+/// their 12 Nm force range that saturates, and the arm lags far enough behind for tracked
+/// demonstrations to collide. ctrl = q_ref + (kv / kp) qdot_ref cancels the damping at the
 /// reference, and the reference updated at every physics step avoids a staircase: the lag
-/// falls to 2 to 3 mrad (2 of 100 collide).
+/// falls to a few mrad (BENCHMARKS.md, the Panda's tracked execution).
 pub fn track(
     scene: &Scene,
     context: &[f64; 4],

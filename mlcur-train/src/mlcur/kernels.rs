@@ -35,10 +35,13 @@ pub(crate) struct CurriculumBuffers {
     pub log_total: Vec<f64>,
 }
 
-/// ln sum_o nu_oi for every sample, in ranges of 4096 in parallel.
+/// Samples per parallel task of [`log_totals`].
+const TOTALS_RANGE: usize = 4096;
+
+/// ln sum_o nu_oi for every sample, in ranges of [`TOTALS_RANGE`] in parallel.
 pub(crate) fn log_totals(nu: &[Vec<f64>], log_total: &mut [f64]) {
-    log_total.par_chunks_mut(4096).enumerate().for_each(|(b, total)| {
-        pulp::Arch::new().dispatch(LogTotal { nu, lo: b * 4096, total });
+    log_total.par_chunks_mut(TOTALS_RANGE).enumerate().for_each(|(b, total)| {
+        pulp::Arch::new().dispatch(LogTotal { nu, lo: b * TOTALS_RANGE, total });
     });
 }
 

@@ -9,7 +9,7 @@
 //!    weighted maximum likelihood.
 //!
 //! With a 0-dimensional context it is ML-Cur for a plain Gaussian mixture over the samples. The
-//! equations are [`curriculum`]'s functions; [`kernels`] runs them.
+//! equations are the functions of `mlcur/curriculum.rs`; `mlcur/kernels.rs` runs them.
 
 mod curriculum;
 mod kernels;
@@ -102,6 +102,9 @@ fn fit_on_worker(
     Ok(MlCurFit { model, report, weights: run.nu })
 }
 
+/// Share of N / K that `--adjust-n-eff` lowers n_eff to when K x n_eff exceeds N.
+const OVERCOMMIT_SHARE: f64 = 0.9;
+
 /// n_eff, the effective samples each component keeps (autotuned alpha; `None` for a static
 /// one), raised to 1 or lowered to 0.9 N / K where the constraint cannot hold as asked.
 fn effective_samples(
@@ -122,7 +125,7 @@ fn effective_samples(
                 n_eff = 1.0;
             }
             if k as f64 * n_eff > n as f64 {
-                let adjusted = (0.9 * n as f64 / k as f64).max(1.0);
+                let adjusted = (OVERCOMMIT_SHARE * n as f64 / k as f64).max(1.0);
                 match p.overcommit {
                     Overcommit::Error => {
                         return Err(TrainError::Infeasible(format!(

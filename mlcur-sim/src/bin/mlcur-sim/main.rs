@@ -96,8 +96,9 @@ enum Command {
         #[arg(long, conflicts_with_all = ["ship", "ship_checked"])]
         default_start: bool,
     },
-    /// The Panda's kinematics, collision hulls and joint limits, and the task's fixed geometry,
-    /// as a Rust module for firmware (tests/firmware/src/panda.rs is this).
+    /// The Panda's kinematics and collision hulls from the MuJoCo model, as a data-only Rust
+    /// module for firmware (tests/firmware/src/panda.rs is this; the task's limits, obstacles and
+    /// goal are mlcur_core::panda).
     PandaFirmware {
         /// The module file to write.
         #[arg(long)]
