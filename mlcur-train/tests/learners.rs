@@ -360,3 +360,47 @@ fn em_ends_on_data_of_extreme_magnitude() {
     // Either outcome is fine; ending is the point.
     let _ = em::fit(&set, &params);
 }
+
+#[test]
+fn every_learner_fits_through_its_checked_parameters_and_a_timer_sees_every_step() {
+    use mlcur_train::knn::KnnParams;
+    use mlcur_train::{Fit, Observer, Step, StepTimer};
+    let data = two_mode_data(60, 4);
+    let cur = MlCurParams::new(2).seed(3).n_init(2).check().unwrap();
+    let via_trait = cur.fit(&data).unwrap();
+    let direct = mlcur::fit(&data, &cur).unwrap();
+    let bytes = |m: &mlcur_train::MixtureModel| m.to_bytes(mlcur_core::ScalarType::F64).unwrap();
+    assert_eq!(bytes(&via_trait.model), bytes(&direct.model));
+    let em_params = EmParams::new(2).seed(3).check().unwrap();
+    assert_eq!(
+        em_params.fit(&data).unwrap().report.trace,
+        em::fit(&data, &em_params).unwrap().report.trace
+    );
+    let knn = KnnParams::new(3).check().unwrap().fit(&data).unwrap();
+    assert_eq!(knn.predict(&[0.2]), Knn::fit(&data, 3).unwrap().predict(&[0.2]));
+    assert!(KnnParams::new(0).check().is_err());
+
+    // A timer sees the start, and each iteration's three steps; the fit is the same under it.
+    #[derive(Default)]
+    struct Count(std::sync::Mutex<Vec<Step>>, StepTimer);
+    impl Observer for Count {
+        fn step(&self, restart: usize, step: Step, run: &mut dyn FnMut()) {
+            self.0.lock().unwrap().push(step);
+            self.1.step(restart, step, run);
+        }
+    }
+    let count = Count::default();
+    let observed = mlcur::fit_observed(&data, &cur, &count).unwrap();
+    assert_eq!(observed.report.trace, direct.report.trace);
+    let steps = count.0.lock().unwrap().clone();
+    // Every iteration of both restarts: at least the kept restart's.
+    let iterations = steps.iter().filter(|s| **s == Step::MStep).count();
+    assert_eq!(steps.iter().filter(|s| **s == Step::Start).count(), 2, "one start per restart");
+    assert_eq!(steps.iter().filter(|s| **s == Step::Densities).count(), iterations);
+    assert_eq!(steps.iter().filter(|s| **s == Step::Curriculum).count(), iterations);
+    assert!(iterations >= observed.report.n_iter);
+    let times = count.1.times();
+    assert!(
+        times.m_step > std::time::Duration::ZERO && times.curriculum > std::time::Duration::ZERO
+    );
+}
