@@ -93,6 +93,7 @@ mod solid;
 #[cfg(feature = "host")]
 mod source;
 mod state;
+pub mod table_tennis;
 
 pub use basis::Basis;
 pub use chain::{Chain, Contact};

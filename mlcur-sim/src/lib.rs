@@ -9,3 +9,4 @@ pub mod evaluate;
 pub mod ik;
 pub mod panda;
 pub mod planar;
+pub mod table_tennis;

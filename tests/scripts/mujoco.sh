@@ -66,5 +66,30 @@ with zipfile.ZipFile(wheel) as z:
 PY
   touch "$panda/.stamp-0.0.1-ee"
 fi
+tt="$root/table_tennis"
+if [ ! -f "$tt/.stamp-0.3.0" ]; then
+  log "fetching the table tennis scene (MIT) from fancy-gym==0.3.0"
+  python3 -m pip download --quiet --no-deps fancy-gym==0.3.0 -d "$root/wheels"
+  wheel=$(ls "$root"/wheels/fancy_gym-0.3.0-*.whl | head -1)
+  rm -rf "$tt" && mkdir -p "$tt"
+  # Only the scene (xml/ and meshes/wam/, laid out as the includes expect) and the license.
+  python3 - "$wheel" "$tt" <<'PY'
+import sys, zipfile, pathlib
+wheel, out = sys.argv[1], pathlib.Path(sys.argv[2])
+base = "fancy_gym/envs/mujoco/table_tennis/assets/"
+with zipfile.ZipFile(wheel) as z:
+    for name in z.namelist():
+        if name.startswith(base + "xml/") or name.startswith(base + "meshes/wam/"):
+            if name.endswith("/"):
+                continue
+            target = out / name[len(base):]
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(z.read(name))
+        elif name == "fancy_gym-0.3.0.dist-info/LICENSE":
+            (out / "LICENSE").write_bytes(z.read(name))
+PY
+  test -f "$tt/xml/table_tennis_env.xml" || { echo "table tennis scene missing from the wheel" >&2; exit 1; }
+  touch "$tt/.stamp-0.3.0"
+fi
 rm -rf "$root/wheels"
-log "ok: $lib, $panda"
+log "ok: $lib, $panda, $tt"

@@ -11,6 +11,12 @@ use mlcur_sim::panda::playback::Execution;
 use mlcur_sim::panda::run as panda_run;
 use mlcur_sim::planar::experiment::{self, PlanarConfig};
 use mlcur_sim::planar::plot::{self, ArmPanel};
+use mlcur_sim::table_tennis::demonstrator::Stroke;
+use mlcur_sim::table_tennis::playback as table_tennis_playback;
+use mlcur_sim::table_tennis::run::{
+    self as table_tennis_run, SUPPORTED_COMPONENTS, TableTennisConfig,
+};
+use mlcur_sim::table_tennis::scene as table_tennis_scene;
 use mlcur_train::write_atomically;
 
 #[derive(Parser)]
@@ -96,6 +102,29 @@ enum Command {
         #[arg(long, conflicts_with_all = ["ship", "ship_checked"])]
         default_start: bool,
     },
+    /// Robot table tennis in MuJoCo (the paper's headline task): demonstrations that return the
+    /// ball forehand and backhand, ProMP + ML-Cur / EM / k-NN, the core's f32 trajectories
+    /// tracked in the physics, valid strike rate and landing error per method.
+    TableTennis {
+        /// Folder for the demonstrations, the models and results.json.
+        #[arg(long, default_value = "out/table-tennis")]
+        out: PathBuf,
+        /// Training demonstrations (valid strikes kept).
+        #[arg(long, default_value_t = 300)]
+        train: usize,
+        /// Test contexts.
+        #[arg(long, default_value_t = 100)]
+        test: usize,
+        /// Component counts of both mixtures (1, 2, 6, 10, 15, 20, 30 or 60).
+        #[arg(short = 'k', long, value_delimiter = ',', default_value = "1,2,6")]
+        components: Vec<usize>,
+        /// ML-Cur's minimum effective samples per component, as a share of N.
+        #[arg(long, default_value_t = 0.1)]
+        n_eff: f64,
+        /// Seed of the demonstrations, the test contexts and the fits.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
     /// The Panda's kinematics and collision hulls from the MuJoCo model, as a data-only Rust
     /// module for firmware (tests/firmware/src/panda.rs is this; the task's limits, obstacles and
     /// goal are mlcur_core::panda).
@@ -108,6 +137,48 @@ enum Command {
 
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     write_atomically(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+fn table_tennis(out: &Path, cfg: &TableTennisConfig) -> anyhow::Result<()> {
+    if let Some(k) = cfg.components.iter().find(|k| !SUPPORTED_COMPONENTS.contains(k)) {
+        anyhow::bail!("-k {k}: the table tennis run evaluates {SUPPORTED_COMPONENTS:?} components");
+    }
+    if !(cfg.n_eff > 0.0 && cfg.n_eff <= 1.0) {
+        anyhow::bail!("--n-eff {}: a share of N in (0, 1]", cfg.n_eff);
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let scene = table_tennis_scene::Scene::load()?;
+    let t = std::time::Instant::now();
+    let run = table_tennis_run::run(&scene, cfg)?;
+    let demos = table_tennis_playback::to_demonstrations(&run.train);
+    write(&out.join("train-demos.npz"), &mlcur_train::data::demos_to_npz_bytes(&demos))?;
+    for (k, bytes) in &run.models {
+        write(&out.join(format!("ml-cur-k{k}.mlcur")), bytes)?;
+    }
+    let forehand = run.train.iter().filter(|d| d.stroke == Stroke::Forehand).count();
+    println!(
+        "{} demonstrations ({forehand} forehand, {} backhand) from {} candidate contexts in {:.1} s on {} threads",
+        run.train.len(),
+        run.train.len() - forehand,
+        run.tried,
+        run.demo_seconds,
+        rayon::current_num_threads()
+    );
+    println!("{:32} {:>10} {:>14}", "method", "valid", "distance (m)");
+    for r in &run.rows {
+        println!("{:32} {:>10.3} {:>14.3}", r.method, r.valid_rate, r.distance);
+    }
+    let results = serde_json::json!({
+        "config": { "train": cfg.n_train, "test": cfg.n_test, "components": cfg.components,
+                    "n_eff": cfg.n_eff, "max_iter": cfg.max_iter, "seed": cfg.seed },
+        "demonstrations": { "kept": run.train.len(), "forehand": forehand, "tried": run.tried,
+                            "seconds": run.demo_seconds },
+        "rows": run.rows,
+        "seconds": t.elapsed().as_secs_f64(),
+    });
+    write(&out.join("results.json"), serde_json::to_string_pretty(&results)?.as_bytes())?;
+    println!("wrote {}", out.display());
+    Ok(())
 }
 
 fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Result<()> {
@@ -301,6 +372,17 @@ fn main() -> std::process::ExitCode {
                 ..Default::default()
             };
             planar(&out, &cfg, sweep)
+        }
+        Command::TableTennis { out, train, test, components, n_eff, seed } => {
+            let cfg = TableTennisConfig {
+                n_train: train,
+                n_test: test,
+                components,
+                n_eff,
+                seed,
+                ..TableTennisConfig::default()
+            };
+            table_tennis(&out, &cfg)
         }
         Command::Panda {
             out,
