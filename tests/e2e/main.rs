@@ -4,4 +4,5 @@ mod firmware;
 mod golden;
 mod panda;
 mod planar;
+mod table_tennis;
 mod train_to_core;
