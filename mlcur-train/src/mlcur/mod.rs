@@ -262,15 +262,17 @@ impl<'a> Run<'a> {
         })
     }
 
-    /// Step 1: the log-densities of the current parameters, and the mean conditional
-    /// log-likelihood ln p(w_i | c_i) they give (the trace's).
+    /// Step 1: the log-densities ln p(w_i|c_i,o) and ln p(c_i|o) of eq. 6's mixture at the
+    /// current parameters, and the mean conditional log-likelihood ln p(w_i | c_i) they give
+    /// (the trace's).
     fn densities(&mut self) -> f64 {
         self.prepared.log_densities_of(&self.maps, &mut self.terms);
         conditional_log_likelihood(&self.terms)
     }
 
-    /// Step 2: the curriculum step of every component (responsibilities, alpha step, weight
-    /// step), with each component's terms of the objective.
+    /// Step 2: the curriculum step of every component: the responsibilities (eq. 8), the
+    /// alpha step (the dual of eq. 10), the weight step (eq. 9), with each component's terms of
+    /// the objective.
     fn curriculum(&mut self) -> Vec<ComponentStep> {
         if !self.ablation.no_responsibilities {
             log_totals(self.nu.rows(), &mut self.buffers.log_total);
@@ -286,8 +288,9 @@ impl<'a> Run<'a> {
         )
     }
 
-    /// Step 3, the M-step: every component's expert and context Gaussian fitted to its
-    /// curriculum by weighted maximum likelihood (with the maps for the next densities).
+    /// Step 3, the M-step: eq. 7 maximised over the experts and the context Gaussians for the
+    /// new weights, i.e. every component's expert and context Gaussian fitted to its curriculum
+    /// by weighted maximum likelihood (with the maps for the next densities).
     fn m_step(&mut self) -> Result<(), TrainError> {
         (self.components, self.maps) =
             self.prepared.fit_with_maps(&self.nu.slices(), self.reg_covar)?;
