@@ -17,7 +17,6 @@
 //! A demonstration is kept only if its final reference, played in the physics with that
 //! controller, is a valid strike.
 
-use faer::Mat;
 use mlcur_core::table_tennis::{
     BASIS, CONTEXT, CONTEXT_HIGH, CONTEXT_LOW, FRAME_SKIP, GRAVITY, JOINT_HIGH, JOINT_LOW, JOINTS,
     START, TABLE_HEIGHT, launch, launch_is_valid,
@@ -27,11 +26,10 @@ use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
-use mlcur_core::promp::phase_of_step;
-use mlcur_train::promp_fit::{BasisSpec, ProjectionParams};
-
 use super::episode::{Reference, Sample, Strike, pd_action, play};
+use super::racket::{dot, racket, solve_pose};
 use super::scene::Scene;
+use super::smoother::Smoother;
 use crate::ik::dls_step;
 
 /// The ball's radius (m).
@@ -143,67 +141,6 @@ fn predict_flight(scene: &Scene, context: &[f64; CONTEXT]) -> Vec<([f64; 3], [f6
     out
 }
 
-/// The racket's centre and normal (its x axis) at `q`, and the 6 x 7 Jacobian of the centre's
-/// velocity and the racket's angular velocity.
-fn racket(
-    scene: &Scene,
-    data: &mut MjData<&MjModel>,
-    q: &[f64; JOINTS],
-) -> ([f64; 3], [f64; 3], Mat<f64>) {
-    {
-        let qpos = data.qpos_mut();
-        for (&(a, _), &v) in scene.arm.iter().zip(q) {
-            qpos[a] = v;
-        }
-    }
-    data.forward();
-    let p = data.site_xpos()[scene.paddle_site];
-    let m = data.site_xmat()[scene.paddle_site];
-    let axis = [m[0], m[3], m[6]];
-    let nv = scene.model.ffi().nv as usize;
-    let (jp, jr) = data.jac_site(true, true, scene.paddle_site);
-    let jac = Mat::from_fn(6, JOINTS, |r, c| {
-        let dof = scene.arm[c].1;
-        if r < 3 { jp[r * nv + dof] } else { jr[(r - 3) * nv + dof] }
-    });
-    (p, axis, jac)
-}
-
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-/// Joints that put the racket's centre at `target` with its x axis along `axis`, from `guess`,
-/// within the joint bounds; `None` if it does not get there.
-fn solve_pose(
-    scene: &Scene,
-    data: &mut MjData<&MjModel>,
-    target: &[f64; 3],
-    axis: &[f64; 3],
-    guess: [f64; JOINTS],
-) -> Option<[f64; JOINTS]> {
-    let mut q = guess;
-    for _ in 0..200 {
-        let (p, a, jac) = racket(scene, data, &q);
-        let ep = [target[0] - p[0], target[1] - p[1], target[2] - p[2]];
-        let er = cross(&a, axis);
-        let position_error = dot(&ep, &ep).sqrt();
-        if position_error < 1e-4 && dot(&a, axis) > 1.0 - 1e-6 {
-            return Some(q);
-        }
-        let e = [ep[0], ep[1], ep[2], er[0], er[1], er[2]];
-        let dq = dls_step(&jac, &e, 1e-3)?;
-        for j in 0..JOINTS {
-            q[j] = (q[j] + dq[j].clamp(-0.2, 0.2)).clamp(JOINT_LOW[j] + 0.05, JOINT_HIGH[j] - 0.05);
-        }
-    }
-    None
-}
-
 /// A quintic from (p0, v0, a = 0) to (p1, v1, a = 0) over `duration`, at time `t`: position
 /// and velocity.
 fn quintic(p0: f64, v0: f64, p1: f64, v1: f64, duration: f64, t: f64) -> (f64, f64) {
@@ -298,80 +235,6 @@ fn corrected(scene: &Scene, plan: &Reference, rounds: usize, smoother: &Smoother
         smoother.smooth(&mut r);
     }
     r
-}
-
-/// Keeps a reference within what a ProMP of the task's basis can represent: its positions are
-/// replaced by their ridge projection on the basis and its velocities by the projection's
-/// derivative, so a model fitted to the demonstrations can reproduce them exactly.
-pub struct Smoother {
-    phi: Mat<f64>,
-    dphi: Mat<f64>,
-    solve: Mat<f64>,
-    duration: f64,
-    /// The control period (s).
-    period: f64,
-}
-
-impl std::fmt::Debug for Smoother {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Smoother").field("basis", &self.phi.ncols()).finish()
-    }
-}
-
-impl Smoother {
-    /// The projection on `basis` functions per joint over [`STEPS`] control steps of `period`
-    /// (the projection `mlcur-train` applies to the demonstrations).
-    pub fn new(basis: usize, period: f64) -> anyhow::Result<Smoother> {
-        let params = ProjectionParams {
-            basis: BasisSpec { count: basis, ..BasisSpec::default() },
-            ..ProjectionParams::default()
-        };
-        let (centres, width) = params.basis.resolve()?;
-        let (mut v, mut d) = (vec![0.0; basis], vec![0.0; basis]);
-        let mut phi = Mat::zeros(STEPS, basis);
-        let mut dphi = Mat::zeros(STEPS, basis);
-        for t in 0..STEPS {
-            let z: f64 = phase_of_step(t, STEPS);
-            mlcur_core::basis::evaluate(&centres, width, z, &mut v, Some(&mut d))?;
-            for i in 0..basis {
-                phi[(t, i)] = v[i];
-                dphi[(t, i)] = d[i];
-            }
-        }
-        let mut gram = phi.transpose() * &phi;
-        for i in 0..basis {
-            gram[(i, i)] += params.ridge;
-        }
-        let llt = gram.llt(faer::Side::Lower).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let mut solve = phi.transpose().to_owned();
-        let l = llt.L();
-        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-            l,
-            solve.as_mut(),
-            faer::Par::Seq,
-        );
-        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-            l.transpose(),
-            solve.as_mut(),
-            faer::Par::Seq,
-        );
-        Ok(Smoother { phi, dphi, solve, duration: (STEPS - 1) as f64 * period, period })
-    }
-
-    fn smooth(&self, r: &mut [Sample]) {
-        if r.len() != STEPS {
-            return;
-        }
-        for j in 0..JOINTS {
-            let q = Mat::from_fn(STEPS, 1, |t, _| r[t].0[j]);
-            let w = &self.solve * &q;
-            let (pos, vel) = (&self.phi * &w, &self.dphi * &w);
-            for t in 0..STEPS {
-                r[t].0[j] = pos[(t, 0)];
-                r[t].1[j] = vel[(t, 0)] / self.duration;
-            }
-        }
-    }
 }
 
 /// The outgoing velocity that lands the ball at `aim` (x, y on the table) from `p` in `time`.

@@ -4,8 +4,10 @@
 pub mod demonstrator;
 pub mod episode;
 pub mod playback;
+pub mod racket;
 pub mod run;
 pub mod scene;
+pub mod smoother;
 
 #[cfg(test)]
 mod tests {
