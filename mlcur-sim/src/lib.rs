@@ -5,6 +5,7 @@
 #![deny(missing_docs)]
 
 pub mod core_model;
+pub mod demonstration;
 pub mod evaluate;
 pub mod ik;
 pub mod panda;

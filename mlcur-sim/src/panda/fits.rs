@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use faer::Mat;
+use crate::demonstration::demonstration;
 use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
 use mlcur_train::{
     Alpha, Demonstration, EffectiveSamples, EmParams, Init, MixtureModel, MlCurParams, Overcommit,
@@ -12,7 +12,6 @@ use mlcur_train::{
 
 use super::demonstrator::PandaDemo;
 use super::playback::Execution;
-use super::scene::JOINTS;
 
 pub use mlcur_core::panda::{BASIS, COMPONENTS as K, Model as PandaModel, WEIGHTS};
 
@@ -74,14 +73,7 @@ impl Default for PandaConfig {
 
 /// Demonstrations in `mlcur-train`'s form.
 pub fn to_demonstrations(demos: &[PandaDemo]) -> Vec<Demonstration> {
-    demos
-        .iter()
-        .map(|d| Demonstration {
-            trajectory: Mat::from_fn(d.trajectory.len(), JOINTS, |t, j| d.trajectory[t][j]),
-            timestamps: None,
-            context: d.context.to_vec(),
-        })
-        .collect()
+    demos.iter().map(|d| demonstration(&d.trajectory, &d.context)).collect()
 }
 
 /// ProMP projection of the demonstrations (20 basis functions per joint).

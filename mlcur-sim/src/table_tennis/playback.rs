@@ -2,7 +2,7 @@
 //! (the projected demonstrations), or from a model file decoded by `mlcur-core` in f32, step by
 //! step as firmware evaluates it.
 
-use faer::Mat;
+use crate::demonstration::demonstration;
 use mlcur_core::basis;
 use mlcur_core::promp::{phase_of_step, steps_at_rate};
 use mlcur_core::table_tennis::{JOINTS, Model};
@@ -14,14 +14,7 @@ use super::episode::{Reference, Sample};
 
 /// The demonstrations in `mlcur-train`'s form (positions sampled every `period` s).
 pub fn to_demonstrations(demos: &[TableTennisDemo]) -> Vec<Demonstration> {
-    demos
-        .iter()
-        .map(|d| Demonstration {
-            trajectory: Mat::from_fn(d.trajectory.len(), JOINTS, |t, j| d.trajectory[t][j]),
-            timestamps: None,
-            context: d.context.to_vec(),
-        })
-        .collect()
+    demos.iter().map(|d| demonstration(&d.trajectory, &d.context)).collect()
 }
 
 /// ProMP projection of the demonstrations with `basis` functions per joint.
