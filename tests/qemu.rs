@@ -212,6 +212,72 @@ pub fn parse_clearance(text: &str) -> Result<ClearanceReport> {
     Ok(r)
 }
 
+/// The most likely component and the weights, or `None` where the core refused the context.
+pub type Prediction = Option<(usize, Vec<f32>)>;
+
+/// Positions and velocities of one control step.
+pub type Step = (Vec<f32>, Vec<f32>);
+
+/// What the table tennis firmware check printed, parsed.
+#[derive(Debug, Default)]
+pub struct TableTennisReport {
+    /// Contexts, by index.
+    pub contexts: BTreeMap<usize, Vec<f32>>,
+    /// The prediction per (components, context).
+    pub weights: BTreeMap<(usize, usize), Prediction>,
+    /// The reference per (components, context, step).
+    pub steps: BTreeMap<(usize, usize, usize), Step>,
+    /// Instructions per new context, per component count.
+    pub instructions_per_context: BTreeMap<usize, u64>,
+    /// Instructions per control step.
+    pub instructions_per_step: u64,
+}
+
+/// Parses the table tennis check's output (it must end in `DONE`).
+pub fn parse_table_tennis(text: &str) -> Result<TableTennisReport> {
+    let mut r = TableTennisReport::default();
+    let mut done = false;
+    for line in text.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        let n = |i: usize| -> Result<usize> {
+            w.get(i).context("short line")?.parse().with_context(|| format!("in {line:?}"))
+        };
+        match w.first() {
+            Some(&"C") => {
+                r.contexts.insert(n(1)?, floats(&w[2..])?);
+            }
+            Some(&"W") if w.get(3) == Some(&"none") => {
+                r.weights.insert((n(1)?, n(2)?), None);
+            }
+            Some(&"W") => {
+                r.weights.insert((n(1)?, n(2)?), Some((n(3)?, floats(&w[4..])?)));
+            }
+            Some(&"S") => {
+                let v = floats(&w[4..])?;
+                let half = v.len() / 2;
+                r.steps.insert((n(1)?, n(2)?, n(3)?), (v[..half].to_vec(), v[half..].to_vec()));
+            }
+            Some(&"ICOUNT") => {
+                let count: u64 = w.get(2).context("short ICOUNT")?.parse()?;
+                match w.get(1).copied() {
+                    Some("step") => r.instructions_per_step = count,
+                    Some(name) => {
+                        let k = name.trim_start_matches("context").parse()?;
+                        r.instructions_per_context.insert(k, count);
+                    }
+                    None => bail!("short ICOUNT line"),
+                }
+            }
+            Some(&"DONE") => done = true,
+            _ => {}
+        }
+    }
+    if !done {
+        bail!("the table tennis check did not finish:\n{text}");
+    }
+    Ok(r)
+}
+
 /// Section sizes of a firmware ELF, from `llvm-size -A` (rustup's llvm-tools).
 pub fn section_sizes(name: &str) -> Result<BTreeMap<String, u64>> {
     let tool = llvm_tool("llvm-size")?;

@@ -49,8 +49,12 @@ pub const JOINT_HIGH: [f64; JOINTS] = [2.6, 2.0, 2.8, 3.1, 1.3, 1.6, 2.2];
 pub const P_GAINS: [f64; JOINTS] = [0.5, 2.0, 1.0, 2.0, 0.5, 2.0, 0.5];
 /// The tracking controller's derivative gains, on the motors' control scale.
 pub const D_GAINS: [f64; JOINTS] = [0.05, 0.2, 0.1, 0.2, 0.05, 0.2, 0.05];
-/// Physics steps per control step (the environment's frame skip, 2 ms each).
+/// The scene's physics time step (s).
+pub const TIMESTEP: f64 = 0.002;
+/// Physics steps per control step (the environment's frame skip).
 pub const FRAME_SKIP: usize = 4;
+/// Control steps per second: a reference sample every [`FRAME_SKIP`] physics steps.
+pub const CONTROL_RATE: f64 = 1.0 / (TIMESTEP * FRAME_SKIP as f64);
 /// Control steps an episode lasts at most.
 pub const EPISODE_STEPS: usize = 350;
 /// Range of a movement's duration (s), as the environment's ProMP settings bound it.

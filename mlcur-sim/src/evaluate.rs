@@ -190,3 +190,20 @@ mod tests {
         assert_eq!(m.mean_distance_collision_free, 1.5);
     }
 }
+
+/// Mean and standard deviation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Spread {
+    /// Mean over seeds.
+    pub mean: f64,
+    /// Standard deviation over seeds.
+    pub std: f64,
+}
+
+/// Mean and (population) standard deviation of `v`.
+pub fn spread(v: &[f64]) -> Spread {
+    let n = v.len().max(1) as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+    Spread { mean, std: var.sqrt() }
+}

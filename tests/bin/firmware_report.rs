@@ -105,5 +105,25 @@ fn main() -> Result<()> {
         "| flash of the whole check firmware (`bin/clearance.rs`, with printing and model file {shipped} B) | {} B |",
         qemu::flash(&sizes)
     );
+
+    // The shipped table tennis models (bin/table_tennis.rs).
+    let t = qemu::parse_table_tennis(&qemu::run("table_tennis")?)?;
+    println!();
+    println!(
+        "Table tennis models C=4 D=7 B=25 (175 weights), f32, no expert covariance; Cortex-M4F (QEMU mps2-an386, -icount shift=0)"
+    );
+    println!();
+    println!("| figure | measured |");
+    println!("|---|---|");
+    for (k, n) in &t.instructions_per_context {
+        let file =
+            qemu::file_len(&mlcur_tests::root().join(format!("models/table-tennis-k{k}.mlcur")))?;
+        println!("| instructions per new context (gating + expert mean), K = {k} | {n} |");
+        println!("| model file, K = {k} | {file} B |");
+    }
+    println!(
+        "| instructions per control step (positions + velocities, 7 joints) | {} |",
+        t.instructions_per_step
+    );
     Ok(())
 }

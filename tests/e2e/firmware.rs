@@ -150,3 +150,52 @@ fn the_firmware_collision_check_picks_as_the_host_and_mujoco_confirms() {
     assert!(fell_back >= 1 && refused >= 1, "{fell_back} fall back, {refused} refuse");
     assert!(report.stack > 0);
 }
+
+#[test]
+fn the_table_tennis_firmware_matches_the_host_bit_for_bit() {
+    use mlcur_core::table_tennis::{CONTEXT, CONTROL_RATE, Model, WEIGHTS};
+    use mlcur_sim::table_tennis::playback::reference_core;
+
+    qemu::build().unwrap();
+    let report = qemu::parse_table_tennis(&qemu::run("table_tennis").unwrap()).unwrap();
+    let contexts: Vec<[f32; CONTEXT]> =
+        report.contexts.values().map(|c| c.as_slice().try_into().unwrap()).collect();
+    assert_eq!(contexts.len(), 4);
+    let period = 1.0 / CONTROL_RATE;
+    let mut compared = 0;
+    fn check<const K: usize>(
+        report: &qemu::TableTennisReport,
+        contexts: &[[f32; CONTEXT]],
+        period: f64,
+        compared: &mut usize,
+    ) {
+        let path = mlcur_tests::root().join(format!("models/table-tennis-k{K}.mlcur"));
+        let mut model = Box::new(Model::<f32, K>::zeroed());
+        model.decode_into(&std::fs::read(&path).unwrap()).unwrap();
+        for (i, ctx) in contexts.iter().enumerate() {
+            let mut w = [0.0f32; WEIGHTS];
+            let host = model.mixture().predict(ctx, &mut w).ok();
+            let fw = report.weights.get(&(K, i)).expect("every context is reported");
+            assert_eq!(fw.as_ref().map(|f| f.0), host, "K = {K}, context {i}: component");
+            let Some((_, fw_w)) = fw else { continue };
+            assert_eq!(bits(fw_w), bits(&w), "K = {K}, context {i}: weights");
+            let reference = reference_core(&model, &w, period);
+            assert_eq!(reference.len(), 150, "a reference sample every control step");
+            for (t, (q, qd)) in reference.iter().enumerate() {
+                let (p, v) = &report.steps[&(K, i, t)];
+                let q32: Vec<f32> = q.iter().map(|&x| x as f32).collect();
+                let qd32: Vec<f32> = qd.iter().map(|&x| x as f32).collect();
+                assert_eq!(bits(p), bits(&q32), "K = {K}, context {i}, step {t}: positions");
+                assert_eq!(bits(v), bits(&qd32), "K = {K}, context {i}, step {t}: velocities");
+                *compared += 1;
+            }
+        }
+    }
+    check::<20>(&report, &contexts, period, &mut compared);
+    check::<60>(&report, &contexts, period, &mut compared);
+    // The far context is outside the training range: the core still answers (the component
+    // nearest in context), so every context of both models was compared.
+    assert_eq!(compared, 2 * 4 * 150);
+    assert!(report.instructions_per_context[&20] > 0 && report.instructions_per_context[&60] > 0);
+    assert!(report.instructions_per_step > 0);
+}

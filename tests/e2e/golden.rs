@@ -29,3 +29,19 @@ fn panda_obstacle_model_is_reproducible() {
         );
     }
 }
+
+#[test]
+fn table_tennis_models_are_reproducible() {
+    // The default run's demonstrations in MuJoCo, ProMPs, ML-Cur with 20 and 60 components, f32.
+    let scene =
+        mlcur_sim::table_tennis::scene::Scene::load().expect("run bash tests/scripts/setup.sh");
+    for (k, bytes) in mlcur_sim::table_tennis::run::shipped_models(&scene).unwrap() {
+        let path = mlcur_tests::root().join(format!("models/table-tennis-k{k}.mlcur"));
+        let shipped = std::fs::read(&path).unwrap();
+        assert!(
+            shipped == bytes,
+            "{} differs from what `cargo run --release -p mlcur-sim -- table-tennis-models` writes now: run it and commit the files",
+            path.display()
+        );
+    }
+}

@@ -8,7 +8,7 @@ use faer::Mat;
 use mlcur_core::ScalarType;
 use mlcur_train::knn::Knn;
 use mlcur_train::{
-    Alpha, EffectiveSamples, EmParams, MlCurParams, Overcommit, SampleSet, em, mlcur,
+    Ablation, Alpha, EffectiveSamples, EmParams, MlCurParams, Overcommit, SampleSet, em, mlcur,
 };
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
@@ -18,7 +18,7 @@ use serde::Serialize;
 use super::arm::{LINKS, collides, end_effector};
 use super::demonstrator::{Demonstrations, Demonstrator};
 use crate::core_model::{VectorModel, load_planar};
-use crate::evaluate::{Outcome, Predictor, Row, evaluate};
+use crate::evaluate::{Outcome, Predictor, Row, Spread, evaluate, spread};
 
 /// Sizes and seeds of one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +35,8 @@ pub struct PlanarConfig {
     pub max_iter: usize,
     /// ML-Cur's minimum effective samples per component, as a fraction of N.
     pub n_eff: f64,
+    /// ML-Cur's ablations (the paper's Fig. 6; all off: ML-Cur).
+    pub ablation: Ablation,
 }
 
 impl Default for PlanarConfig {
@@ -46,6 +48,7 @@ impl Default for PlanarConfig {
             seed: 0,
             max_iter: 50,
             n_eff: 0.1,
+            ablation: Ablation::default(),
         }
     }
 }
@@ -74,6 +77,7 @@ pub fn fit_ml_cur(set: &SampleSet, cfg: &PlanarConfig) -> anyhow::Result<Fitted>
     let params = MlCurParams::new(cfg.components)
         .alpha(Alpha::Auto(EffectiveSamples::Fraction(cfg.n_eff)))
         .overcommit(Overcommit::Adjust)
+        .ablation(cfg.ablation)
         .max_iter(cfg.max_iter)
         .seed(cfg.seed)
         .check()?;
@@ -199,22 +203,6 @@ pub fn run(cfg: &PlanarConfig) -> anyhow::Result<PlanarRun> {
         rows.push(row);
     }
     Ok(PlanarRun { train, test, rows, ml_cur, em: em_fit })
-}
-
-/// Mean and standard deviation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Spread {
-    /// Mean over seeds.
-    pub mean: f64,
-    /// Standard deviation over seeds.
-    pub std: f64,
-}
-
-fn spread(v: &[f64]) -> Spread {
-    let n = v.len().max(1) as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-    Spread { mean, std: var.sqrt() }
 }
 
 /// One method and component count over many seeds.

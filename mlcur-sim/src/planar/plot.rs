@@ -1,16 +1,16 @@
 //! Pictures of the planar experiment (plotters, SVG and PNG): arm configurations with the
 //! obstacles, panel by panel (like the paper's Fig. 2), and the context Gaussians of a model's
-//! components as ellipses over the training targets (like its Fig. 6). Panels carry no text
-//! (plotters' text needs system fonts); the README's captions name them.
+//! components as ellipses over the training targets (like its Fig. 6), each panel named, with
+//! labelled axes. The arm panels carry no text; the README's captions name them.
 
 use std::path::Path;
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::arm::{LINKS, OBSTACLES, joint_positions};
 use super::demonstrator::{Demonstrations, Mode};
 use super::experiment::score;
+use crate::chart::{Area, Picture, write};
 use crate::core_model::VectorModel;
 
 /// One panel of arms: configurations with their targets.
@@ -33,8 +33,6 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
     RGBColor(188, 189, 34),
 ];
-
-type Area<'a, DB> = DrawingArea<DB, Shift>;
 
 fn draw_arms<DB: DrawingBackend>(area: &Area<'_, DB>, panel: &ArmPanel) -> anyhow::Result<()>
 where
@@ -77,7 +75,7 @@ where
 fn draw_ellipses<DB: DrawingBackend>(
     area: &Area<'_, DB>,
     train: &Demonstrations,
-    model: &dyn VectorModel,
+    (name, model): &(String, &dyn VectorModel),
 ) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
@@ -85,7 +83,19 @@ where
     area.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut chart = ChartBuilder::on(area)
         .margin(10)
+        .caption(name.as_str(), ("sans-serif", 16))
+        .x_label_area_size(38)
+        .y_label_area_size(44)
         .build_cartesian_2d(4.0f64..6.5, 1.5f64..6.5)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("target x (links)")
+        .y_desc("target y (links)")
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 14))
+        .light_line_style(WHITE)
+        .draw()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let mode_colour = |m: Mode| match m {
         Mode::Above => RGBColor(120, 120, 120),
@@ -130,33 +140,6 @@ where
     Ok(())
 }
 
-/// A picture made of panels side by side, drawn on any plotters backend.
-trait Picture {
-    fn panels(&self) -> usize;
-    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static;
-}
-
-fn draw_all<DB: DrawingBackend>(root: Area<'_, DB>, picture: &impl Picture) -> anyhow::Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    for (i, area) in root.split_evenly((1, picture.panels())).iter().enumerate() {
-        picture.draw(i, area)?;
-    }
-    root.present().map_err(|e| anyhow::anyhow!("{e}"))
-}
-
-/// Writes `<stem>.svg` and `<stem>.png` of the same picture.
-fn write(dir: &Path, stem: &str, panel: (u32, u32), picture: &impl Picture) -> anyhow::Result<()> {
-    let size = (panel.0 * picture.panels() as u32, panel.1);
-    let svg = dir.join(format!("{stem}.svg"));
-    draw_all(SVGBackend::new(&svg, size).into_drawing_area(), picture)?;
-    let png = dir.join(format!("{stem}.png"));
-    draw_all(BitMapBackend::new(&png, size).into_drawing_area(), picture)
-}
-
 struct Arms<'a>(&'a [ArmPanel]);
 
 impl Picture for Arms<'_> {
@@ -172,7 +155,7 @@ impl Picture for Arms<'_> {
     }
 }
 
-struct Gaussians<'a>(&'a Demonstrations, &'a [&'a dyn VectorModel]);
+struct Gaussians<'a>(&'a Demonstrations, &'a [(String, &'a dyn VectorModel)]);
 
 impl Picture for Gaussians<'_> {
     fn panels(&self) -> usize {
@@ -183,7 +166,7 @@ impl Picture for Gaussians<'_> {
     where
         DB::ErrorType: 'static,
     {
-        draw_ellipses(area, self.0, self.1[index])
+        draw_ellipses(area, self.0, &self.1[index])
     }
 }
 
@@ -192,13 +175,13 @@ pub fn arms(dir: &Path, stem: &str, panels: &[ArmPanel]) -> anyhow::Result<()> {
     write(dir, stem, (360, 460), &Arms(panels))
 }
 
-/// Writes `<stem>.svg` and `<stem>.png`: one panel per model with its context Gaussians over
-/// the training targets (coloured by the demonstrated mode).
+/// Writes `<stem>.svg` and `<stem>.png`: one panel per named model with its context Gaussians
+/// over the training targets (coloured by the demonstrated mode).
 pub fn context_gaussians(
     dir: &Path,
     stem: &str,
     train: &Demonstrations,
-    models: &[&dyn VectorModel],
+    models: &[(String, &dyn VectorModel)],
 ) -> anyhow::Result<()> {
     write(dir, stem, (400, 400), &Gaussians(train, models))
 }

@@ -365,6 +365,18 @@ impl TableTennisDemonstrator {
         n: usize,
         seed: u64,
     ) -> anyhow::Result<(Vec<TableTennisDemo>, usize)> {
+        self.generate_watched(scene, n, seed, &|_| {})
+    }
+
+    /// [`generate`](Self::generate), calling `kept` with the number of demonstrations each
+    /// batch of candidates added (progress bars).
+    pub fn generate_watched(
+        &self,
+        scene: &Scene,
+        n: usize,
+        seed: u64,
+        kept: &(dyn Fn(usize) + Sync),
+    ) -> anyhow::Result<(Vec<TableTennisDemo>, usize)> {
         use rayon::prelude::*;
         let smoother = Smoother::new(BASIS, control_period(scene))?;
         let mut out = Vec::with_capacity(n);
@@ -379,6 +391,7 @@ impl TableTennisDemonstrator {
                     self.demonstrate(scene, &context, &smoother, &mut rng)
                 })
                 .collect();
+            let before = out.len();
             for d in found {
                 if out.len() == n {
                     break;
@@ -386,6 +399,7 @@ impl TableTennisDemonstrator {
                 tried += 1;
                 out.extend(d);
             }
+            kept(out.len() - before);
         }
         Ok((out, tried))
     }

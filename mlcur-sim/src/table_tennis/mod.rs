@@ -4,6 +4,7 @@
 pub mod demonstrator;
 pub mod episode;
 pub mod playback;
+pub mod plot;
 pub mod racket;
 pub mod run;
 pub mod scene;
@@ -29,6 +30,7 @@ mod tests {
         let context: [f64; CONTEXT] = [-0.6, 0.3, -0.6, 0.0];
         let (mut bounce, mut t) = (None, 0.0);
         let dt = scene.model.opt().timestep;
+        assert_eq!(dt, mlcur_core::table_tennis::TIMESTEP, "the scene's time step");
         let mut previous_z = f64::INFINITY;
         play_watched(&scene, &context, &still(100), &mut |data| {
             t += dt;

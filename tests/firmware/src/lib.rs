@@ -127,3 +127,34 @@ pub fn stack_used(sp: usize) -> usize {
     }
     sp - p
 }
+
+const TABLE_TENNIS_K20_LEN: usize = include_bytes!("../../../models/table-tennis-k20.mlcur").len();
+
+/// The shipped table tennis model with 20 components.
+#[unsafe(link_section = ".rodata.mlcur_model")]
+pub static TABLE_TENNIS_K20: [u8; TABLE_TENNIS_K20_LEN] =
+    *include_bytes!("../../../models/table-tennis-k20.mlcur");
+
+const TABLE_TENNIS_K60_LEN: usize = include_bytes!("../../../models/table-tennis-k60.mlcur").len();
+
+/// The shipped table tennis model with 60 components.
+#[unsafe(link_section = ".rodata.mlcur_model")]
+pub static TABLE_TENNIS_K60: [u8; TABLE_TENNIS_K60_LEN] =
+    *include_bytes!("../../../models/table-tennis-k60.mlcur");
+
+/// Table tennis contexts (ball launch x, y; target x, y) the check evaluates: inside the
+/// task's range, and the last one outside it.
+pub const TABLE_TENNIS_CONTEXTS: [[f32; 4]; 4] = [
+    [-0.6, 0.3, -0.6, 0.0],
+    [-0.4, -0.2, -0.8, 0.4],
+    [-0.9, 0.5, -0.3, -0.5],
+    [-3.0, 2.0, 1.0, 0.0],
+];
+
+/// Control steps of a table tennis reference at the environment's 125 Hz control rate over
+/// the model's duration (both ends).
+pub fn table_tennis_steps<const K: usize>(
+    model: &mlcur_core::table_tennis::Model<f32, K>,
+) -> usize {
+    mlcur_core::promp::steps_at_rate(f64::from(model.promp().duration().unwrap_or(0.0)), 125.0)
+}

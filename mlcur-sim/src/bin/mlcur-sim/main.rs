@@ -4,20 +4,18 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use mlcur_sim::core_model::load_planar;
+use mlcur_sim::core_model::{VectorModel, load_planar};
 use mlcur_sim::evaluate::table;
 use mlcur_sim::panda::fits::{self as panda_fits, PandaConfig};
 use mlcur_sim::panda::playback::Execution;
 use mlcur_sim::panda::run as panda_run;
 use mlcur_sim::planar::experiment::{self, PlanarConfig};
 use mlcur_sim::planar::plot::{self, ArmPanel};
-use mlcur_sim::table_tennis::demonstrator::Stroke;
-use mlcur_sim::table_tennis::playback as table_tennis_playback;
-use mlcur_sim::table_tennis::run::{
-    self as table_tennis_run, SUPPORTED_COMPONENTS, TableTennisConfig,
-};
-use mlcur_sim::table_tennis::scene as table_tennis_scene;
-use mlcur_train::write_atomically;
+use mlcur_train::{Ablation, write_atomically};
+
+mod table_tennis;
+
+use table_tennis::TableTennisArgs;
 
 #[derive(Parser)]
 #[command(name = "mlcur-sim", version, about = "Tasks and verification for mlcur models")]
@@ -104,26 +102,15 @@ enum Command {
     },
     /// Robot table tennis in MuJoCo (the paper's headline task): demonstrations that return the
     /// ball forehand and backhand, ProMP + ML-Cur / EM / k-NN, the core's f32 trajectories
-    /// tracked in the physics, valid strike rate and landing error per method.
-    TableTennis {
-        /// Folder for the demonstrations, the models and results.json.
-        #[arg(long, default_value = "out/table-tennis")]
+    /// tracked in the physics; valid strike rate and landing error per method over seeds
+    /// (the paper's Figs. 3 and 4 and Table I), pictures.
+    TableTennis(TableTennisArgs),
+    /// The shipped table tennis model files (ML-Cur, K = 20 and 60, from the default run's
+    /// demonstrations): writes table-tennis-k20.mlcur and table-tennis-k60.mlcur.
+    TableTennisModels {
+        /// Folder for the model files.
+        #[arg(long, default_value = "models")]
         out: PathBuf,
-        /// Training demonstrations (valid strikes kept).
-        #[arg(long, default_value_t = 300)]
-        train: usize,
-        /// Test contexts.
-        #[arg(long, default_value_t = 100)]
-        test: usize,
-        /// Component counts of both mixtures (1, 2, 6, 10, 15, 20, 30 or 60).
-        #[arg(short = 'k', long, value_delimiter = ',', default_value = "1,2,6")]
-        components: Vec<usize>,
-        /// ML-Cur's minimum effective samples per component, as a share of N.
-        #[arg(long, default_value_t = 0.1)]
-        n_eff: f64,
-        /// Seed of the demonstrations, the test contexts and the fits.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
     },
     /// The Panda's kinematics and collision hulls from the MuJoCo model, as a data-only Rust
     /// module for firmware (tests/firmware/src/panda.rs is this; the task's limits, obstacles and
@@ -137,48 +124,6 @@ enum Command {
 
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     write_atomically(path, bytes).with_context(|| format!("writing {}", path.display()))
-}
-
-fn table_tennis(out: &Path, cfg: &TableTennisConfig) -> anyhow::Result<()> {
-    if let Some(k) = cfg.components.iter().find(|k| !SUPPORTED_COMPONENTS.contains(k)) {
-        anyhow::bail!("-k {k}: the table tennis run evaluates {SUPPORTED_COMPONENTS:?} components");
-    }
-    if !(cfg.n_eff > 0.0 && cfg.n_eff <= 1.0) {
-        anyhow::bail!("--n-eff {}: a share of N in (0, 1]", cfg.n_eff);
-    }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let scene = table_tennis_scene::Scene::load()?;
-    let t = std::time::Instant::now();
-    let run = table_tennis_run::run(&scene, cfg)?;
-    let demos = table_tennis_playback::to_demonstrations(&run.train);
-    write(&out.join("train-demos.npz"), &mlcur_train::data::demos_to_npz_bytes(&demos))?;
-    for (k, bytes) in &run.models {
-        write(&out.join(format!("ml-cur-k{k}.mlcur")), bytes)?;
-    }
-    let forehand = run.train.iter().filter(|d| d.stroke == Stroke::Forehand).count();
-    println!(
-        "{} demonstrations ({forehand} forehand, {} backhand) from {} candidate contexts in {:.1} s on {} threads",
-        run.train.len(),
-        run.train.len() - forehand,
-        run.tried,
-        run.demo_seconds,
-        rayon::current_num_threads()
-    );
-    println!("{:32} {:>10} {:>14}", "method", "valid", "distance (m)");
-    for r in &run.rows {
-        println!("{:32} {:>10.3} {:>14.3}", r.method, r.valid_rate, r.distance);
-    }
-    let results = serde_json::json!({
-        "config": { "train": cfg.n_train, "test": cfg.n_test, "components": cfg.components,
-                    "n_eff": cfg.n_eff, "max_iter": cfg.max_iter, "seed": cfg.seed },
-        "demonstrations": { "kept": run.train.len(), "forehand": forehand, "tried": run.tried,
-                            "seconds": run.demo_seconds },
-        "rows": run.rows,
-        "seconds": t.elapsed().as_secs_f64(),
-    });
-    write(&out.join("results.json"), serde_json::to_string_pretty(&results)?.as_bytes())?;
-    println!("wrote {}", out.display());
-    Ok(())
 }
 
 fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Result<()> {
@@ -212,13 +157,35 @@ fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Resul
             .collect(),
     };
     plot::arms(out, "arms", &[demo_panel, panel(em.as_ref()), panel(cur.as_ref())])?;
-    // Context Gaussians of ML-Cur with K and with 6 components (the paper's Fig. 6 uses 6).
-    let six = experiment::fit_ml_cur(
-        &experiment::sample_set(&run.train),
-        &PlanarConfig { components: 6, ..cfg.clone() },
+    // Context Gaussians of ML-Cur with K and with 6 components, then with 6 under each of
+    // the ablations (the paper's Fig. 6).
+    let six = |ablation: Ablation| -> anyhow::Result<Box<dyn VectorModel>> {
+        let cfg = PlanarConfig { components: 6, ablation, ..cfg.clone() };
+        Ok(load_planar(&experiment::fit_ml_cur(&experiment::sample_set(&run.train), &cfg)?.bytes)?)
+    };
+    let one = |f: fn(&mut Ablation)| {
+        let mut a = Ablation::default();
+        f(&mut a);
+        a
+    };
+    let ablated = [
+        ("ML-Cur K=6", Ablation::default()),
+        ("no data weights", one(|a| a.no_data_weights = true)),
+        ("locality violation", one(|a| a.no_context_components = true)),
+        ("without responsibilities", one(|a| a.no_responsibilities = true)),
+    ]
+    .into_iter()
+    .map(|(name, a)| Ok((name.to_string(), six(a)?)))
+    .collect::<anyhow::Result<Vec<_>>>()?;
+    plot::context_gaussians(
+        out,
+        "contexts",
+        &run.train,
+        &[(format!("ML-Cur K={k}"), cur.as_ref()), (ablated[0].0.clone(), ablated[0].1.as_ref())],
     )?;
-    let six = load_planar(&six.bytes)?;
-    plot::context_gaussians(out, "contexts", &run.train, &[cur.as_ref(), six.as_ref()])?;
+    let named: Vec<(String, &dyn VectorModel)> =
+        ablated.iter().map(|(n, m)| (n.clone(), m.as_ref())).collect();
+    plot::context_gaussians(out, "ablations", &run.train, &named)?;
     let mut json = serde_json::json!({ "config": {
         "n_train": cfg.n_train, "n_test": cfg.n_test, "components": k, "seed": cfg.seed,
         "max_iter": cfg.max_iter, "n_eff_fraction": cfg.n_eff }, "rows": run.rows });
@@ -373,17 +340,8 @@ fn main() -> std::process::ExitCode {
             };
             planar(&out, &cfg, sweep)
         }
-        Command::TableTennis { out, train, test, components, n_eff, seed } => {
-            let cfg = TableTennisConfig {
-                n_train: train,
-                n_test: test,
-                components,
-                n_eff,
-                seed,
-                ..TableTennisConfig::default()
-            };
-            table_tennis(&out, &cfg)
-        }
+        Command::TableTennis(args) => table_tennis::table_tennis(&args),
+        Command::TableTennisModels { out } => table_tennis::models(&out),
         Command::Panda {
             out,
             train,

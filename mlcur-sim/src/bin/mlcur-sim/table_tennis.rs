@@ -1,0 +1,201 @@
+//! `mlcur-sim table-tennis`: the run over seeds with a progress bar, its files and pictures.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use mlcur_sim::table_tennis::demonstrator::Stroke;
+use mlcur_sim::table_tennis::playback::to_demonstrations;
+use mlcur_sim::table_tennis::plot;
+use mlcur_sim::table_tennis::run::{
+    ABLATION_COMPONENTS, N_EFF_SWEEP_COMPONENTS, SeedRun, StrikeRow, Summary, TableTennisConfig,
+    Tick, run_seed, shipped_models, summarise,
+};
+use mlcur_sim::table_tennis::scene::Scene;
+
+use crate::write;
+
+/// Options of `mlcur-sim table-tennis`; each one not given comes from the small default run
+/// or, with `--full`, from the paper's.
+#[derive(Debug, Args)]
+pub struct TableTennisArgs {
+    /// Folder for the demonstrations, the models, the pictures and results.json.
+    #[arg(long, default_value = "out/table-tennis")]
+    out: PathBuf,
+    /// The paper's sizes and experiments: 5000 demonstrations, 500 test contexts,
+    /// K in {1,2,6,10,20,30,60}, the n_eff sweep (K = 15) on 10 seeds, the ablations (K = 20),
+    /// 20 seeds. Options given as well override it.
+    #[arg(long)]
+    full: bool,
+    /// Training demonstrations, valid strikes kept [default: 300; --full: 5000].
+    #[arg(long)]
+    train: Option<usize>,
+    /// Test contexts [default: 100; --full: 500].
+    #[arg(long)]
+    test: Option<usize>,
+    /// Component counts of both mixtures, from 1, 2, 6, 10, 15, 20, 30, 60
+    /// [default: 1,2,6; --full: 1,2,6,10,20,30,60].
+    #[arg(short = 'k', long, value_delimiter = ',')]
+    components: Option<Vec<usize>>,
+    /// ML-Cur's minimum effective samples per component, as a share of N [default: 0.1].
+    #[arg(long)]
+    n_eff: Option<f64>,
+    /// ML-Cur with K = 15 at these minimum effective sample counts (the paper's Fig. 4)
+    /// [default: none; --full: 1,2,5,10,25,50,100,200,400].
+    #[arg(long, value_delimiter = ',')]
+    n_eff_sweep: Option<Vec<usize>>,
+    /// ML-Cur with K = 20 and each of its three ablations (the paper's Table I) [--full: on].
+    #[arg(long)]
+    ablations: bool,
+    /// Seeds to average [default: 1; --full: 20]; the n_eff sweep runs on the first 10.
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// The first seed (of the demonstrations, the test contexts and the fits).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// No progress bar.
+    #[arg(long, short = 'q')]
+    quiet: bool,
+}
+
+impl TableTennisArgs {
+    fn config(&self) -> TableTennisConfig {
+        let base = if self.full { TableTennisConfig::full() } else { TableTennisConfig::default() };
+        let seeds = self.seeds.unwrap_or(base.seeds);
+        TableTennisConfig {
+            n_train: self.train.unwrap_or(base.n_train),
+            n_test: self.test.unwrap_or(base.n_test),
+            components: self.components.clone().unwrap_or(base.components),
+            n_eff: self.n_eff.unwrap_or(base.n_eff),
+            n_eff_seeds: if self.n_eff_sweep.is_some() && !self.full {
+                seeds
+            } else {
+                base.n_eff_seeds.min(seeds)
+            },
+            n_eff_sweep: self.n_eff_sweep.clone().unwrap_or(base.n_eff_sweep),
+            ablations: self.ablations || base.ablations,
+            seed: self.seed,
+            seeds,
+            ..base
+        }
+    }
+}
+
+fn bar(quiet: bool, len: u64) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {percent}% ({elapsed}, eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// Runs `mlcur-sim table-tennis`.
+pub fn table_tennis(args: &TableTennisArgs) -> anyhow::Result<()> {
+    let cfg = args.config();
+    cfg.check()?;
+    let out = &args.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let scene = Scene::load()?;
+    let started = std::time::Instant::now();
+    let bar = bar(args.quiet, cfg.work());
+    let mut rows: Vec<Vec<StrikeRow>> = Vec::new();
+    let mut demos = Vec::new();
+    let mut first: Option<SeedRun> = None;
+    for index in 0..cfg.seeds {
+        bar.set_message(format!("seed {}/{}", index + 1, cfg.seeds));
+        let run = run_seed(&scene, &cfg, index, &|t| match t {
+            Tick::Demonstrations(n) => bar.inc(n as u64),
+            Tick::Row => bar.inc(1),
+        })?;
+        // A seed that kept fewer demonstrations than asked leaves its share of the bar.
+        bar.inc(cfg.n_train.saturating_sub(run.train.len()) as u64);
+        let forehand = run.train.iter().filter(|d| d.stroke == Stroke::Forehand).count();
+        demos.push(serde_json::json!({
+            "seed": run.seed, "kept": run.train.len(), "forehand": forehand, "tried": run.tried,
+            "seconds": run.demo_seconds }));
+        rows.push(run.rows.clone());
+        if first.is_none() {
+            first = Some(run);
+        }
+    }
+    bar.finish_and_clear();
+    let Some(first) = first else { anyhow::bail!("no seed ran") };
+    let summary = summarise(&rows);
+    print_summary(&cfg, &first, &summary, started.elapsed().as_secs_f64());
+    save(out, &cfg, &first, &summary, &rows, &demos, started.elapsed().as_secs_f64())?;
+    plot::all(out, &scene, &cfg, &first, &summary)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn print_summary(cfg: &TableTennisConfig, first: &SeedRun, summary: &[Summary], seconds: f64) {
+    let forehand = first.train.iter().filter(|d| d.stroke == Stroke::Forehand).count();
+    println!(
+        "seed {}: {} demonstrations ({forehand} forehand, {} backhand) from {} candidate contexts in {:.1} s on {} threads",
+        first.seed,
+        first.train.len(),
+        first.train.len() - forehand,
+        first.tried,
+        first.demo_seconds,
+        rayon::current_num_threads()
+    );
+    println!(
+        "{} seeds, {} test contexts each, {:.0} s; mean +- std over the seeds:",
+        cfg.seeds, cfg.n_test, seconds
+    );
+    println!("{:44} {:>6} {:>16} {:>18}", "method", "seeds", "valid", "distance (m)");
+    for s in summary {
+        println!(
+            "{:44} {:>6} {:>7.3} +- {:<6.3} {:>8.3} +- {:<6.3}",
+            s.method, s.seeds, s.valid_rate.mean, s.valid_rate.std, s.distance.mean, s.distance.std
+        );
+    }
+}
+
+fn save(
+    out: &Path,
+    cfg: &TableTennisConfig,
+    first: &SeedRun,
+    summary: &[Summary],
+    rows: &[Vec<StrikeRow>],
+    demos: &[serde_json::Value],
+    seconds: f64,
+) -> anyhow::Result<()> {
+    let npz = mlcur_train::data::demos_to_npz_bytes(&to_demonstrations(&first.train));
+    write(&out.join("train-demos.npz"), &npz)?;
+    for (method, bytes) in &first.models {
+        if method.family() == "ML-Cur" && cfg.components.contains(&method.components()) {
+            write(&out.join(format!("ml-cur-k{}.mlcur", method.components())), bytes)?;
+        }
+    }
+    let results = serde_json::json!({
+        "config": { "train": cfg.n_train, "test": cfg.n_test, "components": cfg.components,
+                    "n_eff": cfg.n_eff, "n_eff_sweep": cfg.n_eff_sweep,
+                    "n_eff_sweep_components": N_EFF_SWEEP_COMPONENTS,
+                    "n_eff_seeds": cfg.n_eff_seeds, "ablations": cfg.ablations,
+                    "ablation_components": ABLATION_COMPONENTS, "max_iter": cfg.max_iter,
+                    "seed": cfg.seed, "seeds": cfg.seeds },
+        "threads": rayon::current_num_threads(),
+        "demonstrations": demos,
+        "summary": summary,
+        "rows": rows,
+        "seconds": seconds,
+    });
+    write(&out.join("results.json"), serde_json::to_string_pretty(&results)?.as_bytes())
+}
+
+/// Runs `mlcur-sim table-tennis-models`.
+pub fn models(out: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for (k, bytes) in shipped_models(&Scene::load()?)? {
+        let path = out.join(format!("table-tennis-k{k}.mlcur"));
+        write(&path, &bytes)?;
+        println!("wrote {} ({} bytes)", path.display(), bytes.len());
+    }
+    Ok(())
+}

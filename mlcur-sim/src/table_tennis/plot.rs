@@ -1,0 +1,573 @@
+//! Pictures of the table tennis run: the paper's Fig. 3 (valid strikes and landing error
+//! against K) and Fig. 4 (against n_eff), a top view of the table with the landing points and
+//! ball paths of EM and ML-Cur, and ML-Cur's context Gaussians over the training contexts
+//! coloured by stroke.
+
+use std::path::Path;
+
+use mlcur_core::table_tennis::{CONTEXT_HIGH, CONTEXT_LOW, TABLE_X, TABLE_Y};
+use plotters::prelude::*;
+
+use super::demonstrator::Stroke;
+use super::run::{
+    ContextGaussian, Method, N_EFF_SWEEP_COMPONENTS, SeedRun, Summary, TableTennisConfig,
+    context_gaussians, curricula, strikes_with_paths,
+};
+use super::scene::Scene;
+use crate::chart::{Area, Picture, plotting, write};
+
+const BLUE_: RGBColor = RGBColor(31, 119, 180);
+const ORANGE: RGBColor = RGBColor(230, 120, 20);
+const GREEN_: RGBColor = RGBColor(44, 160, 44);
+const GREY: RGBColor = RGBColor(120, 120, 120);
+const PURPLE: RGBColor = RGBColor(148, 103, 189);
+/// Component colours, apart from the strokes' orange and blue.
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(23, 190, 207),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+];
+
+/// A curve: (x, mean, std) points.
+struct Curve {
+    name: String,
+    colour: RGBColor,
+    points: Vec<(f64, f64, f64)>,
+}
+
+/// One panel of curves over categories (the x values, evenly spaced), with horizontal
+/// reference lines and an optional vertical marker at a value between the categories.
+struct Curves {
+    x_label: String,
+    y_label: String,
+    x_values: Vec<f64>,
+    y_range: (f64, f64),
+    curves: Vec<Curve>,
+    levels: Vec<(String, RGBColor, f64)>,
+    marker: Option<(String, f64)>,
+}
+
+impl Curves {
+    fn draw<DB: DrawingBackend>(&self, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        plotting(area.fill(&WHITE))?;
+        let n = self.x_values.len();
+        let (x0, x1) = (-0.5, n as f64 - 0.5);
+        let (y0, y1) = self.y_range;
+        let mut chart = plotting(
+            ChartBuilder::on(area)
+                .margin(12)
+                .x_label_area_size(42)
+                .y_label_area_size(56)
+                .build_cartesian_2d(x0..x1, y0..y1),
+        )?;
+        let tick = |x: &f64| {
+            let i = x.round();
+            match self.x_values.get(i as usize) {
+                Some(v) if (x - i).abs() < 1e-6 && i >= 0.0 => format!("{v}"),
+                _ => String::new(),
+            }
+        };
+        plotting(
+            chart
+                .configure_mesh()
+                .x_labels(n)
+                .x_label_formatter(&tick)
+                .x_desc(self.x_label.as_str())
+                .y_desc(self.y_label.as_str())
+                .label_style(("sans-serif", 13))
+                .axis_desc_style(("sans-serif", 15))
+                .light_line_style(WHITE)
+                .draw(),
+        )?;
+        for (name, colour, y) in &self.levels {
+            let style = colour.stroke_width(2);
+            plotting(chart.draw_series(DashedLineSeries::new([(x0, *y), (x1, *y)], 6, 4, style)))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+        }
+        if let Some((name, value)) = &self.marker {
+            let x = &self.position(*value);
+            let style = BLACK.mix(0.5).stroke_width(1);
+            plotting(chart.draw_series(DashedLineSeries::new([(*x, y0), (*x, y1)], 3, 3, style)))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+        }
+        for c in &self.curves {
+            let style = c.colour.stroke_width(2);
+            let line: Vec<(f64, f64)> =
+                c.points.iter().map(|&(x, m, _)| (self.position(x), m)).collect();
+            plotting(chart.draw_series(LineSeries::new(line.clone(), style)))?
+                .label(c.name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+            plotting(
+                chart.draw_series(line.iter().map(|&p| Circle::new(p, 4, c.colour.filled()))),
+            )?;
+            // One standard deviation over the seeds.
+            plotting(chart.draw_series(c.points.iter().filter(|p| p.2 > 0.0).map(
+                |&(x, m, s)| {
+                    let x = self.position(x);
+                    PathElement::new([(x, m - s), (x, m + s)], c.colour.stroke_width(1))
+                },
+            )))?;
+        }
+        plotting(
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .label_font(("sans-serif", 13))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.3))
+                .draw(),
+        )?;
+        Ok(())
+    }
+}
+
+impl Curves {
+    /// Where value `v` sits on the axis: its category, or between two, in log scale.
+    fn position(&self, v: f64) -> f64 {
+        let x = &self.x_values;
+        match x.iter().position(|&u| u >= v) {
+            Some(0) => 0.0,
+            None => x.len().saturating_sub(1) as f64,
+            Some(i) => {
+                let t = (v.ln() - x[i - 1].ln()) / (x[i].ln() - x[i - 1].ln());
+                i as f64 - 1.0 + t
+            }
+        }
+    }
+}
+
+struct CurvePanels(Vec<Curves>);
+
+impl Picture for CurvePanels {
+    fn panels(&self) -> usize {
+        self.0.len()
+    }
+
+    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        self.0[index].draw(area)
+    }
+}
+
+fn curve(
+    summary: &[Summary],
+    name: &str,
+    colour: RGBColor,
+    x: impl Fn(&Summary) -> Option<f64>,
+    distance: bool,
+) -> Curve {
+    let points = summary
+        .iter()
+        .filter_map(|s| {
+            let v = if distance { s.distance } else { s.valid_rate };
+            Some((x(s)?, v.mean, v.std)).filter(|p| p.1.is_finite())
+        })
+        .collect();
+    Curve { name: name.into(), colour, points }
+}
+
+fn level(
+    summary: &[Summary],
+    family: &str,
+    colour: RGBColor,
+    distance: bool,
+) -> Option<(String, RGBColor, f64)> {
+    let s = summary.iter().find(|s| s.family == family)?;
+    let v = if distance { s.distance.mean } else { s.valid_rate.mean };
+    v.is_finite().then(|| (family.to_string(), colour, v))
+}
+
+fn y_range(curves: &[Curve], levels: &[(String, RGBColor, f64)], distance: bool) -> (f64, f64) {
+    if !distance {
+        return (0.0, 1.05);
+    }
+    let top = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.1 + p.2))
+        .chain(levels.iter().map(|l| l.2))
+        .fold(0.1f64, f64::max);
+    (0.0, 1.15 * top)
+}
+
+/// Fig. 3: valid strike rate and landing error of ML-Cur and EM against K, with the reference
+/// rows as levels.
+fn against_components(
+    dir: &Path,
+    cfg: &TableTennisConfig,
+    summary: &[Summary],
+) -> anyhow::Result<()> {
+    let ks = &cfg.components;
+    let in_sweep = |family: &'static str| {
+        move |s: &Summary| {
+            (s.family == family && ks.contains(&s.components) && !s.method.contains("n_eff="))
+                .then_some(s.components as f64)
+        }
+    };
+    let panels = [false, true].map(|distance| {
+        let curves = vec![
+            curve(summary, "ML-Cur", BLUE_, in_sweep("ML-Cur"), distance),
+            curve(summary, "EM", ORANGE, in_sweep("EM"), distance),
+        ];
+        let levels: Vec<_> =
+            [("demonstrator (projected)", GREEN_), ("1-NN", GREY), ("10-NN", PURPLE)]
+                .into_iter()
+                .filter_map(|(f, c)| level(summary, f, c, distance))
+                .collect();
+        Curves {
+            x_label: "components K".into(),
+            y_label: if distance {
+                "landing error of valid strikes (m)"
+            } else {
+                "valid strike rate"
+            }
+            .into(),
+            x_values: cfg.components.iter().map(|&k| k as f64).collect(),
+            y_range: y_range(&curves, &levels, distance),
+            curves,
+            levels,
+            marker: None,
+        }
+    });
+    write(dir, "components", (520, 400), &CurvePanels(panels.into()))
+}
+
+/// Fig. 4: ML-Cur with [`N_EFF_SWEEP_COMPONENTS`] components against n_eff, with N / K marked.
+fn against_n_eff(dir: &Path, cfg: &TableTennisConfig, summary: &[Summary]) -> anyhow::Result<()> {
+    let asked = |s: &Summary| -> Option<f64> {
+        let n = s.method.strip_prefix(&format!("ML-Cur K={N_EFF_SWEEP_COMPONENTS} n_eff="))?;
+        n.parse::<f64>().ok()
+    };
+    let line = cfg.n_train as f64 / N_EFF_SWEEP_COMPONENTS as f64;
+    let panels = [false, true].map(|distance| {
+        let curves = vec![curve(
+            summary,
+            &format!("ML-Cur, K = {N_EFF_SWEEP_COMPONENTS}"),
+            BLUE_,
+            asked,
+            distance,
+        )];
+        Curves {
+            x_label: "minimum effective samples n_eff".into(),
+            y_label: if distance {
+                "landing error of valid strikes (m)"
+            } else {
+                "valid strike rate"
+            }
+            .into(),
+            x_values: cfg.n_eff_sweep.iter().map(|&n| n as f64).collect(),
+            y_range: y_range(&curves, &[], distance),
+            curves,
+            levels: Vec::new(),
+            marker: Some((format!("K x n_eff = N ({line:.0})"), line)),
+        }
+    });
+    write(dir, "n-eff", (520, 400), &CurvePanels(panels.into()))
+}
+
+/// One top view: the strikes of one model at the test contexts.
+struct TopView {
+    targets: Vec<[f64; 2]>,
+    strikes: Vec<(bool, Option<[f64; 2]>)>,
+    paths: Vec<Vec<(f64, f64)>>,
+    name: String,
+}
+
+impl TopView {
+    fn draw<DB: DrawingBackend>(&self, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        plotting(area.fill(&WHITE))?;
+        let mut chart = plotting(
+            ChartBuilder::on(area)
+                .margin(12)
+                .caption(self.name.as_str(), ("sans-serif", 16))
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(-1.6f64..1.6, -1.0f64..1.8),
+        )?;
+        plotting(
+            chart
+                .configure_mesh()
+                .x_desc("x (m), opponent's side x < 0")
+                .y_desc("y (m)")
+                .label_style(("sans-serif", 12))
+                .axis_desc_style(("sans-serif", 14))
+                .light_line_style(WHITE)
+                .draw(),
+        )?;
+        let table = RGBColor(200, 225, 245);
+        plotting(chart.draw_series([Rectangle::new(
+            [(TABLE_X[0], TABLE_Y[0]), (TABLE_X[1], TABLE_Y[1])],
+            table.filled(),
+        )]))?;
+        plotting(chart.draw_series([PathElement::new(
+            [(0.0, TABLE_Y[0] - 0.05), (0.0, TABLE_Y[1] + 0.05)],
+            BLACK.stroke_width(2),
+        )]))?
+        .label("net")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        let path_style = GREY.mix(0.6).stroke_width(1);
+        plotting(
+            chart.draw_series(self.paths.iter().map(|p| PathElement::new(p.clone(), path_style))),
+        )?
+        .label(format!(
+            "ball path ({} of the first {PATHS} contexts ran)",
+            self.paths.iter().filter(|p| !p.is_empty()).count()
+        ))
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], path_style));
+        plotting(chart.draw_series(
+            self.targets.iter().map(|t| Cross::new((t[0], t[1]), 3, BLACK.mix(0.6))),
+        ))?
+        .label("target")
+        .legend(|(x, y)| Cross::new((x, y), 3, BLACK.mix(0.6)));
+        let landed =
+            |valid: bool| self.strikes.iter().filter(move |s| s.0 == valid).filter_map(|s| s.1);
+        plotting(
+            chart.draw_series(landed(true).map(|p| Circle::new((p[0], p[1]), 3, GREEN_.filled()))),
+        )?
+        .label("valid landing")
+        .legend(|(x, y)| Circle::new((x, y), 3, GREEN_.filled()));
+        plotting(
+            chart.draw_series(landed(false).map(|p| Circle::new((p[0], p[1]), 3, RED.filled()))),
+        )?
+        .label("invalid landing")
+        .legend(|(x, y)| Circle::new((x, y), 3, RED.filled()));
+        plotting(
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .label_font(("sans-serif", 12))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.3))
+                .draw(),
+        )?;
+        Ok(())
+    }
+}
+
+struct TopViews(Vec<TopView>);
+
+impl Picture for TopViews {
+    fn panels(&self) -> usize {
+        self.0.len()
+    }
+
+    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        self.0[index].draw(area)
+    }
+}
+
+/// Ball paths drawn per panel.
+const PATHS: usize = 12;
+
+/// The top view of EM and ML-Cur at K = 2 and K = 20 (or the counts of the run nearest them).
+fn landings(
+    dir: &Path,
+    scene: &Scene,
+    cfg: &TableTennisConfig,
+    first: &SeedRun,
+) -> anyhow::Result<()> {
+    let nearest = |want: usize| cfg.components.iter().copied().min_by_key(|k| k.abs_diff(want));
+    let mut ks: Vec<usize> = [2, 20].into_iter().filter_map(nearest).collect();
+    ks.dedup();
+    let mut views = Vec::new();
+    for k in ks {
+        for (method, bytes) in &first.models {
+            let fig3 = !matches!(
+                method,
+                Method::MlCur { n_eff: mlcur_train::EffectiveSamples::Count(_), .. }
+            );
+            if method.components() != k || !fig3 || !["EM", "ML-Cur"].contains(&method.family()) {
+                continue;
+            }
+            let played = strikes_with_paths(scene, k, bytes, &first.test, PATHS)?;
+            let valid = played.iter().filter(|(s, _)| s.valid).count();
+            views.push(TopView {
+                targets: first.test.iter().map(|c| [c[2], c[3]]).collect(),
+                strikes: played
+                    .iter()
+                    .map(|(s, _)| (s.valid, s.landing.map(|p| [p[0], p[1]])))
+                    .collect(),
+                paths: played
+                    .iter()
+                    .map(|(_, p)| p.iter().map(|b| (b[0], b[1])).collect())
+                    .collect(),
+                name: format!("{}: {valid} of {} valid", method.label(), first.test.len()),
+            });
+        }
+    }
+    if views.is_empty() {
+        return Ok(());
+    }
+    write(dir, "landings", (440, 340), &TopViews(views))
+}
+
+/// Panels of context Gaussians, each in one plane of the context, over the training contexts.
+struct Gaussians<'a> {
+    first: &'a SeedRun,
+    /// (title, Gaussians, plane) per panel.
+    panels: Vec<(String, Vec<ContextGaussian>, usize)>,
+}
+
+/// The two planes of the 4-D context: the ball's launch and the target.
+const PLANES: [(usize, usize, &str); 2] = [(0, 1, "launch"), (2, 3, "target")];
+
+impl Picture for Gaussians<'_> {
+    fn panels(&self) -> usize {
+        self.panels.len()
+    }
+
+    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (title, gaussians, plane) = &self.panels[index];
+        let (a, b, plane) = PLANES[*plane];
+        plotting(area.fill(&WHITE))?;
+        let pad = 0.15;
+        let mut chart = plotting(
+            ChartBuilder::on(area)
+                .margin(12)
+                .caption(title.as_str(), ("sans-serif", 16))
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(
+                    CONTEXT_LOW[a] - pad..CONTEXT_HIGH[a] + pad,
+                    CONTEXT_LOW[b] - pad..CONTEXT_HIGH[b] + pad,
+                ),
+        )?;
+        plotting(
+            chart
+                .configure_mesh()
+                .x_desc(format!("{plane} x (m)"))
+                .y_desc(format!("{plane} y (m)"))
+                .label_style(("sans-serif", 12))
+                .axis_desc_style(("sans-serif", 14))
+                .light_line_style(WHITE)
+                .draw(),
+        )?;
+        for (stroke, colour, name) in [
+            (Stroke::Forehand, ORANGE, "forehand demonstration"),
+            (Stroke::Backhand, BLUE_, "backhand demonstration"),
+        ] {
+            let points = self.first.train.iter().filter(|d| d.stroke == stroke);
+            plotting(chart.draw_series(points.map(|d| {
+                Circle::new((d.context[a], d.context[b]), 2, colour.mix(0.45).filled())
+            })))?
+            .label(name)
+            .legend(move |(x, y)| Circle::new((x, y), 3, colour.filled()));
+        }
+        let rings = gaussians.iter().enumerate().map(|(o, (_, mean, cov))| {
+            let ring = ellipse([mean[a], mean[b]], [cov[a][a], cov[a][b], cov[b][b]]);
+            PathElement::new(ring, PALETTE[o % PALETTE.len()].stroke_width(2))
+        });
+        plotting(chart.draw_series(rings))?
+            .label("component's context Gaussian (2 std)")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], PALETTE[0].stroke_width(2)));
+        plotting(chart.draw_series(gaussians.iter().enumerate().map(|(o, (_, mean, _))| {
+            Circle::new((mean[a], mean[b]), 4, PALETTE[o % PALETTE.len()].filled())
+        })))?;
+        plotting(
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .label_font(("sans-serif", 12))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.3))
+                .draw(),
+        )?;
+        Ok(())
+    }
+}
+
+/// The 2-sigma ellipse of a 2-D Gaussian with covariance [a, b; b, d].
+fn ellipse(mean: [f64; 2], [a, b, d]: [f64; 3]) -> Vec<(f64, f64)> {
+    let half = 0.5 * (a - d);
+    let root = (half * half + b * b).sqrt();
+    let (l1, l2) = (0.5 * (a + d) + root, (0.5 * (a + d) - root).max(0.0));
+    let angle = 0.5 * (2.0 * b).atan2(a - d);
+    (0..=72)
+        .map(|i| {
+            let t = i as f64 / 72.0 * std::f64::consts::TAU;
+            let (u, v) = (2.0 * l1.sqrt() * t.cos(), 2.0 * l2.sqrt() * t.sin());
+            (
+                mean[0] + u * angle.cos() - v * angle.sin(),
+                mean[1] + u * angle.sin() + v * angle.cos(),
+            )
+        })
+        .collect()
+}
+
+/// The component count of the context pictures: the run's nearest 6.
+fn gaussian_components(cfg: &TableTennisConfig) -> Option<usize> {
+    cfg.components.iter().copied().min_by_key(|k| k.abs_diff(6))
+}
+
+/// ML-Cur's context Gaussians over the training contexts, in both planes.
+fn contexts(dir: &Path, cfg: &TableTennisConfig, first: &SeedRun) -> anyhow::Result<()> {
+    let Some(k) = gaussian_components(cfg) else { return Ok(()) };
+    let method = first.models.iter().find(|(m, _)| {
+        m.components() == k && m.family() == "ML-Cur" && !m.label().contains("n_eff=")
+    });
+    let Some((method, bytes)) = method else { return Ok(()) };
+    let gaussians = context_gaussians(k, bytes)?;
+    let panels = (0..PLANES.len())
+        .map(|p| (format!("{}: {} plane", method.label(), PLANES[p].2), gaussians.clone(), p))
+        .collect();
+    write(dir, "contexts", (460, 420), &Gaussians { first, panels })
+}
+
+/// Iteration limits of the curricula picture.
+const ITERATIONS: [usize; 4] = [1, 3, 10, 50];
+
+/// ML-Cur's context Gaussians in the launch plane as the iterations go (the paper's Fig. 7).
+fn curricula_picture(
+    dir: &Path,
+    scene: &Scene,
+    cfg: &TableTennisConfig,
+    first: &SeedRun,
+) -> anyhow::Result<()> {
+    let Some(k) = gaussian_components(cfg) else { return Ok(()) };
+    let panels = curricula(scene, cfg, first, k, &ITERATIONS)?
+        .into_iter()
+        .map(|(t, g)| {
+            (format!("ML-Cur K={k}, after {t} iteration{}", if t == 1 { "" } else { "s" }), g, 0)
+        })
+        .collect();
+    write(dir, "curricula", (420, 400), &Gaussians { first, panels })
+}
+
+/// Every picture the run's configuration allows, into `dir`.
+pub fn all(
+    dir: &Path,
+    scene: &Scene,
+    cfg: &TableTennisConfig,
+    first: &SeedRun,
+    summary: &[Summary],
+) -> anyhow::Result<()> {
+    if cfg.components.len() >= 2 {
+        against_components(dir, cfg, summary)?;
+    }
+    if cfg.n_eff_sweep.len() >= 2 {
+        against_n_eff(dir, cfg, summary)?;
+    }
+    landings(dir, scene, cfg, first)?;
+    contexts(dir, cfg, first)?;
+    curricula_picture(dir, scene, cfg, first)
+}
