@@ -1,7 +1,7 @@
 //! Robot table tennis end to end at a small size: demonstrations, fits, the core's f32
 //! trajectories tracked in the physics. Averaging the two ways (forehand, backhand) fails, as
-//! the paper says, and ML-Cur with one component keeps one way; the core's f32 path agrees
-//! with an f64 evaluation of the same file.
+//! the paper says; ML-Cur with one component keeps one way, and with two it strikes clearly
+//! more often than EM; the core's f32 path agrees with an f64 evaluation of the same file.
 
 use mlcur_core::table_tennis::{Model, WEIGHTS};
 use mlcur_core::{Rule, promp::steps_at_rate};
@@ -13,14 +13,10 @@ use mlcur_sim::table_tennis::scene::Scene;
 use mlcur_train::MixtureModel;
 
 #[test]
-fn averaging_the_ways_fails_and_the_cores_f32_strikes_agree_with_f64() {
+fn averaging_the_ways_fails_ml_cur_beats_em_at_two_components_and_f32_agrees_with_f64() {
     let scene = Scene::load().expect("run bash tests/scripts/setup.sh");
-    let cfg = TableTennisConfig {
-        n_train: 200,
-        n_test: 100,
-        components: vec![1],
-        ..TableTennisConfig::default()
-    };
+    // The default run's sizes (300 demonstrations, 100 test contexts, seed 0) with K = 1, 2.
+    let cfg = TableTennisConfig { components: vec![1, 2], ..TableTennisConfig::default() };
     let r = run(&scene, &cfg).unwrap();
     let rate = |name: &str| r.rows.iter().find(|row| row.method == name).unwrap().valid_rate;
     eprintln!("{:?}", r.rows);
@@ -28,8 +24,17 @@ fn averaging_the_ways_fails_and_the_cores_f32_strikes_agree_with_f64() {
     // Means of neighbours or of one broad Gaussian mix forehand and backhand.
     assert!(rate("10-NN") <= 0.05 && rate("EM K=1") <= 0.05);
     assert!(rate("1-NN") >= 0.15);
-    // One ML-Cur component's curriculum keeps one way (measured 0.05 to 0.19 over 4 seeds).
+    // One ML-Cur component's curriculum keeps one way (0.05 to 0.19 over 4 seeds with 200
+    // demonstrations).
     assert!(rate("ML-Cur K=1") >= rate("EM K=1") + 0.03);
+    // The paper's claim at small K. Over seeds 0 to 5 at these sizes ML-Cur K=2 struck at
+    // 0.22 to 0.39 and EM K=2 at 0.04 to 0.16, ML-Cur ahead by 0.09 to 0.23 at every seed.
+    assert!(
+        rate("ML-Cur K=2") >= rate("EM K=2") + 0.08,
+        "ML-Cur K=2 {} against EM K=2 {}",
+        rate("ML-Cur K=2"),
+        rate("EM K=2")
+    );
 
     // The firmware's f32 path against an f64 evaluation of the same file.
     let bytes = &r.models[0].1;

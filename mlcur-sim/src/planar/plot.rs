@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use super::arm::{LINKS, OBSTACLES, joint_positions};
 use super::demonstrator::{Demonstrations, Mode};
 use super::experiment::score;
-use crate::chart::{Area, Picture, write};
+use crate::chart::{Area, PALETTE, Picture, ellipse, write};
 use crate::core_model::VectorModel;
 
 /// One panel of arms: configurations with their targets.
@@ -23,16 +23,6 @@ pub struct ArmPanel {
 const PURPLE: RGBColor = RGBColor(128, 0, 160);
 const OBSTACLE: RGBColor = RGBColor(220, 60, 50);
 const COLLIDED: RGBColor = RGBColor(255, 150, 0);
-const PALETTE: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-];
 
 fn draw_arms<DB: DrawingBackend>(area: &Area<'_, DB>, panel: &ArmPanel) -> anyhow::Result<()>
 where
@@ -113,22 +103,7 @@ where
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     for o in 0..model.components() {
         let Some((mean, cov)) = model.context_gaussian(o) else { continue };
-        // The 2-sigma ellipse from the eigen-decomposition of the 2 x 2 covariance.
-        let (a, b, d) = (cov[0], cov[1], cov[3]);
-        let half = 0.5 * (a - d);
-        let root = (half * half + b * b).sqrt();
-        let (l1, l2) = (0.5 * (a + d) + root, (0.5 * (a + d) - root).max(0.0));
-        let angle = 0.5 * (2.0 * b).atan2(a - d);
-        let pts: Vec<(f64, f64)> = (0..=72)
-            .map(|i| {
-                let t = i as f64 / 72.0 * std::f64::consts::TAU;
-                let (u, v) = (2.0 * l1.sqrt() * t.cos(), 2.0 * l2.sqrt() * t.sin());
-                (
-                    mean[0] + u * angle.cos() - v * angle.sin(),
-                    mean[1] + u * angle.sin() + v * angle.cos(),
-                )
-            })
-            .collect();
+        let pts = ellipse([mean[0], mean[1]], [cov[0], cov[1], cov[3]]);
         let colour = PALETTE[o % PALETTE.len()];
         chart
             .draw_series(std::iter::once(PathElement::new(pts, colour.stroke_width(3))))

@@ -14,24 +14,13 @@ use super::run::{
     context_gaussians, curricula, strikes_with_paths,
 };
 use super::scene::Scene;
-use crate::chart::{Area, Picture, plotting, write};
+use crate::chart::{Area, PALETTE, Panel, Picture, ellipse, legend, plotting, write};
 
 const BLUE_: RGBColor = RGBColor(31, 119, 180);
 const ORANGE: RGBColor = RGBColor(230, 120, 20);
 const GREEN_: RGBColor = RGBColor(44, 160, 44);
 const GREY: RGBColor = RGBColor(120, 120, 120);
 const PURPLE: RGBColor = RGBColor(148, 103, 189);
-/// Component colours, apart from the strokes' orange and blue.
-const PALETTE: [RGBColor; 8] = [
-    RGBColor(23, 190, 207),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-];
 
 /// A curve: (x, mean, std) points.
 struct Curve {
@@ -52,7 +41,7 @@ struct Curves {
     marker: Option<(String, f64)>,
 }
 
-impl Curves {
+impl Panel for Curves {
     fn draw<DB: DrawingBackend>(&self, area: &Area<'_, DB>) -> anyhow::Result<()>
     where
         DB::ErrorType: 'static,
@@ -118,15 +107,7 @@ impl Curves {
                 },
             )))?;
         }
-        plotting(
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(("sans-serif", 13))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .draw(),
-        )?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     }
 }
@@ -143,21 +124,6 @@ impl Curves {
                 i as f64 - 1.0 + t
             }
         }
-    }
-}
-
-struct CurvePanels(Vec<Curves>);
-
-impl Picture for CurvePanels {
-    fn panels(&self) -> usize {
-        self.0.len()
-    }
-
-    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        self.0[index].draw(area)
     }
 }
 
@@ -240,7 +206,7 @@ fn against_components(
             marker: None,
         }
     });
-    write(dir, "components", (520, 400), &CurvePanels(panels.into()))
+    write(dir, "components", (520, 400), &panels[..])
 }
 
 /// Fig. 4: ML-Cur with [`N_EFF_SWEEP_COMPONENTS`] components against n_eff, with N / K marked.
@@ -273,7 +239,7 @@ fn against_n_eff(dir: &Path, cfg: &TableTennisConfig, summary: &[Summary]) -> an
             marker: Some((format!("K x n_eff = N ({line:.0})"), line)),
         }
     });
-    write(dir, "n-eff", (520, 400), &CurvePanels(panels.into()))
+    write(dir, "n-eff", (520, 400), &panels[..])
 }
 
 /// One top view: the strikes of one model at the test contexts.
@@ -284,7 +250,7 @@ struct TopView {
     name: String,
 }
 
-impl TopView {
+impl Panel for TopView {
     fn draw<DB: DrawingBackend>(&self, area: &Area<'_, DB>) -> anyhow::Result<()>
     where
         DB::ErrorType: 'static,
@@ -345,31 +311,8 @@ impl TopView {
         )?
         .label("invalid landing")
         .legend(|(x, y)| Circle::new((x, y), 3, RED.filled()));
-        plotting(
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(("sans-serif", 12))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .draw(),
-        )?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
-    }
-}
-
-struct TopViews(Vec<TopView>);
-
-impl Picture for TopViews {
-    fn panels(&self) -> usize {
-        self.0.len()
-    }
-
-    fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        self.0[index].draw(area)
     }
 }
 
@@ -415,7 +358,7 @@ fn landings(
     if views.is_empty() {
         return Ok(());
     }
-    write(dir, "landings", (440, 340), &TopViews(views))
+    write(dir, "landings", (440, 340), &views[..])
 }
 
 /// Panels of context Gaussians, each in one plane of the context, over the training contexts.
@@ -483,35 +426,9 @@ impl Picture for Gaussians<'_> {
         plotting(chart.draw_series(gaussians.iter().enumerate().map(|(o, (_, mean, _))| {
             Circle::new((mean[a], mean[b]), 4, PALETTE[o % PALETTE.len()].filled())
         })))?;
-        plotting(
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .label_font(("sans-serif", 12))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .draw(),
-        )?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         Ok(())
     }
-}
-
-/// The 2-sigma ellipse of a 2-D Gaussian with covariance [a, b; b, d].
-fn ellipse(mean: [f64; 2], [a, b, d]: [f64; 3]) -> Vec<(f64, f64)> {
-    let half = 0.5 * (a - d);
-    let root = (half * half + b * b).sqrt();
-    let (l1, l2) = (0.5 * (a + d) + root, (0.5 * (a + d) - root).max(0.0));
-    let angle = 0.5 * (2.0 * b).atan2(a - d);
-    (0..=72)
-        .map(|i| {
-            let t = i as f64 / 72.0 * std::f64::consts::TAU;
-            let (u, v) = (2.0 * l1.sqrt() * t.cos(), 2.0 * l2.sqrt() * t.sin());
-            (
-                mean[0] + u * angle.cos() - v * angle.sin(),
-                mean[1] + u * angle.sin() + v * angle.cos(),
-            )
-        })
-        .collect()
 }
 
 /// The component count of the context pictures: the run's nearest 6.

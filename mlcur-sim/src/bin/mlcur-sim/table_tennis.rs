@@ -48,7 +48,7 @@ pub struct TableTennisArgs {
     /// ML-Cur with K = 20 and each of its three ablations (the paper's Table I) [--full: on].
     #[arg(long)]
     ablations: bool,
-    /// Seeds to average [default: 1; --full: 20]; the n_eff sweep runs on the first 10.
+    /// Seeds to average [default: 1; --full: 20, with the n_eff sweep on the first 10].
     #[arg(long)]
     seeds: Option<usize>,
     /// The first seed (of the demonstrations, the test contexts and the fits).
