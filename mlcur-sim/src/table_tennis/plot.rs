@@ -39,6 +39,8 @@ struct Curves {
     curves: Vec<Curve>,
     levels: Vec<(String, RGBColor, f64)>,
     marker: Option<(String, f64)>,
+    /// Landing errors rather than rates.
+    distance: bool,
 }
 
 impl Panel for Curves {
@@ -107,7 +109,13 @@ impl Panel for Curves {
                 },
             )))?;
         }
-        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+        // Rates leave the upper left free, errors (room made above them) the upper right.
+        let at = if self.distance {
+            SeriesLabelPosition::UpperRight
+        } else {
+            SeriesLabelPosition::UpperLeft
+        };
+        legend(&mut chart, at)?;
         Ok(())
     }
 }
@@ -155,6 +163,7 @@ fn level(
     v.is_finite().then(|| (family.to_string(), colour, v))
 }
 
+/// The y range: the data, and room above it for the legend.
 fn y_range(curves: &[Curve], levels: &[(String, RGBColor, f64)], distance: bool) -> (f64, f64) {
     if !distance {
         return (0.0, 1.05);
@@ -164,7 +173,7 @@ fn y_range(curves: &[Curve], levels: &[(String, RGBColor, f64)], distance: bool)
         .flat_map(|c| c.points.iter().map(|p| p.1 + p.2))
         .chain(levels.iter().map(|l| l.2))
         .fold(0.1f64, f64::max);
-    (0.0, 1.15 * top)
+    (0.0, 1.6 * top)
 }
 
 /// Fig. 3: valid strike rate and landing error of ML-Cur and EM against K, with the reference
@@ -204,6 +213,7 @@ fn against_components(
             curves,
             levels,
             marker: None,
+            distance,
         }
     });
     write(dir, "components", (520, 400), &panels[..])
@@ -237,6 +247,7 @@ fn against_n_eff(dir: &Path, cfg: &TableTennisConfig, summary: &[Summary]) -> an
             curves,
             levels: Vec::new(),
             marker: Some((format!("K x n_eff = N ({line:.0})"), line)),
+            distance,
         }
     });
     write(dir, "n-eff", (520, 400), &panels[..])
@@ -478,13 +489,19 @@ pub fn all(
     first: &SeedRun,
     summary: &[Summary],
 ) -> anyhow::Result<()> {
+    figures(dir, cfg, summary)?;
+    landings(dir, scene, cfg, first)?;
+    contexts(dir, cfg, first)?;
+    curricula_picture(dir, scene, cfg, first)
+}
+
+/// The figures of the seeds' averages (Figs. 3 and 4), where the run has their sweeps.
+pub fn figures(dir: &Path, cfg: &TableTennisConfig, summary: &[Summary]) -> anyhow::Result<()> {
     if cfg.components.len() >= 2 {
         against_components(dir, cfg, summary)?;
     }
     if cfg.n_eff_sweep.len() >= 2 {
         against_n_eff(dir, cfg, summary)?;
     }
-    landings(dir, scene, cfg, first)?;
-    contexts(dir, cfg, first)?;
-    curricula_picture(dir, scene, cfg, first)
+    Ok(())
 }

@@ -105,6 +105,16 @@ enum Command {
     /// tracked in the physics; valid strike rate and landing error per method over seeds
     /// (the paper's Figs. 3 and 4 and Table I), pictures.
     TableTennis(TableTennisArgs),
+    /// Figs. 3 and 4 of a table tennis run drawn again from its results.json (components.png,
+    /// n-eff.png and their SVGs).
+    TableTennisFigures {
+        /// The run's results.json.
+        #[arg(long)]
+        results: PathBuf,
+        /// Folder for the pictures.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// The shipped table tennis model files (ML-Cur, K = 20 and 60, from the default run's
     /// demonstrations): writes table-tennis-k20.mlcur and table-tennis-k60.mlcur.
     TableTennisModels {
@@ -342,6 +352,7 @@ fn main() -> std::process::ExitCode {
         }
         Command::TableTennis(args) => table_tennis::table_tennis(&args),
         Command::TableTennisModels { out } => table_tennis::models(&out),
+        Command::TableTennisFigures { results, out } => table_tennis::figures(&results, &out),
         Command::Panda {
             out,
             train,

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use mlcur_sim::evaluate::Spread;
 use mlcur_sim::table_tennis::demonstrator::Stroke;
 use mlcur_sim::table_tennis::playback::to_demonstrations;
 use mlcur_sim::table_tennis::plot;
@@ -197,5 +198,57 @@ pub fn models(out: &Path) -> anyhow::Result<()> {
         write(&path, &bytes)?;
         println!("wrote {} ({} bytes)", path.display(), bytes.len());
     }
+    Ok(())
+}
+
+/// Runs `mlcur-sim table-tennis-figures`: Figs. 3 and 4 again from a run's results.json.
+pub fn figures(results: &Path, out: &Path) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(results)
+        .with_context(|| format!("reading {}", results.display()))?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not JSON", results.display()))?;
+    let bad = || {
+        anyhow::anyhow!("{} is not the results.json of `mlcur-sim table-tennis`", results.display())
+    };
+    let config = json.get("config").ok_or_else(bad)?;
+    let counts = |key: &str| -> Option<Vec<usize>> {
+        config.get(key)?.as_array()?.iter().map(|v| v.as_u64().map(|n| n as usize)).collect()
+    };
+    let cfg = TableTennisConfig {
+        n_train: config.get("train").and_then(|v| v.as_u64()).ok_or_else(bad)? as usize,
+        components: counts("components").ok_or_else(bad)?,
+        n_eff_sweep: counts("n_eff_sweep").unwrap_or_default(),
+        ..TableTennisConfig::default()
+    };
+    // NaN is written as null.
+    let spread = |v: Option<&serde_json::Value>| -> Option<Spread> {
+        let v = v?;
+        let get = |k: &str| v.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
+        Some(Spread { mean: get("mean"), std: get("std") })
+    };
+    let nan = Spread { mean: f64::NAN, std: f64::NAN };
+    let summary: Vec<Summary> = json
+        .get("summary")
+        .and_then(|s| s.as_array())
+        .ok_or_else(bad)?
+        .iter()
+        .map(|s| {
+            let text = |k: &str| s.get(k).and_then(|v| v.as_str()).map(str::to_string);
+            Some(Summary {
+                method: text("method")?,
+                family: text("family")?,
+                components: s.get("components")?.as_u64()? as usize,
+                seeds: s.get("seeds")?.as_u64()? as usize,
+                valid_rate: spread(s.get("valid_rate")).unwrap_or(nan),
+                distance: spread(s.get("distance")).unwrap_or(nan),
+                n_eff: spread(s.get("n_eff")).filter(|v| v.mean.is_finite()),
+                fit_seconds: spread(s.get("fit_seconds")).filter(|v| v.mean.is_finite()),
+            })
+        })
+        .collect::<Option<_>>()
+        .ok_or_else(bad)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    plot::figures(out, &cfg, &summary)?;
+    println!("wrote {}", out.display());
     Ok(())
 }
