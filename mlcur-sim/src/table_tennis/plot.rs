@@ -10,7 +10,7 @@ use plotters::prelude::*;
 
 use super::demonstrator::Stroke;
 use super::run::{
-    ContextGaussian, Method, N_EFF_SWEEP_COMPONENTS, SeedRun, Summary, TableTennisConfig,
+    ContextGaussian, N_EFF_SWEEP_COMPONENTS, SeedRun, Summary, TableTennisConfig,
     context_gaussians, curricula, strikes_with_paths,
 };
 use super::scene::Scene;
@@ -343,11 +343,7 @@ fn landings(
     let mut views = Vec::new();
     for k in ks {
         for (method, bytes) in &first.models {
-            let fig3 = !matches!(
-                method,
-                Method::MlCur { n_eff: mlcur_train::EffectiveSamples::Count(_), .. }
-            );
-            if method.components() != k || !fig3 || !["EM", "ML-Cur"].contains(&method.family()) {
+            if method.components() != k || !method.in_component_sweep() {
                 continue;
             }
             let played = strikes_with_paths(scene, k, bytes, &first.test, PATHS)?;
@@ -450,9 +446,10 @@ fn gaussian_components(cfg: &TableTennisConfig) -> Option<usize> {
 /// ML-Cur's context Gaussians over the training contexts, in both planes.
 fn contexts(dir: &Path, cfg: &TableTennisConfig, first: &SeedRun) -> anyhow::Result<()> {
     let Some(k) = gaussian_components(cfg) else { return Ok(()) };
-    let method = first.models.iter().find(|(m, _)| {
-        m.components() == k && m.family() == "ML-Cur" && !m.label().contains("n_eff=")
-    });
+    let method = first
+        .models
+        .iter()
+        .find(|(m, _)| m.components() == k && m.family() == "ML-Cur" && m.in_component_sweep());
     let Some((method, bytes)) = method else { return Ok(()) };
     let gaussians = context_gaussians(k, bytes)?;
     let panels = (0..PLANES.len())

@@ -217,6 +217,17 @@ impl Method {
         }
     }
 
+    /// Whether this is a point of the K sweep (Fig. 3): EM, or ML-Cur with n_eff as a share
+    /// of N and no ablation.
+    pub fn in_component_sweep(&self) -> bool {
+        match self {
+            Method::Em { .. } => true,
+            Method::MlCur { n_eff, .. } => {
+                matches!(n_eff, EffectiveSamples::Fraction(_)) && self.ablation().is_none()
+            }
+        }
+    }
+
     /// The row's name: the method, K, and n_eff where it is a count, or the ablation.
     pub fn label(&self) -> String {
         let k = self.components();

@@ -121,14 +121,17 @@ pub fn table_tennis(args: &TableTennisArgs) -> anyhow::Result<()> {
             "seconds": run.demo_seconds }));
         rows.push(run.rows.clone());
         if first.is_none() {
+            save_data(out, &cfg, &run)?;
             first = Some(run);
         }
+        // After every seed, so a long run that stops keeps the seeds it finished.
+        let seconds = started.elapsed().as_secs_f64();
+        save_results(out, &cfg, &summarise(&rows), &rows, &demos, seconds)?;
     }
     bar.finish_and_clear();
     let Some(first) = first else { anyhow::bail!("no seed ran") };
     let summary = summarise(&rows);
     print_summary(&cfg, &first, &summary, started.elapsed().as_secs_f64());
-    save(out, &cfg, &first, &summary, &rows, &demos, started.elapsed().as_secs_f64())?;
     plot::all(out, &scene, &cfg, &first, &summary)?;
     println!("wrote {}", out.display());
     Ok(())
@@ -158,22 +161,29 @@ fn print_summary(cfg: &TableTennisConfig, first: &SeedRun, summary: &[Summary], 
     }
 }
 
-fn save(
+/// The first seed's demonstrations and ML-Cur models of the K sweep.
+fn save_data(out: &Path, cfg: &TableTennisConfig, first: &SeedRun) -> anyhow::Result<()> {
+    let npz = mlcur_train::data::demos_to_npz_bytes(&to_demonstrations(&first.train));
+    write(&out.join("train-demos.npz"), &npz)?;
+    for (method, bytes) in &first.models {
+        let k = method.components();
+        if method.family() == "ML-Cur" && method.in_component_sweep() && cfg.components.contains(&k)
+        {
+            write(&out.join(format!("ml-cur-k{k}.mlcur")), bytes)?;
+        }
+    }
+    Ok(())
+}
+
+/// results.json: the configuration, every seed's rows and their summary.
+fn save_results(
     out: &Path,
     cfg: &TableTennisConfig,
-    first: &SeedRun,
     summary: &[Summary],
     rows: &[Vec<StrikeRow>],
     demos: &[serde_json::Value],
     seconds: f64,
 ) -> anyhow::Result<()> {
-    let npz = mlcur_train::data::demos_to_npz_bytes(&to_demonstrations(&first.train));
-    write(&out.join("train-demos.npz"), &npz)?;
-    for (method, bytes) in &first.models {
-        if method.family() == "ML-Cur" && cfg.components.contains(&method.components()) {
-            write(&out.join(format!("ml-cur-k{}.mlcur", method.components())), bytes)?;
-        }
-    }
     let results = serde_json::json!({
         "config": { "train": cfg.n_train, "test": cfg.n_test, "components": cfg.components,
                     "n_eff": cfg.n_eff, "n_eff_sweep": cfg.n_eff_sweep,
