@@ -367,8 +367,8 @@ macro_rules! for_components {
 /// The ball's path (x, y, z every control step) of the strikes at the first contexts.
 pub type BallPath = Vec<[f64; 3]>;
 
-fn decode<const K: usize>(bytes: &[u8]) -> anyhow::Result<Box<Model<f32, K>>> {
-    let mut model = Box::new(Model::<f32, K>::zeroed());
+fn decode<T: Real, const K: usize>(bytes: &[u8]) -> anyhow::Result<Box<Model<T, K>>> {
+    let mut model = Box::new(Model::<T, K>::zeroed());
     model.decode_into(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(model)
 }
@@ -381,7 +381,7 @@ fn strikes_of_model<const K: usize>(
     contexts: &[[f64; CONTEXT]],
     paths: usize,
 ) -> anyhow::Result<Vec<(Strike, BallPath)>> {
-    let model = decode::<K>(bytes)?;
+    let model = decode::<f32, K>(bytes)?;
     let period = control_period(scene);
     Ok(contexts
         .par_iter()
@@ -433,8 +433,7 @@ pub type ContextGaussian = (f64, [f64; CONTEXT], [[f64; CONTEXT]; CONTEXT]);
 fn gaussians_of_model<T: Real, const K: usize>(
     bytes: &[u8],
 ) -> anyhow::Result<Vec<ContextGaussian>> {
-    let mut model = Box::new(Model::<T, K>::zeroed());
-    model.decode_into(bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let model = decode::<T, K>(bytes)?;
     let m = model.mixture();
     Ok((0..K)
         .filter_map(|o| {
