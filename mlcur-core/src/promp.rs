@@ -128,6 +128,166 @@ fn combine_same_len<T: Real>(basis: &[T], weights: &[T], out: &mut [T]) {
     }
 }
 
+/// Positions `sum_b phi_b w[j B + b]` and velocities `sum_b dphi_b w[j B + b] / duration` of
+/// every joint j (the one playback rule of [`ProMp`] and [`ProMpRef`]). Basis-major: each basis
+/// value is loaded once and the 2 D sums stay in registers, while every joint still adds its
+/// terms in basis order, as [`combine`] does. The slices come with matching lengths (B basis
+/// values, D B weights, D outputs); the iterators stop at the shortest, so nothing panics.
+#[inline(always)]
+fn combine_state<T: Real>(
+    phi: &[T],
+    dphi: &[T],
+    weights: &[T],
+    inv_duration: T,
+    position: &mut [T],
+    velocity: &mut [T],
+) {
+    let b_count = phi.len();
+    position.fill(T::ZERO);
+    velocity.fill(T::ZERO);
+    for (b, (&p, &dp)) in phi.iter().zip(dphi).enumerate() {
+        let joints = position.iter_mut().zip(velocity.iter_mut());
+        for ((q, qd), w) in joints.zip(weights.iter().skip(b).step_by(b_count.max(1))) {
+            *q += p * *w;
+            *qd += dp * *w;
+        }
+    }
+    for v in velocity.iter_mut() {
+        *v *= inv_duration;
+    }
+}
+
+/// A ProMP whose sizes are known only at run time, borrowing its basis: what a host (the
+/// trainer, a simulator) plays a model file's weights with. It computes every step exactly as
+/// [`ProMp`] does, so a trajectory here has the bits of the same trajectory in firmware.
+///
+/// ```
+/// use mlcur_core::promp::ProMpRef;
+/// // Two joints, three basis functions: weights joint-major.
+/// let centres = [0.0f64, 0.5, 1.0];
+/// let promp = ProMpRef::new(&centres, 0.05, 2.0)?;
+/// let weights = [0.0, 1.0, 2.0, -1.0, -1.0, -1.0];
+/// let (mut q, mut qd, mut scratch) = ([0.0; 2 * 5], [0.0; 2 * 5], [0.0; 6]);
+/// promp.trajectory(&weights, &mut scratch, &mut q, &mut qd)?;
+/// assert!((q[2 * 4 + 1] + 1.0).abs() < 1e-12); // joint 1 holds -1 throughout
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct ProMpRef<'a, T> {
+    centres: &'a [T],
+    scale: T,
+    slope: T,
+    spacing: Option<crate::basis::Spacing<T>>,
+    inv_duration: T,
+}
+
+impl<'a, T: Real> ProMpRef<'a, T> {
+    /// A ProMP over the basis `centres` and `width` (checked as the decoder checks a model
+    /// file's), for a movement of `duration` seconds.
+    pub fn new(centres: &'a [T], width: T, duration: T) -> Result<Self, ModelError> {
+        if centres.is_empty() {
+            return Err(ModelError::InvalidSetting { field: Field::BasisCentres });
+        }
+        crate::basis::check_settings(centres, width)?;
+        let slope = crate::basis::check_derived(centres, width)?;
+        if !(duration.is_finite() && duration > T::ZERO) {
+            return Err(ModelError::InvalidSetting { field: Field::Duration });
+        }
+        let duration = check_duration_derived(slope, duration)?;
+        let scale = crate::basis::exponent_scale(width);
+        let spacing = crate::basis::detect_spacing(centres, scale);
+        Ok(ProMpRef { centres, scale, slope, spacing, inv_duration: T::ONE / duration })
+    }
+
+    /// Basis functions per joint B.
+    pub fn basis_len(&self) -> usize {
+        self.centres.len()
+    }
+
+    /// Length of the scratch [`ProMpRef::trajectory`] takes: the B basis values and their B
+    /// derivatives.
+    pub fn scratch_len(&self) -> usize {
+        2 * self.centres.len()
+    }
+
+    /// Positions and velocities (D values each) of joint-major `weights` at phase `z`
+    /// (finite; clamped to [0, 1]), e.g. at a recorded demonstration's time stamps. `scratch`
+    /// holds at least [`ProMpRef::scratch_len`] values.
+    pub fn state(
+        &self,
+        z: T,
+        weights: &[T],
+        scratch: &mut [T],
+        position: &mut [T],
+        velocity: &mut [T],
+    ) -> Result<(), InputError> {
+        let z = clamp_phase(z)?;
+        let b = self.centres.len();
+        if weights.len() != position.len() * b || position.is_empty() {
+            let expected = position.len().max(1) * b;
+            return Err(InputError::LengthMismatch { expected, found: weights.len() });
+        }
+        if velocity.len() != position.len() {
+            let expected = position.len();
+            return Err(InputError::LengthMismatch { expected, found: velocity.len() });
+        }
+        let (phi, dphi) = self.split_scratch(scratch)?;
+        check_weights(self.slope, weights, self.inv_duration)?;
+        crate::basis::kernel(self.centres, self.spacing.as_ref(), self.scale, z, phi, Some(dphi));
+        combine_state(phi, dphi, weights, self.inv_duration, position, velocity);
+        Ok(())
+    }
+
+    fn split_scratch<'s>(
+        &self,
+        scratch: &'s mut [T],
+    ) -> Result<(&'s mut [T], &'s mut [T]), InputError> {
+        let b = self.centres.len();
+        let short = InputError::LengthMismatch { expected: 2 * b, found: scratch.len() };
+        let (phi, rest) = scratch.split_at_mut_checked(b).ok_or(short)?;
+        let dphi = rest.get_mut(..b).ok_or(short)?;
+        Ok((phi, dphi))
+    }
+
+    /// The trajectory of joint-major `weights` (D B values): `positions` and `velocities`, each
+    /// `steps x D` row by row, at the phases [`phase_of_step`]`(t, steps)`, where D is
+    /// `weights.len() / B` and `steps` is `positions.len() / D`. `scratch` holds at least
+    /// [`ProMpRef::scratch_len`] values (the caller owns the memory: no heap here).
+    pub fn trajectory(
+        &self,
+        weights: &[T],
+        scratch: &mut [T],
+        positions: &mut [T],
+        velocities: &mut [T],
+    ) -> Result<(), InputError> {
+        let b = self.centres.len();
+        let joints = weights.len() / b.max(1);
+        if joints == 0 || weights.len() != joints * b {
+            let expected = joints.max(1) * b;
+            return Err(InputError::LengthMismatch { expected, found: weights.len() });
+        }
+        if positions.len() % joints != 0 {
+            let expected = positions.len() / joints * joints;
+            return Err(InputError::LengthMismatch { expected, found: positions.len() });
+        }
+        if velocities.len() != positions.len() {
+            let expected = positions.len();
+            return Err(InputError::LengthMismatch { expected, found: velocities.len() });
+        }
+        let (phi, dphi) = self.split_scratch(scratch)?;
+        check_weights(self.slope, weights, self.inv_duration)?;
+        let steps = positions.len() / joints;
+        let rows = positions.chunks_exact_mut(joints).zip(velocities.chunks_exact_mut(joints));
+        for (t, (q, qd)) in rows.enumerate() {
+            let z = phase_of_step(t, steps);
+            let spacing = self.spacing.as_ref();
+            crate::basis::kernel(self.centres, spacing, self.scale, z, phi, Some(dphi));
+            combine_state(phi, dphi, weights, self.inv_duration, q, qd);
+        }
+        Ok(())
+    }
+}
+
 /// A ProMP with `D` joints, `B` basis functions per joint and `W = D * B` weights.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProMp<T, const D: usize, const B: usize, const W: usize> {
@@ -213,20 +373,8 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
         let mut phi = [T::ZERO; B];
         let mut dphi = [T::ZERO; B];
         self.basis.values_and_derivatives(z, &mut phi, &mut dphi);
-        // Basis-major loop: each basis value is loaded once and the 2 D sums stay in registers.
-        // Every joint still adds its terms in basis order, as `combine` does.
         let mut state = State { position: [T::ZERO; D], velocity: [T::ZERO; D] };
-        for b in 0..B {
-            let (p, dp) = (phi[b], dphi[b]);
-            for j in 0..D {
-                let w = weights[j * B + b];
-                state.position[j] += p * w;
-                state.velocity[j] += dp * w;
-            }
-        }
-        for v in state.velocity.iter_mut() {
-            *v *= inv_duration;
-        }
+        combine_state(&phi, &dphi, weights, inv_duration, &mut state.position, &mut state.velocity);
         state
     }
 
@@ -323,6 +471,63 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ExactSizeIterator
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The same trajectory through the const-generic ProMP and the slice one, bit for bit.
+    fn same_bits<T: Real + core::fmt::Debug>(centres: [T; 4], width: T) {
+        const D: usize = 3;
+        const STEPS: usize = 9;
+        let weights: [T; 12] = core::array::from_fn(|i| T::from_f64((i as f64 * 0.37).sin()));
+        let duration = T::from_f64(1.5);
+        let fixed =
+            ProMp::<T, D, 4, 12>::new(Basis::new(centres, width).unwrap(), Some(duration)).unwrap();
+        let (mut q, mut qd) = ([[T::ZERO; D]; STEPS], [[T::ZERO; D]; STEPS]);
+        fixed.trajectory(&weights, None, &mut q, &mut qd).unwrap();
+        let view = ProMpRef::new(&centres, width, duration).unwrap();
+        let (mut q2, mut qd2, mut scratch) =
+            ([T::ZERO; D * STEPS], [T::ZERO; D * STEPS], [T::ZERO; 8]);
+        view.trajectory(&weights, &mut scratch, &mut q2, &mut qd2).unwrap();
+        assert_eq!(q.as_flattened(), &q2[..]);
+        assert_eq!(qd.as_flattened(), &qd2[..]);
+        let (mut q3, mut qd3) = ([T::ZERO; D], [T::ZERO; D]);
+        view.state(phase_of_step(5, STEPS), &weights, &mut scratch, &mut q3, &mut qd3).unwrap();
+        assert_eq!((q3, qd3), (q[5], qd[5]));
+    }
+
+    #[test]
+    fn the_slice_promp_plays_the_bits_of_the_fixed_one() {
+        // Evenly spaced centres take the recurrence, the others the direct path.
+        same_bits::<f32>([-0.05, 0.35, 0.75, 1.15], 0.04);
+        same_bits::<f64>([-0.05, 0.35, 0.75, 1.15], 0.04);
+        same_bits::<f64>([0.0, 0.1, 0.7, 1.0], 0.02);
+    }
+
+    #[test]
+    fn the_slice_promp_refuses_mismatched_slices_and_settings() {
+        let centres = [0.0, 0.5, 1.0];
+        assert!(ProMpRef::new(&centres, 0.05, 0.0).is_err());
+        assert!(ProMpRef::new(&centres, f64::NAN, 1.0).is_err());
+        assert!(ProMpRef::<f64>::new(&[], 0.05, 1.0).is_err());
+        let p = ProMpRef::new(&centres, 0.05, 1.0).unwrap();
+        let (mut q, mut qd, mut s) = ([0.0; 4], [0.0; 4], [0.0; 6]);
+        let mismatch = |r: Result<(), InputError>| {
+            assert!(matches!(r, Err(InputError::LengthMismatch { .. })), "{r:?}")
+        };
+        mismatch(p.trajectory(&[0.0; 5], &mut s, &mut q, &mut qd));
+        mismatch(p.trajectory(&[0.0; 6], &mut s, &mut q, &mut qd[..2]));
+        mismatch(p.trajectory(&[0.0; 6], &mut s, &mut q[..3], &mut qd[..3]));
+        mismatch(p.trajectory(&[0.0; 6], &mut s[..5], &mut q, &mut qd));
+        let r = p.trajectory(&[f64::MAX, 0.0, 0.0, 0.0, 0.0, 0.0], &mut s, &mut q, &mut qd);
+        assert_eq!(r, Err(InputError::Overflow));
+        assert_eq!(p.trajectory(&[1.0; 6], &mut s, &mut q, &mut qd), Ok(()));
+        let (mut q1, mut qd1) = ([0.0; 2], [0.0; 2]);
+        mismatch(p.state(0.5, &[0.0; 5], &mut s, &mut q1, &mut qd1));
+        mismatch(p.state(0.5, &[0.0; 6], &mut s, &mut q1, &mut qd1[..1]));
+        assert_eq!(
+            p.state(f64::NAN, &[0.0; 6], &mut s, &mut q1, &mut qd1),
+            Err(InputError::NonFinitePhase)
+        );
+        assert!(q.iter().all(|&v| (v - 1.0).abs() < 1e-12) && qd.iter().all(|v| v.abs() < 1e-9));
+    }
 
     #[test]
     fn control_steps_round_half_away_from_zero_and_never_vanish() {

@@ -36,8 +36,10 @@ mod model;
 pub mod output;
 mod params;
 pub mod pipe;
+pub mod predict;
 pub mod promp_fit;
 mod report;
+pub mod scores;
 pub mod synthetic;
 mod wide;
 

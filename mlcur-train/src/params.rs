@@ -12,6 +12,35 @@ pub enum EffectiveSamples {
     Fraction(f64),
 }
 
+impl std::str::FromStr for EffectiveSamples {
+    type Err = TrainError;
+
+    /// "100" is a count, "0.1" a fraction, "10%" a percentage.
+    fn from_str(s: &str) -> Result<Self, TrainError> {
+        let bad = || {
+            TrainError::param(
+                "n-eff",
+                format!("'{s}': give a count (100), a fraction (0.1) or a percentage (10%)"),
+            )
+        };
+        if let Some(p) = s.strip_suffix('%') {
+            let v: f64 = p.trim().parse().map_err(|_| bad())?;
+            return Ok(EffectiveSamples::Fraction(v / 100.0));
+        }
+        if let Ok(n) = s.parse::<usize>() {
+            return Ok(EffectiveSamples::Count(n));
+        }
+        let v: f64 = s.parse().map_err(|_| bad())?;
+        if v >= 1.0 {
+            return Err(TrainError::param(
+                "n-eff",
+                format!("{v}: a fraction must be in (0, 1]; write a count without a decimal point"),
+            ));
+        }
+        Ok(EffectiveSamples::Fraction(v))
+    }
+}
+
 impl EffectiveSamples {
     /// n_eff for N samples.
     pub fn resolve(&self, n: usize) -> f64 {
@@ -41,12 +70,14 @@ pub enum Overcommit {
     Adjust,
 }
 
-/// How components start.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How components start. Serialised by the names the CLI's `--init` and Python's `init` take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Init {
     /// As the reference: random expert matrices, K distinct data contexts as context means.
     Random,
     /// k-means++ on the standardised [c, w], then weighted fits (0.95 / 0.05 weights).
+    #[serde(rename = "kmeans")]
     KMeansPlusPlus,
     /// Restarts alternate the two kinds: k-means++ first, then random, and so on. k-means++
     /// clusters split the data where it is densest, which can put two ways around an obstacle
@@ -58,6 +89,27 @@ pub enum Init {
     /// k-means++ on the standardised samples w alone, which separate the ways of a task
     /// where the contexts do not.
     KMeansSamples,
+}
+
+impl std::str::FromStr for Init {
+    type Err = TrainError;
+
+    /// The CLI's names: kmeans, random, mixed, local, kmeans-samples.
+    fn from_str(s: &str) -> Result<Self, TrainError> {
+        Ok(match s {
+            "kmeans" => Init::KMeansPlusPlus,
+            "random" => Init::Random,
+            "mixed" => Init::Mixed,
+            "local" => Init::Local,
+            "kmeans-samples" => Init::KMeansSamples,
+            _ => {
+                return Err(TrainError::param(
+                    "init",
+                    format!("'{s}': give kmeans, random, mixed, local or kmeans-samples"),
+                ));
+            }
+        })
+    }
 }
 
 impl Init {

@@ -102,8 +102,9 @@ impl Projection {
     }
 }
 
-/// The phases of a demonstration's rows, and its duration if known.
-fn phases(demo: &Demonstration, sample_period: Option<f64>) -> (Vec<f64>, Option<f64>) {
+/// The phases of a demonstration's rows (from its timestamps, else equally spaced), and its
+/// duration if known (from the timestamps, else from `sample_period`).
+pub fn phases(demo: &Demonstration, sample_period: Option<f64>) -> (Vec<f64>, Option<f64>) {
     let t = demo.trajectory.nrows();
     match &demo.timestamps {
         Some(ts) if t > 1 => {
@@ -123,6 +124,17 @@ pub fn project(
     params: &ProjectionParams,
 ) -> Result<Projection, TrainError> {
     let (centres, width) = params.basis.resolve()?;
+    project_onto(demos, centres, width, params)
+}
+
+/// [`project`] onto a given basis (`centres` and `width`, e.g. a model's, to score test
+/// demonstrations in its weight space); `params.basis` is not used.
+pub fn project_onto(
+    demos: &[Demonstration],
+    centres: Vec<f64>,
+    width: f64,
+    params: &ProjectionParams,
+) -> Result<Projection, TrainError> {
     if !(params.ridge.is_finite() && params.ridge >= 0.0) {
         return Err(TrainError::param("ridge", "must be finite and >= 0"));
     }

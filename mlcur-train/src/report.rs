@@ -2,7 +2,7 @@
 //! `converged_` / `n_iter_`.
 
 /// One iteration of a fit.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Iteration {
     /// 1-based iteration number.
     pub iteration: usize,
@@ -133,7 +133,7 @@ impl Observer for StepTimer {
 }
 
 /// The outcome of a fit.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FitReport {
     /// Trace of the kept restart.
     pub trace: Vec<Iteration>,

@@ -34,6 +34,13 @@ fn ok(args: &[&str]) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
+/// A run that succeeds, with stdout and stderr (warnings go to stderr).
+fn ok_all(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(out.status.success(), "{args:?}: {}", text(&out));
+    text(&out)
+}
+
 fn fails(args: &[&str]) -> String {
     let out = run(args);
     assert!(!out.status.success(), "{args:?} should fail: {}", text(&out));
@@ -236,6 +243,10 @@ fn every_hint_names_flags_of_the_command_that_printed_it() {
         ("eval", vec!["eval", "--data", s]),
         ("eval", vec!["eval", "--model", m, "--data", c]),
         ("eval", vec!["eval", "--knn", "1", "--train", c, "--data", s]),
+        ("fit", vec!["fit", "--samples", s, "--method", "em", "--curricula", c, "--out", m]),
+        ("fit", vec!["fit", "--samples", s, "--curricula", m, "--out", c]),
+        ("predict", vec!["predict", "--model", f, "--contexts", c, "--trajectory", "--out", c]),
+        ("eval", vec!["eval", "--demos", s]),
     ];
     let subs = ["fit", "predict", "eval", "inspect", "convert", "synth", "demo"];
     let mut named = BTreeSet::new();
@@ -366,7 +377,7 @@ fn an_alpha_at_its_bound_is_reported_in_the_summary_and_the_trace() {
     let set = tmp("bound.npz");
     write_set(&set, 60);
     let (model, trace) = (tmp("bound.mlcur"), tmp("bound.csv"));
-    let out = ok(&[
+    let out = ok_all(&[
         "fit",
         "--samples",
         set.to_str().unwrap(),

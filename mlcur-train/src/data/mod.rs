@@ -210,8 +210,8 @@ pub fn demos_to_npz_bytes(demos: &[Demonstration]) -> Vec<u8> {
 }
 
 /// Reads demonstrations from an `.npz` file: `trajectories` (sum T_i x D, the demonstrations
-/// stacked), `lengths` (N integers T_i), `contexts` (N x C) and optionally `timestamps`
-/// (sum T_i values).
+/// stacked) with `lengths` (N integers T_i), or `trajectories` N x T x D (equal lengths, no
+/// `lengths` needed); `contexts` (N x C) and optionally `timestamps` (sum T_i values, or N x T).
 pub fn demos_from_npz(path: &Path, contexts_name: &str) -> Result<Vec<Demonstration>, TrainError> {
     demos_from_archive(&mut npy::Npz::open(path)?, path, contexts_name)
 }
@@ -224,9 +224,48 @@ pub fn demos_from_archive<R: std::io::Read + std::io::Seek>(
 ) -> Result<Vec<Demonstration>, TrainError> {
     let (n, c, cd) = npz.array(contexts_name)?.into_matrix(path, contexts_name)?;
     check_finite(path, contexts_name, c, &cd)?;
-    let (total, d, td) = npz.array("trajectories")?.into_matrix(path, "trajectories")?;
+    let trajectories = npz.array("trajectories")?;
+    // numpy's usual layout, (n_demos, T, D) of equal lengths, stands for n stacked
+    // demonstrations of T rows each.
+    let equal = match trajectories.shape.as_slice() {
+        &[count, t, _] => Some((count, t)),
+        _ => None,
+    };
+    let (total, d, td) = match trajectories.shape.as_slice() {
+        &[count, t, d] => {
+            let rows = count.checked_mul(t).ok_or_else(|| {
+                TrainError::data(path, "trajectories: the shape's row count overflows")
+            })?;
+            (rows, d, trajectories.data)
+        }
+        _ => trajectories.into_matrix(path, "trajectories")?,
+    };
     check_finite(path, "trajectories", d, &td)?;
-    let lengths = npz.array("lengths")?.data;
+    let lengths = match (equal, npz.contains("lengths")) {
+        (Some((count, t)), false) => vec![t as f64; count],
+        (Some((count, t)), true) => {
+            let lengths = npz.array("lengths")?.data;
+            if lengths.len() != count || lengths.iter().any(|&l| l != t as f64) {
+                return Err(TrainError::data(
+                    path,
+                    format!(
+                        "trajectories has shape ({count}, {t}, {d}), equal lengths of {t}, but \
+                         'lengths' says otherwise: drop 'lengths', or stack demonstrations of \
+                         different lengths as (sum T_i, D) with their lengths"
+                    ),
+                ));
+            }
+            lengths
+        }
+        (None, _) if !npz.contains("lengths") => {
+            return Err(TrainError::data(
+                path,
+                "no 'lengths' array: give the demonstrations as a 3-D 'trajectories' array \
+                 (n_demos, T, D), or stacked (sum T_i, D) with 'lengths' (n_demos)",
+            ));
+        }
+        (None, _) => npz.array("lengths")?.data,
+    };
     let stamps =
         if npz.contains("timestamps") { Some(npz.array("timestamps")?.data) } else { None };
     if let Some(s) = &stamps {

@@ -273,31 +273,73 @@ impl<R: Read + Seek> Npz<R> {
     }
 }
 
-/// Writes a 2-D f64 array (`rows` x `cols`, row-major `data`) as `.npy` bytes.
-pub fn npy_bytes(rows: usize, cols: usize, data: &[f64]) -> Vec<u8> {
+/// The values of one array to write.
+#[derive(Debug, Clone, Copy)]
+pub enum Values<'a> {
+    /// float64.
+    F64(&'a [f64]),
+    /// int64 (labels, counts).
+    I64(&'a [i64]),
+}
+
+/// One named array of any shape (row-major values) for [`npz_arrays_bytes`].
+#[derive(Debug, Clone, Copy)]
+pub struct Named<'a> {
+    /// The name (the archive member is `name.npy`).
+    pub name: &'a str,
+    /// The shape.
+    pub shape: &'a [usize],
+    /// The values, row-major.
+    pub values: Values<'a>,
+}
+
+/// An array of any shape as `.npy` bytes.
+pub fn npy_nd_bytes(shape: &[usize], values: Values<'_>) -> Vec<u8> {
+    let shape: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
     let mut out = Vec::new();
-    {
-        let mut w = npyz::WriteOptions::new()
-            .default_dtype()
-            .shape(&[rows as u64, cols as u64])
-            .writer(&mut out)
-            .begin_nd()
-            .expect("writing to memory");
-        w.extend(data.iter().copied()).expect("writing to memory");
-        w.finish().expect("writing to memory");
+    match values {
+        Values::F64(v) => write_npy(&shape, v, &mut out),
+        Values::I64(v) => write_npy(&shape, v, &mut out),
     }
     out
 }
 
-/// Writes named 2-D arrays as `.npz` bytes (stored, uncompressed, as numpy.savez does).
-pub fn npz_bytes(arrays: &[(&str, usize, usize, &[f64])]) -> Vec<u8> {
+fn write_npy<T: npyz::AutoSerialize + Copy>(shape: &[u64], values: &[T], out: &mut Vec<u8>) {
+    let mut w = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(shape)
+        .writer(out)
+        .begin_nd()
+        .expect("writing to memory");
+    w.extend(values.iter().copied()).expect("writing to memory");
+    w.finish().expect("writing to memory");
+}
+
+/// Named arrays of any shape as `.npz` bytes (stored, uncompressed, as numpy.savez does).
+pub fn npz_arrays_bytes(arrays: &[Named<'_>]) -> Vec<u8> {
     let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     let options =
         zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
-    for (name, rows, cols, data) in arrays {
-        zip.start_file(format!("{name}.npy"), options).expect("writing to memory");
-        std::io::Write::write_all(&mut zip, &npy_bytes(*rows, *cols, data))
+    for a in arrays {
+        zip.start_file(format!("{}.npy", a.name), options).expect("writing to memory");
+        std::io::Write::write_all(&mut zip, &npy_nd_bytes(a.shape, a.values))
             .expect("writing to memory");
     }
     zip.finish().expect("writing to memory").into_inner()
+}
+
+/// Writes a 2-D f64 array (`rows` x `cols`, row-major `data`) as `.npy` bytes.
+pub fn npy_bytes(rows: usize, cols: usize, data: &[f64]) -> Vec<u8> {
+    npy_nd_bytes(&[rows, cols], Values::F64(data))
+}
+
+/// Writes named 2-D arrays as `.npz` bytes (stored, uncompressed, as numpy.savez does).
+pub fn npz_bytes(arrays: &[(&str, usize, usize, &[f64])]) -> Vec<u8> {
+    let shapes: Vec<[usize; 2]> = arrays.iter().map(|a| [a.1, a.2]).collect();
+    let named: Vec<Named<'_>> = arrays
+        .iter()
+        .zip(&shapes)
+        .map(|(a, shape)| Named { name: a.0, shape, values: Values::F64(a.3) })
+        .collect();
+    npz_arrays_bytes(&named)
 }

@@ -8,28 +8,38 @@ use faer::Mat;
 use indicatif::{ProgressBar, ProgressStyle};
 use mlcur_core::{ModelSource, ScalarType};
 use mlcur_train::output::{Outputs, check_target, same_target};
+use mlcur_train::predict::{Choice, predict_all, trajectories};
+use mlcur_train::promp_fit::{ProjectionParams, project_onto};
+use mlcur_train::scores::{JointScores, WeightScores, joint_scores, weight_scores};
 use mlcur_train::synthetic::{Shape, random_model};
 use mlcur_train::{
-    Ablation, Alpha, CommonParams, EffectiveSamples, EmParams, FitReport, GatingModel, Init,
-    MixtureModel, MlCurParams, Overcommit, SampleSet, em, knn::Knn, mlcur,
+    Ablation, Alpha, CommonParams, Demonstration, EffectiveSamples, EmParams, FitReport,
+    GatingModel, Init, MixtureModel, MlCurParams, Overcommit, SampleSet, em, knn::Knn, mlcur,
 };
-use rand::SeedableRng;
+use serde::Serialize;
 
 use crate::{AblationArg, Command, FitArgs, InitArg, Method, inputs};
 
 pub fn run(command: Command) -> Result<()> {
     match command {
         Command::Fit(args) => fit(&args),
-        Command::Predict { model, contexts, contexts_name, sample, peak, seed, out } => {
-            let rule = match (sample, peak) {
-                (true, _) => Rule::Sample,
-                (false, true) => Rule::Peak,
-                (false, false) => Rule::Mode,
+        Command::Predict(p) => {
+            let choice = match (p.sample, p.peak) {
+                (true, _) => Choice::Sample { seed: p.seed },
+                (false, true) => Choice::Peak,
+                (false, false) => Choice::Mode,
             };
-            predict(&model, &contexts, &contexts_name, rule, seed, &out)
+            predict(&PredictRequest {
+                model: &p.model,
+                contexts: &p.contexts,
+                contexts_name: &p.contexts_name,
+                choice,
+                trajectory: p.trajectory.then_some((p.steps, p.duration)),
+                out: &p.out,
+            })
         }
-        Command::Eval { model, knn, train, data, contexts_name, samples_name, json } => {
-            for (flag, path) in [("--data", Some(&data)), ("--train", train.as_ref())] {
+        Command::Eval { model, knn, train, data, demos, contexts_name, samples_name, json } => {
+            for (flag, path) in [("--data", data.as_ref()), ("--train", train.as_ref())] {
                 if let Some(p) = path.filter(|p| p.extension().is_none_or(|e| e != "npz")) {
                     bail!(
                         "{}: {flag} takes an .npz archive with '{contexts_name}' and \
@@ -38,18 +48,19 @@ pub fn run(command: Command) -> Result<()> {
                     );
                 }
             }
-            let test = SampleSet::from_file(&data, &contexts_name, &samples_name)?;
-            eval(
-                model.as_deref(),
-                knn,
-                train.as_deref(),
-                &test,
-                &contexts_name,
-                &samples_name,
-                json,
-            )
+            let names = (contexts_name.as_str(), samples_name.as_str());
+            let test = match (&data, &demos, &model) {
+                (Some(d), _, _) => Test::Samples(SampleSet::from_file(d, names.0, names.1)?),
+                (None, Some(d), Some(m)) => Test::Demos(inputs::read_demos(d, names.0)?, m.clone()),
+                (None, Some(_), None) => {
+                    bail!("--demos scores a model's trajectories: give its --model")
+                }
+                // clap requires one of them.
+                (None, None, _) => bail!("no test data: give --data or --demos"),
+            };
+            eval(model.as_deref(), knn, train.as_deref(), test, names, json)
         }
-        Command::Inspect { model } => inspect(&model),
+        Command::Inspect { model, json } => inspect(&model, json),
         Command::Convert { model, out, scalar, no_covariance, no_log_det } => {
             check_target(&out).with_context(|| format!("--out {}", out.display()))?;
             let mut m = MixtureModel::load(&model)?;
@@ -89,34 +100,49 @@ pub fn run(command: Command) -> Result<()> {
     }
 }
 
-/// "100" is a count, "0.1" a fraction, "10%" a percentage.
+/// "100" is a count, "0.1" a fraction, "10%" a percentage ([`EffectiveSamples`]'s `FromStr`).
 fn parse_n_eff(s: &str) -> Result<EffectiveSamples> {
-    let bad = || {
-        anyhow::anyhow!("--n-eff '{s}': give a count (100), a fraction (0.1) or a percentage (10%)")
-    };
-    if let Some(p) = s.strip_suffix('%') {
-        let v: f64 = p.trim().parse().map_err(|_| bad())?;
-        return Ok(EffectiveSamples::Fraction(v / 100.0));
-    }
-    if let Ok(n) = s.parse::<usize>() {
-        return Ok(EffectiveSamples::Count(n));
-    }
-    let v: f64 = s.parse().map_err(|_| bad())?;
-    if v >= 1.0 {
-        bail!("--n-eff {v}: a fraction must be in (0, 1]; write a count without a decimal point");
-    }
-    Ok(EffectiveSamples::Fraction(v))
+    s.parse::<EffectiveSamples>().map_err(|e| match e {
+        mlcur_train::TrainError::InvalidParameter { reason, .. } => {
+            anyhow::anyhow!("--n-eff {reason}")
+        }
+        e => e.into(),
+    })
 }
 
 fn fit(a: &FitArgs) -> Result<()> {
     let started = Instant::now();
-    if a.trace.as_ref().is_some_and(|t| same_target(t, &a.out)) {
-        bail!("--trace and --out name the same file, {}: give the trace its own", a.out.display());
+    let outputs_named = [
+        ("--out", Some(&a.out)),
+        ("--trace", a.trace.as_ref()),
+        ("--curricula", a.curricula.as_ref()),
+    ];
+    for (i, (flag, path)) in outputs_named.iter().enumerate() {
+        for (other, path2) in &outputs_named[i + 1..] {
+            if let (Some(p), Some(q)) = (path, path2) {
+                if same_target(p, q) {
+                    bail!(
+                        "{other} and {flag} name the same file, {}: give each its own",
+                        p.display()
+                    );
+                }
+            }
+        }
     }
     // Before the work: a path that cannot be written fails now, not after the fit.
-    for (flag, path) in [("--out", Some(&a.out)), ("--trace", a.trace.as_ref())] {
+    for (flag, path) in outputs_named {
         if let Some(p) = path {
             check_target(p).with_context(|| format!("{flag} {}", p.display()))?;
+        }
+    }
+    if let Some(p) = &a.curricula {
+        if a.method != Method::Mlcur {
+            bail!(
+                "--curricula writes ML-Cur's curriculum weights; EM has none: drop it for --method em"
+            );
+        }
+        if !matches!(p.extension().and_then(|e| e.to_str()), Some("npy" | "csv")) {
+            bail!("{}: --curricula writes an N x K matrix: name an .npy or .csv file", p.display());
         }
     }
     if a.data.demos.is_some() {
@@ -163,7 +189,7 @@ fn fit(a: &FitArgs) -> Result<()> {
         reg_covar: a.reg_covar,
         store_covariance: !a.no_covariance,
     };
-    let (mut model, report) = match a.method {
+    let (mut model, report, curricula) = match a.method {
         Method::Mlcur => {
             let defaults = MlCurParams::new(a.components);
             let alpha = match (a.alpha, &a.n_eff) {
@@ -185,7 +211,7 @@ fn fit(a: &FitArgs) -> Result<()> {
                 .ablation(ablation)
                 .check()?;
             let fit = mlcur::fit_observed(set, &params, &observe)?;
-            (fit.model, fit.report)
+            (fit.model, fit.report, Some(fit.weights))
         }
         Method::Em => {
             if !a.ablation.is_empty() || a.alpha.is_some() || a.n_eff.is_some() || a.adjust_n_eff {
@@ -197,7 +223,7 @@ fn fit(a: &FitArgs) -> Result<()> {
                 .gating_l2(a.gating_l2)
                 .check()?;
             let fit = em::fit_observed(set, &params, &observe)?;
-            (fit.model, fit.report)
+            (fit.model, fit.report, None)
         }
     };
     bar.finish_and_clear();
@@ -211,14 +237,83 @@ fn fit(a: &FitArgs) -> Result<()> {
     if let Some(path) = &a.trace {
         outputs.stage(path, report.trace_csv().as_bytes())?;
     }
+    if let (Some(path), Some(weights)) = (&a.curricula, &curricula) {
+        let rows = weights.rows();
+        let n = rows.first().map_or(0, Vec::len);
+        let nu = Mat::from_fn(n, rows.len(), |i, o| rows[o][i]);
+        outputs.stage(path, &inputs::matrix_bytes(path, &nu)?)?;
+    }
     outputs.commit()?;
-    if a.quiet {
-        for w in &report.warnings {
-            eprintln!("warning: {w}");
-        }
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    let secs = started.elapsed().as_secs_f64();
+    if a.json {
+        let s = FitSummary {
+            data: DataSummary {
+                source: loaded.source.clone(),
+                n: set.len(),
+                context: set.context_dim(),
+                output: set.sample_dim(),
+                pairing: loaded.pairing.clone(),
+            },
+            promp: loaded.projection.as_ref().map(|p| ProMpSummary {
+                joints: p.settings.joints,
+                basis: p.settings.centres.len(),
+                reconstruction_rmse: p.rmse_overall(),
+                reconstruction_max_error: p.max_error,
+                duration: p.settings.duration,
+            }),
+            method: match a.method {
+                Method::Mlcur => "mlcur",
+                Method::Em => "em",
+            },
+            components: a.components,
+            report: &report,
+            seconds: secs,
+            out: a.out.display().to_string(),
+            bytes: bytes.len(),
+            scalar: ScalarType::from(a.scalar).to_string(),
+        };
+        println!("{}", serde_json::to_string_pretty(&s)?);
         return Ok(());
     }
-    summary(a, &loaded, &report, started.elapsed().as_secs_f64())
+    if a.quiet {
+        return Ok(());
+    }
+    summary(a, &loaded, &report, secs)
+}
+
+/// `fit --json`'s output.
+#[derive(Serialize)]
+struct FitSummary<'a> {
+    data: DataSummary,
+    promp: Option<ProMpSummary>,
+    method: &'static str,
+    components: usize,
+    report: &'a FitReport,
+    seconds: f64,
+    out: String,
+    bytes: usize,
+    scalar: String,
+}
+
+#[derive(Serialize)]
+struct DataSummary {
+    source: String,
+    n: usize,
+    context: usize,
+    output: usize,
+    pairing: Option<String>,
+}
+
+#[derive(Serialize)]
+struct ProMpSummary {
+    joints: usize,
+    basis: usize,
+    reconstruction_rmse: f64,
+    reconstruction_max_error: f64,
+    duration: Option<f64>,
 }
 
 fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Result<()> {
@@ -306,9 +401,6 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
             println!("  component {o:>2}: effective samples {e:8.1} of {n}{alpha}");
         }
     }
-    for w in &r.warnings {
-        println!("warning    {w}");
-    }
     println!(
         "wrote      {} ({} bytes, {:?})",
         a.out.display(),
@@ -318,94 +410,127 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
     Ok(())
 }
 
-/// What `predict` writes per context.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Rule {
-    Mode,
-    Peak,
-    Sample,
+/// What `predict` writes.
+pub struct PredictRequest<'a> {
+    pub model: &'a Path,
+    pub contexts: &'a Path,
+    pub contexts_name: &'a str,
+    pub choice: Choice,
+    /// States and duration, for trajectories.
+    pub trajectory: Option<(usize, Option<f64>)>,
+    pub out: &'a Path,
 }
 
-fn predict(
-    model: &Path,
-    contexts: &Path,
-    name: &str,
-    rule: Rule,
-    seed: u64,
-    out: &Path,
-) -> Result<()> {
-    check_target(out).with_context(|| format!("--out {}", out.display()))?;
-    let m = MixtureModel::load(model)?;
-    if rule == Rule::Peak && m.experts.iter().any(|e| e.half_log_det.is_none()) {
+fn predict(r: &PredictRequest<'_>) -> Result<()> {
+    check_target(r.out).with_context(|| format!("--out {}", r.out.display()))?;
+    let ext = r.out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if r.trajectory.is_some() && ext != "npz" {
+        bail!(
+            "{}: --trajectory writes several arrays (positions, velocities, component, gating, \
+             weights, times): name an .npz file",
+            r.out.display()
+        );
+    }
+    if !matches!(ext, "npy" | "csv" | "npz") {
+        bail!("{}: write predictions as .npz, .npy or .csv", r.out.display());
+    }
+    let m = MixtureModel::load(r.model)?;
+    // The library's messages name no flags; these name the CLI's.
+    let peak = m.experts.iter().all(|e| e.half_log_det.is_some());
+    if r.choice == Choice::Peak && !peak {
         bail!(
             "{}: --peak compares the experts' covariance log-determinants, and this model file \
              has neither covariances nor log-determinants (a version-1 file: fit it again, or run \
              `mlcur-train convert` on the model it came from without --no-log-det)",
-            model.display()
+            r.model.display()
         );
     }
-    if rule == Rule::Sample && m.experts.iter().any(|e| e.covariance_cholesky.is_none()) {
+    let sample = m.experts.iter().all(|e| e.covariance_cholesky.is_some());
+    if matches!(r.choice, Choice::Sample { .. }) && !sample {
         bail!(
             "{}: --sample draws the weights from each expert's Gaussian, and this model file has \
              no expert covariances (written with --no-covariance): sample from the model it came \
              from, or predict the mode (no flag) or the highest peak (--peak)",
-            model.display()
+            r.model.display()
         );
     }
-    let ctx = inputs::read_contexts(contexts, name)?;
-    if ctx.ncols() != m.context_dim {
-        bail!(
-            "{}: contexts have {} columns, the model expects {}",
-            contexts.display(),
-            ctx.ncols(),
-            m.context_dim
-        );
-    }
-    // The rows, the matrix and its bytes on the way out.
-    mlcur_train::memory::check(
-        || format!("{} predictions of {} values", ctx.nrows(), m.output_dim),
-        (ctx.nrows() as u64)
-            .checked_mul(m.output_dim as u64)
-            .and_then(|v| v.checked_mul(3))
-            .and_then(mlcur_train::memory::f64s),
-    )?;
-    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
-    let rows: Option<Vec<Vec<f64>>> = (0..ctx.nrows())
-        .map(|i| {
-            let c: Vec<f64> = (0..ctx.ncols()).map(|j| ctx[(i, j)]).collect();
-            match rule {
-                Rule::Mode => Some(m.predict(&c).1),
-                Rule::Sample => Some(m.sample(&c, &mut rng).1),
-                Rule::Peak => m.predict_peak(&c).map(|p| p.1),
-            }
-        })
-        .collect();
-    let rows = rows.context("the model has no expert covariances")?;
-    let pred = Mat::from_fn(rows.len(), m.output_dim, |i, j| rows[i][j]);
-    inputs::write_matrix(out, &pred)?;
-    println!(
-        "wrote {} ({} x {}, {})",
-        out.display(),
-        pred.nrows(),
-        pred.ncols(),
-        match rule {
-            Rule::Mode => "modes",
-            Rule::Peak => "highest peaks",
-            Rule::Sample => "samples",
+    let ctx = inputs::read_contexts(r.contexts, r.contexts_name)?;
+    let label = match r.choice {
+        Choice::Mode => "modes",
+        Choice::Peak => "highest peaks",
+        Choice::Sample { .. } => "samples",
+    };
+    let (n, k, w) = (ctx.nrows(), m.components(), m.output_dim);
+    let bytes = match r.trajectory {
+        Some((steps, duration)) => {
+            let t = trajectories(&m, &ctx, steps, duration, r.choice)
+                .with_context(|| format!("{} on {}", r.model.display(), r.contexts.display()))?;
+            let d = t.joints;
+            println!(
+                "{n} trajectories of {steps} states x {d} joints over {:.4} s ({label})",
+                t.duration
+            );
+            t.to_npz_bytes()
         }
-    );
+        None => {
+            let p = predict_all(&m, &ctx, r.choice)
+                .with_context(|| format!("{} on {}", r.model.display(), r.contexts.display()))?;
+            println!("{n} predictions of {w} values ({label}), K = {k}");
+            if ext == "npz" { p.to_npz_bytes() } else { inputs::matrix_bytes(r.out, &p.weights)? }
+        }
+    };
+    mlcur_train::write_atomically(r.out, &bytes)
+        .with_context(|| format!("writing {}", r.out.display()))?;
+    println!("wrote {}", r.out.display());
     Ok(())
+}
+
+/// What `eval` scores against.
+enum Test {
+    Samples(SampleSet),
+    /// Demonstrations, and the model file whose basis they are projected onto.
+    Demos(Vec<Demonstration>, std::path::PathBuf),
+}
+
+/// `eval`'s output.
+#[derive(Serialize)]
+struct EvalReport {
+    model: String,
+    #[serde(flatten)]
+    weight_space: WeightScores,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    joint_space: Option<JointScores>,
 }
 
 fn eval(
     model: Option<&Path>,
     knn: Option<usize>,
     train: Option<&Path>,
-    test: &SampleSet,
-    contexts_name: &str,
-    samples_name: &str,
+    test: Test,
+    (contexts_name, samples_name): (&str, &str),
     json: bool,
 ) -> Result<()> {
+    let mut joint_space = None;
+    let test = match test {
+        Test::Samples(set) => set,
+        Test::Demos(demos, path) => {
+            let m = MixtureModel::load(&path)?;
+            let Some(settings) = &m.promp else {
+                bail!(
+                    "{}: the model predicts plain vectors, not ProMP weights: score it on \
+                     samples with --data",
+                    path.display()
+                );
+            };
+            let params = ProjectionParams::default();
+            let projection =
+                project_onto(&demos, settings.centres.clone(), settings.width, &params)?;
+            joint_space = Some(
+                joint_scores(&m, &demos, None).with_context(|| format!("{}", path.display()))?,
+            );
+            projection.samples
+        }
+    };
     let context =
         |i: usize| -> Vec<f64> { (0..test.context_dim()).map(|j| test.contexts[(i, j)]).collect() };
     let mut curriculum = false;
@@ -422,104 +547,191 @@ fn eval(
                 );
             }
             curriculum = matches!(m.gating, GatingModel::Context { .. });
-            let preds: Vec<Vec<f64>> = (0..test.len()).map(|i| m.predict(&context(i)).1).collect();
+            let preds = predict_all(&m, &test.contexts, Choice::Mode)?.weights;
             let ll = m.log_likelihood(&test.contexts, &test.samples);
             (path.display().to_string(), preds, ll)
         }
         (None, Some(k), Some(train_path)) => {
             let train = SampleSet::from_file(train_path, contexts_name, samples_name)?;
             let knn = Knn::fit(&train, k)?;
-            let preds: Vec<Vec<f64>> = (0..test.len()).map(|i| knn.predict(&context(i))).collect();
+            let rows: Vec<Vec<f64>> = (0..test.len()).map(|i| knn.predict(&context(i))).collect();
+            let preds = Mat::from_fn(rows.len(), test.sample_dim(), |i, j| rows[i][j]);
             (format!("{k}-NN on {}", train_path.display()), preds, None)
         }
         // clap requires a model, or --knn with its training set.
         _ => bail!("nothing to evaluate: no model file and no k-NN training set"),
     };
-    let errors: Vec<f64> = predictions
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            p.iter()
-                .enumerate()
-                .map(|(j, v)| (v - test.samples[(i, j)]).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .collect();
-    let mean_err = errors.iter().sum::<f64>() / errors.len() as f64;
-    let mut sorted = errors.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median_err = sorted[sorted.len() / 2];
-    let mean_ll = log_lik.as_ref().map(|v| v.iter().sum::<f64>() / v.len() as f64);
-    let median_ll = log_lik.as_ref().map(|v| {
-        let mut v = v.clone();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    });
+    let report = EvalReport {
+        model: label,
+        weight_space: weight_scores(&predictions, &test, log_lik),
+        joint_space,
+    };
     if json {
-        println!(
-            "{{\"model\": {:?}, \"n\": {}, \"mean_error\": {mean_err}, \"median_error\": {median_err}, \"mean_log_likelihood\": {}, \"median_log_likelihood\": {}}}",
-            label,
-            test.len(),
-            mean_ll.map_or("null".to_string(), |v| v.to_string()),
-            median_ll.map_or("null".to_string(), |v| v.to_string())
-        );
-    } else {
-        println!("model                 {label}");
-        println!("test samples          {}", test.len());
-        println!(
-            "mode prediction error mean {mean_err:.6}, median {median_err:.6} (Euclidean, sample units)"
-        );
-        match (mean_ll, median_ll) {
-            (Some(v), Some(med)) => {
-                println!("test log-likelihood   mean {v:.6}, median {med:.6} per sample");
-                if curriculum {
-                    println!(
-                        "note                  ML-Cur fits each expert to its own curriculum and ignores the rest on \
-                         purpose: samples of ignored ways drag the mean down, the median shows a typical sample"
-                    );
-                }
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    let w = &report.weight_space;
+    println!("model                 {}", report.model);
+    println!("test samples          {}", w.n);
+    println!(
+        "mode prediction error mean {:.6}, median {:.6} (Euclidean, sample units)",
+        w.mean_error, w.median_error
+    );
+    match (w.mean_log_likelihood, w.median_log_likelihood) {
+        (Some(v), Some(med)) => {
+            println!("test log-likelihood   mean {v:.6}, median {med:.6} per sample");
+            if curriculum {
+                println!(
+                    "note                  ML-Cur fits each expert to its own curriculum and ignores the rest on \
+                     purpose: samples of ignored ways drag the mean down, the median shows a typical sample"
+                );
             }
-            _ => println!(
-                "test log-likelihood   n/a (no expert covariances in the model, or a k-NN baseline)"
-            ),
         }
+        _ => println!(
+            "test log-likelihood   n/a (no expert covariances in the model, or a k-NN baseline)"
+        ),
+    }
+    if let Some(j) = &report.joint_space {
+        let per_joint: Vec<String> = j.rmse_per_joint.iter().map(|v| format!("{v:.4}")).collect();
+        println!(
+            "joint-space RMSE      {:.6} over {} demonstrations; per joint [{}] (demonstration units)",
+            j.rmse,
+            j.n_demos,
+            per_joint.join(", ")
+        );
+        println!(
+            "final position error  mean {:.6}, median {:.6} (Euclidean over the joints)",
+            j.final_position_error_mean, j.final_position_error_median
+        );
     }
     Ok(())
 }
 
-fn inspect(path: &Path) -> Result<()> {
+/// What `inspect` shows.
+#[derive(Serialize)]
+struct InspectReport {
+    file: String,
+    bytes: usize,
+    checksum: u32,
+    version: u16,
+    scalar: String,
+    kind: String,
+    gating: String,
+    components: usize,
+    context: usize,
+    output: usize,
+    covariance: usize,
+    joints: usize,
+    basis: usize,
+    /// Where the highest-peak rule's log-determinants come from, if anywhere.
+    peak_rule: &'static str,
+    promp: Option<InspectProMp>,
+    context_bounds: Vec<(f64, f64)>,
+    component_list: Vec<InspectComponent>,
+    values: usize,
+    scalar_bytes: usize,
+    expert_mean_bytes: usize,
+    expert_covariance_bytes: usize,
+}
+
+#[derive(Serialize)]
+struct InspectProMp {
+    joints: usize,
+    basis: usize,
+    width: f64,
+    centres: Vec<f64>,
+    duration: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct InspectComponent {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    prior: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    context_mean: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    gating_weights: Option<Vec<f64>>,
+}
+
+fn inspect_report(path: &Path) -> Result<InspectReport> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let header = mlcur_core::read_header(&bytes).with_context(|| format!("{}", path.display()))?;
     let m = MixtureModel::from_bytes(&bytes).with_context(|| format!("{}", path.display()))?;
     let d = m.dims();
-    println!(
-        "file        {} ({} bytes, CRC-32 {:#010x} ok)",
-        path.display(),
-        bytes.len(),
-        header.checksum
-    );
-    println!(
-        "format      version {}, {} values, {} model, {} gating",
-        header.version, header.scalar, d.kind, d.gating
-    );
-    println!(
-        "dimensions  K={} C={} W={} S={} D={} B={}",
-        d.components, d.context, d.output, d.covariance, d.joints, d.basis
-    );
-    let peak = if d.covariance > 0 {
+    let peak_rule = if d.covariance > 0 {
         "from the covariances"
     } else if d.expert_log_det {
         "stored log-determinants"
     } else {
         "unavailable (no covariances, no log-determinants)"
     };
-    println!("peak rule   {peak}");
-    if let Some(p) = &m.promp {
+    let component_list = (0..m.components())
+        .map(|o| match &m.gating {
+            GatingModel::Context { prior, means, .. } => InspectComponent {
+                prior: Some(prior[o]),
+                context_mean: Some(means[o].clone()),
+                gating_weights: None,
+            },
+            GatingModel::Softmax { weights } => InspectComponent {
+                prior: None,
+                context_mean: None,
+                gating_weights: Some((0..weights.ncols()).map(|j| weights[(o, j)]).collect()),
+            },
+        })
+        .collect();
+    let scalar = header.scalar.size();
+    Ok(InspectReport {
+        file: path.display().to_string(),
+        bytes: bytes.len(),
+        checksum: header.checksum,
+        version: header.version,
+        scalar: header.scalar.to_string(),
+        kind: d.kind.to_string(),
+        gating: d.gating.to_string(),
+        components: d.components,
+        context: d.context,
+        output: d.output,
+        covariance: d.covariance,
+        joints: d.joints,
+        basis: d.basis,
+        peak_rule,
+        promp: m.promp.as_ref().map(|p| InspectProMp {
+            joints: p.joints,
+            basis: p.centres.len(),
+            width: p.width,
+            centres: p.centres.clone(),
+            duration: p.duration,
+        }),
+        context_bounds: m.context_bounds.clone(),
+        component_list,
+        values: d.scalar_count().unwrap_or(0),
+        scalar_bytes: scalar,
+        expert_mean_bytes: d.components * (d.context + 1) * d.output * scalar,
+        expert_covariance_bytes: d.components * d.covariance * (d.covariance + 1) / 2 * scalar,
+    })
+}
+
+fn inspect(path: &Path, json: bool) -> Result<()> {
+    let r = inspect_report(path)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    println!("file        {} ({} bytes, CRC-32 {:#010x} ok)", r.file, r.bytes, r.checksum);
+    println!(
+        "format      version {}, {} values, {} model, {} gating",
+        r.version, r.scalar, r.kind, r.gating
+    );
+    println!(
+        "dimensions  K={} C={} W={} S={} D={} B={}",
+        r.components, r.context, r.output, r.covariance, r.joints, r.basis
+    );
+    println!("peak rule   {}", r.peak_rule);
+    if let Some(p) = &r.promp {
         println!(
             "promp       {} joints x {} basis functions, width {:.4e}, centres {:.3}..{:.3}, duration {}",
             p.joints,
-            p.centres.len(),
+            p.basis,
             p.width,
             p.centres.first().copied().unwrap_or(0.0),
             p.centres.last().copied().unwrap_or(0.0),
@@ -527,35 +739,25 @@ fn inspect(path: &Path) -> Result<()> {
         );
     }
     let bounds: Vec<String> =
-        m.context_bounds.iter().map(|(lo, hi)| format!("[{lo:.3}, {hi:.3}]")).collect();
+        r.context_bounds.iter().map(|(lo, hi)| format!("[{lo:.3}, {hi:.3}]")).collect();
     println!("contexts    training range {}", bounds.join(" "));
-    match &m.gating {
-        GatingModel::Context { prior, means, .. } => {
-            for o in 0..m.components() {
-                let mean: Vec<String> = means[o].iter().map(|v| format!("{v:.3}")).collect();
-                println!(
-                    "  component {o:>2}: p(o) = {:.4}, context mean [{}]",
-                    prior[o],
-                    mean.join(", ")
-                );
+    let fmt = |v: &[f64]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
+    for (o, c) in r.component_list.iter().enumerate() {
+        match (&c.prior, &c.context_mean, &c.gating_weights) {
+            (Some(p), Some(mean), _) => {
+                println!("  component {o:>2}: p(o) = {p:.4}, context mean [{}]", fmt(mean))
             }
-        }
-        GatingModel::Softmax { weights } => {
-            for o in 0..m.components() {
-                let g: Vec<String> =
-                    (0..weights.ncols()).map(|j| format!("{:.3}", weights[(o, j)])).collect();
-                println!("  component {o:>2}: gating weights [{}]", g.join(", "));
-            }
+            (_, _, Some(g)) => println!("  component {o:>2}: gating weights [{}]", fmt(g)),
+            _ => {}
         }
     }
-    let scalar = header.scalar.size();
     println!(
         "sizes       {} values ({} B as {}): expert means {} B, expert covariances {} B",
-        d.scalar_count().unwrap_or(0),
-        d.scalar_count().unwrap_or(0) * scalar,
-        header.scalar,
-        d.components * (d.context + 1) * d.output * scalar,
-        d.components * d.covariance * (d.covariance + 1) / 2 * scalar,
+        r.values,
+        r.values * r.scalar_bytes,
+        r.scalar,
+        r.expert_mean_bytes,
+        r.expert_covariance_bytes
     );
     Ok(())
 }

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use faer::Mat;
 use mlcur_train::data::{self, SampleSet, npy};
 use mlcur_train::promp_fit::{self, Projection, ProjectionParams};
@@ -121,27 +121,7 @@ impl DataArgs {
             });
         }
         if let Some(path) = &self.demos {
-            let (demos, pairing) = if path.is_dir() {
-                let read = data::read_csv_demos(path)?;
-                let name = |i: usize| {
-                    read.files[i].file_name().map(|n| n.to_string_lossy()).unwrap_or_default()
-                };
-                let last = read.files.len() - 1;
-                let rule = match read.pairing {
-                    data::Pairing::FileColumn => "by the 'file' column of contexts.csv",
-                    data::Pairing::NaturalOrder => "in natural order of the file names",
-                };
-                let pairing = format!(
-                    "{} files paired with the rows of contexts.csv {rule}: row 1 {}, row {} {}",
-                    read.files.len(),
-                    name(0),
-                    last + 1,
-                    name(last)
-                );
-                (read.demos, Some(pairing))
-            } else {
-                (data::demos_from_npz(path, &self.contexts_name)?, None)
-            };
+            let (demos, pairing) = read_demos_paired(path, &self.contexts_name)?;
             let params = ProjectionParams {
                 basis: promp.spec(),
                 ridge: promp.ridge,
@@ -158,6 +138,37 @@ impl DataArgs {
         }
         bail!("no data: pass --samples FILE.npz, --contexts-csv and --samples-csv, or --demos PATH")
     }
+}
+
+/// Reads demonstrations: an .npz archive, or a folder of CSV files.
+pub fn read_demos(path: &Path, contexts_name: &str) -> Result<Vec<data::Demonstration>> {
+    Ok(read_demos_paired(path, contexts_name)?.0)
+}
+
+/// [`read_demos`], and for a folder how its files were paired with the contexts.
+fn read_demos_paired(
+    path: &Path,
+    contexts_name: &str,
+) -> Result<(Vec<data::Demonstration>, Option<String>)> {
+    if !path.is_dir() {
+        return Ok((data::demos_from_npz(path, contexts_name)?, None));
+    }
+    let read = data::read_csv_demos(path)?;
+    let name =
+        |i: usize| read.files[i].file_name().map(|n| n.to_string_lossy()).unwrap_or_default();
+    let last = read.files.len() - 1;
+    let rule = match read.pairing {
+        data::Pairing::FileColumn => "by the 'file' column of contexts.csv",
+        data::Pairing::NaturalOrder => "in natural order of the file names",
+    };
+    let pairing = format!(
+        "{} files paired with the rows of contexts.csv {rule}: row 1 {}, row {} {}",
+        read.files.len(),
+        name(0),
+        last + 1,
+        name(last)
+    );
+    Ok((read.demos, Some(pairing)))
 }
 
 /// Reads contexts for prediction: .npy (N x C), .npz (array `name`) or .csv.
@@ -183,15 +194,13 @@ pub fn read_contexts(path: &Path, name: &str) -> Result<Mat<f64>> {
     Ok(Mat::from_fn(n, c, |i, j| values[i * c + j]))
 }
 
-/// Writes predictions (N x W) as .npy or .csv, atomically.
-pub fn write_matrix(path: &Path, m: &Mat<f64>) -> Result<()> {
+/// A matrix (N x W) as the bytes of an .npy or .csv file, by `path`'s extension.
+pub fn matrix_bytes(path: &Path, m: &Mat<f64>) -> Result<Vec<u8>> {
     let flat: Vec<f64> =
         (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect();
-    let bytes = match path.extension().and_then(|e| e.to_str()) {
+    Ok(match path.extension().and_then(|e| e.to_str()) {
         Some("npy") => npy::npy_bytes(m.nrows(), m.ncols(), &flat),
         Some("csv") => data::csv::table_text(None, m.ncols(), &flat).into_bytes(),
-        _ => bail!("{}: write predictions as .npy or .csv", path.display()),
-    };
-    mlcur_train::write_atomically(path, &bytes)
-        .with_context(|| format!("writing {}", path.display()))
+        _ => bail!("{}: write a matrix as .npy or .csv", path.display()),
+    })
 }

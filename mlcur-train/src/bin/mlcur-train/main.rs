@@ -139,9 +139,59 @@ struct FitArgs {
     /// Also write the per-iteration trace as CSV.
     #[arg(long)]
     trace: Option<PathBuf>,
+    /// Also write ML-Cur's final curriculum weights, N x K (.npy or .csv): how much each
+    /// component weights each training sample (row i: sample i, in the data's order).
+    #[arg(long, value_name = "FILE")]
+    curricula: Option<PathBuf>,
+    /// Print the summary as JSON (warnings still go to stderr).
+    #[arg(long)]
+    json: bool,
     /// Print nothing but warnings (to stderr) and errors: no progress bar, no summary.
     #[arg(long, short)]
     quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct PredictArgs {
+    /// Model file.
+    #[arg(long)]
+    model: PathBuf,
+    /// Contexts: .npy (N x C), .npz (see --contexts-name) or .csv.
+    #[arg(long)]
+    contexts: PathBuf,
+    /// Array name in an .npz.
+    #[arg(long, default_value = "contexts")]
+    contexts_name: String,
+    /// Draw from the mixture instead of predicting the mode: a component from the gating,
+    /// then weights from its Gaussian (needs the expert covariances: not a file written
+    /// with --no-covariance).
+    #[arg(long)]
+    sample: bool,
+    /// Predict the mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|,
+    /// instead of the most likely one (needs the covariances or their log-determinants,
+    /// which every model file of this version keeps; not a version-1 file without
+    /// covariances).
+    #[arg(long, conflicts_with = "sample")]
+    peak: bool,
+    /// Seed for --sample.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Play the predicted ProMP weights as trajectories, through mlcur-core's ProMP. --out is
+    /// then an .npz with positions and velocities (N x T x D), times (T), component (N),
+    /// gating (N x K) and weights (N x W).
+    #[arg(long)]
+    trajectory: bool,
+    /// States per trajectory T, equally spaced from the start to the end of the movement.
+    #[arg(long, default_value_t = 100, requires = "trajectory")]
+    steps: usize,
+    /// Movement duration in seconds (sets the velocities' time scale). Default: the
+    /// duration stored in the model.
+    #[arg(long, requires = "trajectory")]
+    duration: Option<f64>,
+    /// Output: .npy or .csv (the weights, N x W), or .npz (weights, component (N), gating
+    /// (N x K); with --trajectory also the trajectories).
+    #[arg(long, short)]
+    out: PathBuf,
 }
 
 #[derive(Subcommand)]
@@ -149,49 +199,28 @@ enum Command {
     /// Train a model from demonstrations or samples and write a model file.
     Fit(Box<FitArgs>),
     /// Predict for contexts: the mode (most likely component's mean), the highest peak, or
-    /// samples.
-    Predict {
-        /// Model file.
-        #[arg(long)]
-        model: PathBuf,
-        /// Contexts: .npy (N x C), .npz (see --contexts-name) or .csv.
-        #[arg(long)]
-        contexts: PathBuf,
-        /// Array name in an .npz.
-        #[arg(long, default_value = "contexts")]
-        contexts_name: String,
-        /// Draw from the mixture instead of predicting the mode: a component from the gating,
-        /// then weights from its Gaussian (needs the expert covariances: not a file written
-        /// with --no-covariance).
-        #[arg(long)]
-        sample: bool,
-        /// Predict the mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|,
-        /// instead of the most likely one (needs the covariances or their log-determinants,
-        /// which every model file of this version keeps; not a version-1 file without
-        /// covariances).
-        #[arg(long, conflicts_with = "sample")]
-        peak: bool,
-        /// Seed for --sample.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Output: .npy or .csv (N x W).
-        #[arg(long, short)]
-        out: PathBuf,
-    },
-    /// Evaluate a model (or a k-NN baseline) on test samples.
+    /// samples; as ProMP weights, or as trajectories with --trajectory.
+    Predict(Box<PredictArgs>),
+    /// Evaluate a model (or a k-NN baseline) on test samples, or on test demonstrations in
+    /// weight and joint space.
     Eval {
         /// Model file (or --knn with --train).
         #[arg(long, required_unless_present = "knn")]
         model: Option<PathBuf>,
         /// Evaluate k-nearest neighbours on --train instead of a model.
-        #[arg(long, requires = "train")]
+        #[arg(long, requires = "train", conflicts_with = "demos")]
         knn: Option<usize>,
         /// Training set for --knn (.npz).
         #[arg(long)]
         train: Option<PathBuf>,
         /// Test set: .npz with contexts and samples.
-        #[arg(long)]
-        data: PathBuf,
+        #[arg(long, required_unless_present = "demos", conflicts_with = "demos")]
+        data: Option<PathBuf>,
+        /// Test demonstrations (as `fit --demos` reads them), for a model over ProMP weights:
+        /// projected onto the model's basis and scored in weight space, and played by
+        /// mlcur-core's ProMP and scored in joint space (RMSE per joint, final position error).
+        #[arg(long, value_name = "PATH")]
+        demos: Option<PathBuf>,
         /// Name of the contexts array.
         #[arg(long, default_value = "contexts")]
         contexts_name: String,
@@ -206,6 +235,9 @@ enum Command {
     Inspect {
         /// Model file.
         model: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
     },
     /// Rewrite a model file with another scalar type, or without expert covariances.
     Convert {

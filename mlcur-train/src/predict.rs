@@ -1,0 +1,373 @@
+//! Predictions for many contexts at once: the component each takes, the gating p(o|c), the
+//! ProMP weights and, for models over ProMP weights, the trajectories the core plays from
+//! them. The CLI and the Python package both call these, so they give the same bits.
+
+use faer::Mat;
+use mlcur_core::promp::ProMpRef;
+use rand::SeedableRng;
+use serde::Serialize;
+
+use crate::data::npy::{self, Named, Values};
+use crate::error::TrainError;
+use crate::model::MixtureModel;
+
+/// How a prediction picks its component and its weights, for one context.
+#[derive(Debug)]
+pub enum Rule<'r> {
+    /// The mean of the most likely component (the paper's rule).
+    Mode,
+    /// The mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|.
+    Peak,
+    /// A draw: o ~ p(o|c), then w ~ N(A_o^T [c; 1], S_o).
+    Sample(&'r mut rand::rngs::ChaCha8Rng),
+}
+
+/// How [`predict_all`] and [`trajectories`] pick, for a batch of contexts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Choice {
+    /// [`Rule::Mode`].
+    Mode,
+    /// [`Rule::Peak`].
+    Peak,
+    /// [`Rule::Sample`], every draw from one ChaCha8 stream seeded with `seed`, context by
+    /// context in order.
+    Sample {
+        /// The seed of the stream.
+        seed: u64,
+    },
+}
+
+/// One context's prediction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// The component the weights come from.
+    pub component: usize,
+    /// p(o|c) for every component.
+    pub gating: Vec<f64>,
+    /// The weights (W values; joint-major ProMP weights for a ProMP model).
+    pub weights: Vec<f64>,
+}
+
+/// One context's prediction played as a trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// The prediction it plays.
+    pub prediction: Prediction,
+    /// Joints D.
+    pub joints: usize,
+    /// Duration of the movement in seconds.
+    pub duration: f64,
+    /// Joint positions, steps x D, row by row.
+    pub positions: Vec<f64>,
+    /// Joint velocities (per second), steps x D, row by row.
+    pub velocities: Vec<f64>,
+}
+
+impl MixtureModel {
+    /// Checks a context's length and values before a prediction.
+    fn check_context(&self, context: &[f64]) -> Result<(), TrainError> {
+        if context.len() != self.context_dim {
+            return Err(TrainError::Shape(format!(
+                "a context has {} values, the model expects {}",
+                context.len(),
+                self.context_dim
+            )));
+        }
+        if let Some(j) = context.iter().position(|v| !v.is_finite()) {
+            return Err(TrainError::Shape(format!(
+                "context value {j} is {} (must be finite)",
+                context[j]
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether the model can predict by `choice`: the highest peak needs the experts'
+    /// log-determinants, a sample their covariances.
+    pub fn supports(&self, choice: Choice) -> Result<(), TrainError> {
+        match choice {
+            Choice::Peak if self.experts.iter().any(|e| e.half_log_det.is_none()) => {
+                Err(TrainError::Infeasible(
+                    "the highest-peak rule compares the experts' covariance log-determinants, and \
+                     this model has neither covariances nor log-determinants (a version-1 file: \
+                     fit it again, or convert the model it came from keeping the log-determinants)"
+                        .into(),
+                ))
+            }
+            Choice::Sample { .. } if self.experts.iter().any(|e| e.covariance_cholesky.is_none()) => {
+                Err(TrainError::Infeasible(
+                    "sampling draws the weights from each expert's Gaussian, and this model has no \
+                     expert covariances (written without them): sample from the model it came \
+                     from, or predict the mode or the highest peak"
+                        .into(),
+                ))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The prediction for one context under `rule`.
+    pub fn predict_with(&self, context: &[f64], rule: Rule<'_>) -> Result<Prediction, TrainError> {
+        self.check_context(context)?;
+        let choice = match rule {
+            Rule::Mode => Choice::Mode,
+            Rule::Peak => Choice::Peak,
+            Rule::Sample(_) => Choice::Sample { seed: 0 },
+        };
+        self.supports(choice)?;
+        let gating: Vec<f64> = self.log_gating(context).iter().map(|g| g.exp()).collect();
+        let (component, weights) = match rule {
+            Rule::Mode => self.predict(context),
+            Rule::Sample(rng) => self.sample(context, rng),
+            // `supports` checked the log-determinants.
+            Rule::Peak => self.predict_peak(context).unwrap_or_else(|| self.predict(context)),
+        };
+        Ok(Prediction { component, gating, weights })
+    }
+
+    /// The ProMP this model's weights play on, for a movement of `duration` seconds (`None`:
+    /// the duration stored in the model).
+    fn playback(&self, duration: Option<f64>) -> Result<(ProMpRef<'_, f64>, f64), TrainError> {
+        let Some(p) = &self.promp else {
+            return Err(TrainError::Infeasible(
+                "the model predicts plain vectors, not ProMP weights, so it has no trajectory \
+                 (fit it on demonstrations to get one)"
+                    .into(),
+            ));
+        };
+        let duration = duration.or(p.duration).ok_or_else(|| {
+            TrainError::Infeasible(
+                "the model stores no movement duration (its demonstrations had no timestamps and \
+                 no sample period): give the duration in seconds"
+                    .into(),
+            )
+        })?;
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(TrainError::param(
+                "duration",
+                format!("{duration} must be a finite number of seconds > 0"),
+            ));
+        }
+        let promp = ProMpRef::new(&p.centres, p.width, duration).map_err(|e| {
+            TrainError::Infeasible(format!("the model's ProMP cannot be played: {e}"))
+        })?;
+        Ok((promp, duration))
+    }
+
+    /// The prediction for one context under `rule`, played by the core's ProMP as `steps`
+    /// equally spaced states from phase 0 to 1 over `duration` seconds (`None`: the model's).
+    pub fn predict_trajectory(
+        &self,
+        context: &[f64],
+        steps: usize,
+        duration: Option<f64>,
+        rule: Rule<'_>,
+    ) -> Result<Trajectory, TrainError> {
+        let (promp, duration) = self.playback(duration)?;
+        check_steps(steps)?;
+        let prediction = self.predict_with(context, rule)?;
+        let joints = prediction.weights.len() / promp.basis_len();
+        let mut positions = vec![0.0; steps * joints];
+        let mut velocities = vec![0.0; steps * joints];
+        let mut scratch = vec![0.0; promp.scratch_len()];
+        promp
+            .trajectory(&prediction.weights, &mut scratch, &mut positions, &mut velocities)
+            .map_err(|e| {
+                TrainError::Infeasible(format!("the predicted weights cannot be played: {e}"))
+            })?;
+        Ok(Trajectory { prediction, joints, duration, positions, velocities })
+    }
+}
+
+/// The most states a trajectory may have.
+pub const MAX_STEPS: usize = 1_000_000;
+
+fn check_steps(steps: usize) -> Result<(), TrainError> {
+    if steps == 0 || steps > MAX_STEPS {
+        return Err(TrainError::param("steps", format!("{steps}: give 1 to {MAX_STEPS} states")));
+    }
+    Ok(())
+}
+
+/// Predictions for N contexts, as arrays.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Predictions {
+    /// The component of every context (N).
+    pub component: Vec<usize>,
+    /// p(o|c), N x K.
+    pub gating: Mat<f64>,
+    /// The weights, N x W.
+    pub weights: Mat<f64>,
+}
+
+/// Trajectories for N contexts, as arrays.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectories {
+    /// The predictions they play.
+    pub predictions: Predictions,
+    /// States per trajectory T.
+    pub steps: usize,
+    /// Joints D.
+    pub joints: usize,
+    /// Duration of every movement in seconds.
+    pub duration: f64,
+    /// Joint positions, N x T x D, row-major (numpy's C order).
+    pub positions: Vec<f64>,
+    /// Joint velocities (per second), N x T x D, row-major.
+    pub velocities: Vec<f64>,
+}
+
+impl Predictions {
+    /// An `.npz` archive: `weights` (N x W), `component` (N, int64) and `gating` (N x K).
+    pub fn to_npz_bytes(&self) -> Vec<u8> {
+        self.npz_with(&[])
+    }
+
+    fn npz_with(&self, extra: &[Named<'_>]) -> Vec<u8> {
+        let component: Vec<i64> = self.component.iter().map(|&c| c as i64).collect();
+        let (weights, gating) = (row_major(&self.weights), row_major(&self.gating));
+        let n = self.component.len();
+        let (weights_shape, component_shape, gating_shape) =
+            ([n, self.weights.ncols()], [n], [n, self.gating.ncols()]);
+        let mut arrays = vec![
+            Named { name: "weights", shape: &weights_shape, values: Values::F64(&weights) },
+            Named { name: "component", shape: &component_shape, values: Values::I64(&component) },
+            Named { name: "gating", shape: &gating_shape, values: Values::F64(&gating) },
+        ];
+        arrays.extend_from_slice(extra);
+        npy::npz_arrays_bytes(&arrays)
+    }
+}
+
+/// A matrix's values row by row (numpy's C order).
+pub(crate) fn row_major(m: &Mat<f64>) -> Vec<f64> {
+    (0..m.nrows()).flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)])).collect()
+}
+
+impl Trajectories {
+    /// An `.npz` archive: the predictions' arrays ([`Predictions::to_npz_bytes`]), then
+    /// `positions` and `velocities` (N x T x D) and `times` (T, seconds).
+    pub fn to_npz_bytes(&self) -> Vec<u8> {
+        let shape = [self.predictions.component.len(), self.steps, self.joints];
+        let times = self.times();
+        self.predictions.npz_with(&[
+            Named { name: "positions", shape: &shape, values: Values::F64(&self.positions) },
+            Named { name: "velocities", shape: &shape, values: Values::F64(&self.velocities) },
+            Named { name: "times", shape: &[self.steps], values: Values::F64(&times) },
+        ])
+    }
+
+    /// The times of the T states in seconds.
+    pub fn times(&self) -> Vec<f64> {
+        (0..self.steps)
+            .map(|t| self.duration * mlcur_core::promp::phase_of_step::<f64>(t, self.steps))
+            .collect()
+    }
+}
+
+fn rows(m: &Mat<f64>, i: usize) -> Vec<f64> {
+    (0..m.ncols()).map(|j| m[(i, j)]).collect()
+}
+
+fn check_batch(model: &MixtureModel, contexts: &Mat<f64>, per_row: u64) -> Result<(), TrainError> {
+    if contexts.ncols() != model.context_dim {
+        return Err(TrainError::Shape(format!(
+            "contexts have {} columns, the model expects {}",
+            contexts.ncols(),
+            model.context_dim
+        )));
+    }
+    crate::memory::check(
+        || format!("{} predictions of {} values", contexts.nrows(), per_row),
+        (contexts.nrows() as u64).checked_mul(per_row).and_then(crate::memory::f64s),
+    )
+}
+
+/// One prediction per row of `contexts` under `choice`.
+pub fn predict_all(
+    model: &MixtureModel,
+    contexts: &Mat<f64>,
+    choice: Choice,
+) -> Result<Predictions, TrainError> {
+    let (k, w) = (model.components() as u64, model.output_dim as u64);
+    check_batch(model, contexts, 2 * (k + w))?;
+    model.supports(choice)?;
+    let n = contexts.nrows();
+    let seed = if let Choice::Sample { seed } = choice { seed } else { 0 };
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+    let mut component = Vec::with_capacity(n);
+    let mut gating = Mat::zeros(n, model.components());
+    let mut weights = Mat::zeros(n, model.output_dim);
+    for i in 0..n {
+        let rule = match choice {
+            Choice::Mode => Rule::Mode,
+            Choice::Peak => Rule::Peak,
+            Choice::Sample { .. } => Rule::Sample(&mut rng),
+        };
+        let p = model.predict_with(&rows(contexts, i), rule).map_err(|e| at_row(e, i))?;
+        component.push(p.component);
+        for (o, g) in p.gating.iter().enumerate() {
+            gating[(i, o)] = *g;
+        }
+        for (j, v) in p.weights.iter().enumerate() {
+            weights[(i, j)] = *v;
+        }
+    }
+    Ok(Predictions { component, gating, weights })
+}
+
+fn at_row(e: TrainError, i: usize) -> TrainError {
+    match e {
+        TrainError::Shape(m) => TrainError::Shape(format!("contexts row {i}: {m}")),
+        TrainError::Infeasible(m) => TrainError::Infeasible(format!("contexts row {i}: {m}")),
+        e => e,
+    }
+}
+
+/// One trajectory of `steps` states per row of `contexts` under `choice`, over `duration`
+/// seconds (`None`: the model's): [`MixtureModel::predict_trajectory`] row by row.
+pub fn trajectories(
+    model: &MixtureModel,
+    contexts: &Mat<f64>,
+    steps: usize,
+    duration: Option<f64>,
+    choice: Choice,
+) -> Result<Trajectories, TrainError> {
+    let (_, duration) = model.playback(duration)?;
+    check_steps(steps)?;
+    let joints = model.promp.as_ref().map_or(0, |p| p.joints);
+    let (k, w) = (model.components() as u64, model.output_dim as u64);
+    let per_row = (steps as u64).saturating_mul(2 * joints as u64).saturating_add(2 * (k + w));
+    check_batch(model, contexts, per_row)?;
+    model.supports(choice)?;
+    let n = contexts.nrows();
+    let seed = if let Choice::Sample { seed } = choice { seed } else { 0 };
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+    let mut component = Vec::with_capacity(n);
+    let mut gating = Mat::zeros(n, model.components());
+    let mut weights = Mat::zeros(n, model.output_dim);
+    let mut positions = Vec::with_capacity(n * steps * joints);
+    let mut velocities = Vec::with_capacity(n * steps * joints);
+    for i in 0..n {
+        let rule = match choice {
+            Choice::Mode => Rule::Mode,
+            Choice::Peak => Rule::Peak,
+            Choice::Sample { .. } => Rule::Sample(&mut rng),
+        };
+        let t = model
+            .predict_trajectory(&rows(contexts, i), steps, Some(duration), rule)
+            .map_err(|e| at_row(e, i))?;
+        component.push(t.prediction.component);
+        for (o, g) in t.prediction.gating.iter().enumerate() {
+            gating[(i, o)] = *g;
+        }
+        for (j, v) in t.prediction.weights.iter().enumerate() {
+            weights[(i, j)] = *v;
+        }
+        positions.extend_from_slice(&t.positions);
+        velocities.extend_from_slice(&t.velocities);
+    }
+    let predictions = Predictions { component, gating, weights };
+    Ok(Trajectories { predictions, steps, joints, duration, positions, velocities })
+}
