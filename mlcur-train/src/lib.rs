@@ -38,6 +38,8 @@ mod params;
 pub mod pipe;
 pub mod predict;
 pub mod promp_fit;
+#[cfg(feature = "python")]
+mod python;
 mod report;
 pub mod scores;
 pub mod synthetic;

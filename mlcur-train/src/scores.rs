@@ -25,6 +25,12 @@ pub struct WeightScores {
     pub median_log_likelihood: Option<f64>,
 }
 
+/// The mean of `values`, summed in order (the one mean `eval` and the Python package's `score`
+/// report, so they agree to the bit).
+pub fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
@@ -46,8 +52,8 @@ pub fn weight_scores(
         })
         .collect();
     let n = errors.len();
-    let mean_error = errors.iter().sum::<f64>() / n as f64;
-    let mean_log_likelihood = log_likelihood.as_ref().map(|v| v.iter().sum::<f64>() / n as f64);
+    let mean_error = mean(&errors);
+    let mean_log_likelihood = log_likelihood.as_deref().map(mean);
     WeightScores {
         n,
         mean_error,

@@ -34,6 +34,18 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
   cargo install cargo-fuzz --version 0.13.2 --locked --quiet
 fi
 
+# The Python package's build and test tools, in a virtual environment (tests/scripts/python.sh).
+venv=.mlcur/venv
+python_tools="maturin==1.16.0 numpy==2.4.6 pytest==9.2.0 scikit-learn==1.9.1"
+if [ ! -f "$venv/.stamp-tools" ] || [ "$(cat "$venv/.stamp-tools")" != "$python_tools" ]; then
+  log "creating $venv with $python_tools (PyPI)"
+  python3 -m venv "$venv"
+  # Word splitting on purpose: one argument per package.
+  # shellcheck disable=SC2086
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check $python_tools
+  echo "$python_tools" > "$venv/.stamp-tools"
+fi
+
 # MuJoCo and the Panda model for mlcur-sim.
 bash tests/scripts/mujoco.sh
 log "ok"

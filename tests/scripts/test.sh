@@ -15,6 +15,8 @@ cargo fmt --all -- --check
 
 step "clippy"
 cargo clippy --workspace --all-targets --quiet -- -D warnings
+# The Python package's native module (behind the python feature).
+PYO3_PYTHON="$PWD/.mlcur/venv/bin/python" cargo clippy -p mlcur-train --features python --lib --quiet -- -D warnings
 (cd tests/firmware && cargo clippy --release --quiet -- -D warnings)
 
 step "docs"
@@ -27,6 +29,9 @@ cargo build -p mlcur-core --target thumbv7em-none-eabihf --release --quiet
 
 step "tests"
 cargo test --workspace --release
+
+step "the Python package (maturin, pytest)"
+bash tests/scripts/python.sh
 
 step "firmware figures (BENCHMARKS.md)"
 cargo run --release --quiet -p mlcur-tests --bin firmware-report

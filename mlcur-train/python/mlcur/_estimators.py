@@ -1,0 +1,400 @@
+"""The scikit-learn style estimators over the native module."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Optional, Sequence, Union
+
+import numpy as np
+
+from . import _native
+
+
+def _floats(x, name: str) -> np.ndarray:
+    """A C-contiguous float64 array (the native module reads it without copying twice)."""
+    try:
+        a = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name}: expected an array of numbers ({e})") from None
+    return a
+
+
+def _contexts(x) -> np.ndarray:
+    """Contexts as N x C; a 1-D array is N contexts of one value each (as scikit-learn's
+    estimators refuse it, and users of one-dimensional contexts expect it)."""
+    a = _floats(x, "contexts")
+    return a.reshape(-1, 1) if a.ndim == 1 else a
+
+
+def _seed(random_state) -> int:
+    """An integer seed; None is 0, so an unseeded fit is still reproducible."""
+    if random_state is None:
+        return 0
+    if isinstance(random_state, (bool, np.bool_)) or not isinstance(random_state, (int, np.integer)):
+        raise ValueError(f"random_state {random_state!r}: give an integer seed (or None for 0)")
+    if random_state < 0:
+        raise ValueError(f"random_state {random_state}: give a seed >= 0")
+    return int(random_state)
+
+
+def _n_eff(n_eff) -> Optional[str]:
+    """n_eff as the CLI spells it: an int is a count, a float in (0, 1] a fraction, a string
+    like "10%" a percentage."""
+    if n_eff is None:
+        return None
+    if isinstance(n_eff, (bool, np.bool_)):
+        raise ValueError(f"n_eff {n_eff!r}: give a count (100), a fraction (0.1) or a percentage ('10%')")
+    if isinstance(n_eff, (int, np.integer)):
+        return str(int(n_eff))
+    if isinstance(n_eff, (float, np.floating)):
+        return repr(float(n_eff))
+    if isinstance(n_eff, str):
+        return n_eff
+    raise ValueError(f"n_eff {n_eff!r}: give a count (100), a fraction (0.1) or a percentage ('10%')")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Trajectories for N contexts, as ``mlcur-train predict --trajectory`` writes them."""
+
+    positions: np.ndarray
+    """Joint positions, N x T x D."""
+    velocities: np.ndarray
+    """Joint velocities per second, N x T x D."""
+    times: np.ndarray
+    """Times of the T states in seconds."""
+    weights: np.ndarray
+    """The ProMP weights played, N x W."""
+    component: np.ndarray
+    """The component each trajectory comes from, N."""
+    gating: np.ndarray
+    """p(o|c), N x K."""
+
+
+class _Params:
+    """get_params / set_params over the constructor's parameters (scikit-learn's protocol, so
+    ``sklearn.base.clone`` works without scikit-learn being a dependency)."""
+
+    _param_names: Sequence[str] = ()
+
+    def get_params(self, deep: bool = True) -> dict:
+        return {name: getattr(self, name) for name in self._param_names}
+
+    def set_params(self, **params):
+        for name, value in params.items():
+            if name not in self._param_names:
+                raise ValueError(
+                    f"invalid parameter {name!r} for {type(self).__name__}: "
+                    f"valid ones are {', '.join(self._param_names)}"
+                )
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+
+class _Mixture(_Params):
+    """What ML-Cur and EM share: fitting, predicting, sampling, scoring, saving."""
+
+    _method = ""
+
+    def _fit_args(self) -> dict:
+        raise NotImplementedError
+
+    def _fit(self, contexts, weights, promp=None):
+        c, w = _contexts(contexts), _floats(weights, "weights")
+        args = self._fit_args()
+        model, report, curricula = _native.fit(
+            self._method,
+            c,
+            w,
+            int(self.n_components),
+            n_init=None if self.n_init is None else int(self.n_init),
+            init=self.init,
+            max_iter=int(self.max_iter),
+            tol=float(self.tol),
+            seed=_seed(self.random_state),
+            reg_covar=float(self.reg_covar),
+            covariance=bool(self.covariance),
+            promp=promp,
+            **args,
+        )
+        self._set_fitted(model)
+        self.report_ = json.loads(report)
+        r = self.report_
+        self.converged_ = bool(r["converged"])
+        self.n_iter_ = int(r["n_iter"])
+        self.objective_ = r["trace"][-1]["objective"] if r["trace"] else float("nan")
+        self.trace_ = {
+            "objective": np.array([t["objective"] for t in r["trace"]]),
+            "log_likelihood": np.array([t["avg_log_likelihood"] for t in r["trace"]]),
+            "effective_samples": np.array([t["effective_samples"] for t in r["trace"]]),
+            "alpha": np.array([t["alpha"] for t in r["trace"]]),
+        }
+        self.warnings_ = list(r["warnings"])
+        if curricula is not None:
+            self.curricula_ = curricula
+            self.n_eff_ = r["n_eff"]
+        return self
+
+    def _set_fitted(self, model):
+        self.model_ = model
+        self.n_components_ = model.n_components
+        self.promp_ = model.promp
+
+    def fit(self, contexts, weights):
+        """Fits the mixture to contexts (N x C) and weights (N x W); returns self."""
+        return self._fit(contexts, weights)
+
+    def fit_demos(
+        self,
+        trajectories,
+        contexts,
+        lengths=None,
+        basis: int = 20,
+        *,
+        timestamps=None,
+        sample_period: Optional[float] = None,
+        basis_margin: float = 0.05,
+        bandwidth_factor: float = 2.0,
+        ridge: float = 1e-6,
+    ):
+        """Projects demonstrations onto a ProMP basis of ``basis`` functions per joint and fits
+        the mixture to the weights; returns self.
+
+        ``trajectories`` is N x T x D (equal lengths), or the demonstrations stacked,
+        (sum T_i) x D, with ``lengths``. ``timestamps`` (seconds, the same rows) or
+        ``sample_period`` give the movement's duration, which velocities need.
+        """
+        stamps = None if timestamps is None else _floats(timestamps, "timestamps").reshape(-1)
+        if lengths is not None:
+            lengths = [int(v) for v in np.asarray(lengths).reshape(-1)]
+        w, c, promp, rmse = _native.project_demos(
+            _floats(trajectories, "trajectories"),
+            _contexts(contexts),
+            lengths=lengths,
+            timestamps=stamps,
+            basis=int(basis),
+            basis_margin=float(basis_margin),
+            bandwidth_factor=float(bandwidth_factor),
+            ridge=float(ridge),
+            sample_period=None if sample_period is None else float(sample_period),
+        )
+        self._fit(c, w, promp=promp)
+        self.projection_rmse_ = rmse
+        return self
+
+    def _model(self):
+        model = getattr(self, "model_", None)
+        if model is None:
+            raise ValueError(f"this {type(self).__name__} is not fitted: call fit or fit_demos first")
+        return model
+
+    def predict(self, contexts) -> np.ndarray:
+        """The mean of the most likely component for every context: weights, N x W."""
+        return self._model().predict(_contexts(contexts), "mode", 0)[0]
+
+    def predict_component(self, contexts) -> np.ndarray:
+        """The most likely component of every context, N."""
+        return self._model().predict(_contexts(contexts), "mode", 0)[1]
+
+    def predict_proba(self, contexts) -> np.ndarray:
+        """The gating p(o|c), N x K."""
+        return self._model().predict(_contexts(contexts), "mode", 0)[2]
+
+    def predict_peak(self, contexts) -> np.ndarray:
+        """The mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|."""
+        return self._model().predict(_contexts(contexts), "peak", 0)[0]
+
+    def predict_trajectory(
+        self,
+        contexts,
+        steps: int = 100,
+        rule: str = "mode",
+        duration: Optional[float] = None,
+        random_state=None,
+    ) -> Trajectory:
+        """Trajectories of ``steps`` states for every context, played by the core's ProMP.
+
+        ``rule`` is "mode", "peak" or "sample" (then seeded by ``random_state``); ``duration``
+        (seconds) defaults to the model's.
+        """
+        q, qd, times, (w, comp, gating) = self._model().trajectories(
+            _contexts(contexts),
+            int(steps),
+            None if duration is None else float(duration),
+            rule,
+            _seed(random_state),
+        )
+        return Trajectory(q, qd, times, w, comp, gating)
+
+    def sample(self, contexts, random_state=None):
+        """One draw per context: a component from the gating, then weights from its Gaussian.
+        Returns (weights N x W, component N)."""
+        w, comp, _ = self._model().predict(_contexts(contexts), "sample", _seed(random_state))
+        return w, comp
+
+    def score_samples(self, contexts, weights) -> np.ndarray:
+        """ln p(w|c) of every pair."""
+        return self._model().log_likelihood(_contexts(contexts), _floats(weights, "weights"))
+
+    def score(self, contexts, weights) -> float:
+        """The mean log-likelihood of the pairs. ML-Cur ignores data on purpose, so pairs
+        outside every curriculum score very low: judge it by prediction error or the task."""
+        return self._model().score(_contexts(contexts), _floats(weights, "weights"))
+
+    def to_bytes(self, scalar: str = "f64", covariance: bool = True) -> bytes:
+        """The model file's bytes (``scalar`` "f32" for firmware)."""
+        return bytes(self._model().to_bytes(scalar, covariance))
+
+    def save(self, path, scalar: str = "f64", covariance: bool = True) -> None:
+        """Writes the model file atomically; ``covariance=False`` drops the expert covariances
+        (smaller firmware files; no sampling or likelihood then)."""
+        self._model().save(str(path), scalar, covariance)
+
+
+class MlCur(_Mixture):
+    """ML-Cur: a mixture of linear experts where every component picks its own curriculum.
+
+    Parameters follow ``mlcur-train fit``: ``n_eff`` is the minimum number of effective
+    samples per component (an int count, a float fraction of N or a string like "10%";
+    None: 10 %, and all of the data for one component), ``alpha`` a static entropy scale
+    instead, ``n_init`` restarts keeping the best objective (None: DEFAULT_N_INIT), ``init``
+    one of "kmeans", "random", "mixed", "local", "kmeans-samples" (None: "kmeans"),
+    ``ablation`` names from "no-data-weights", "no-context-components",
+    "no-responsibilities".
+    """
+
+    _method = "mlcur"
+    _param_names = (
+        "n_components",
+        "n_eff",
+        "alpha",
+        "adjust_n_eff",
+        "max_iter",
+        "tol",
+        "n_init",
+        "init",
+        "random_state",
+        "reg_covar",
+        "ablation",
+        "covariance",
+    )
+
+    def __init__(
+        self,
+        n_components: int = 2,
+        n_eff: Union[int, float, str, None] = None,
+        alpha: Optional[float] = None,
+        adjust_n_eff: bool = False,
+        max_iter: int = 50,
+        tol: float = 1e-6,
+        n_init: Optional[int] = None,
+        init: Optional[str] = None,
+        random_state: Optional[int] = None,
+        reg_covar: float = 1e-6,
+        ablation: Sequence[str] = (),
+        covariance: bool = True,
+    ):
+        self.n_components = n_components
+        self.n_eff = n_eff
+        self.alpha = alpha
+        self.adjust_n_eff = adjust_n_eff
+        self.max_iter = max_iter
+        self.tol = tol
+        self.n_init = n_init
+        self.init = init
+        self.random_state = random_state
+        self.reg_covar = reg_covar
+        self.ablation = ablation
+        self.covariance = covariance
+
+    def _fit_args(self) -> dict:
+        if isinstance(self.ablation, str):
+            ablation = [self.ablation]
+        else:
+            ablation = list(self.ablation)
+        return {
+            "n_eff": _n_eff(self.n_eff),
+            "alpha": None if self.alpha is None else float(self.alpha),
+            "adjust_n_eff": bool(self.adjust_n_eff),
+            "ablation": ablation,
+        }
+
+
+class EM(_Mixture):
+    """EM for the standard mixture of linear experts (softmax gating), the paper's baseline.
+    Parameters as for :class:`MlCur`, plus ``gating_l2``, the gating's L2 penalty."""
+
+    _method = "em"
+    _param_names = (
+        "n_components",
+        "max_iter",
+        "tol",
+        "n_init",
+        "init",
+        "random_state",
+        "reg_covar",
+        "gating_l2",
+        "covariance",
+    )
+
+    def __init__(
+        self,
+        n_components: int = 2,
+        max_iter: int = 50,
+        tol: float = 1e-6,
+        n_init: Optional[int] = None,
+        init: Optional[str] = None,
+        random_state: Optional[int] = None,
+        reg_covar: float = 1e-6,
+        gating_l2: float = 1e-3,
+        covariance: bool = True,
+    ):
+        self.n_components = n_components
+        self.max_iter = max_iter
+        self.tol = tol
+        self.n_init = n_init
+        self.init = init
+        self.random_state = random_state
+        self.reg_covar = reg_covar
+        self.gating_l2 = gating_l2
+        self.covariance = covariance
+
+    def _fit_args(self) -> dict:
+        return {"gating_l2": float(self.gating_l2)}
+
+
+class KNN(_Params):
+    """k-nearest neighbours: the mean of the k training samples with the nearest contexts."""
+
+    _param_names = ("k",)
+
+    def __init__(self, k: int = 1):
+        self.k = k
+
+    def fit(self, contexts, weights):
+        c, w = _contexts(contexts), _floats(weights, "weights")
+        # Validates now (shapes, finite values, k), as the other estimators do.
+        _native.knn_predict(c, w, int(self.k), c[:1])
+        self.contexts_, self.weights_ = c, w
+        return self
+
+    def predict(self, contexts) -> np.ndarray:
+        if not hasattr(self, "contexts_"):
+            raise ValueError("this KNN is not fitted: call fit first")
+        return _native.knn_predict(self.contexts_, self.weights_, int(self.k), _contexts(contexts))
+
+
+def load(path) -> _Mixture:
+    """Reads a model file: an :class:`MlCur` (context gating) or an :class:`EM` (softmax
+    gating), fitted, with default parameters."""
+    model = _native.Model.load(str(path))
+    estimator = MlCur(n_components=model.n_components) if model.gating == "context" else EM(
+        n_components=model.n_components
+    )
+    estimator._set_fitted(model)
+    return estimator

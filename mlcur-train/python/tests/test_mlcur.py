@@ -1,0 +1,237 @@
+"""The Python package against the mlcur-train CLI: same data and seed, same bytes and bits."""
+
+import os
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mlcur
+
+ROOT = Path(__file__).resolve().parents[3]
+CLI = os.environ.get("MLCUR_TRAIN_BIN", str(ROOT / "target" / "release" / "mlcur-train"))
+
+
+def cli(*args, ok=True):
+    out = subprocess.run([CLI, *map(str, args)], capture_output=True, text=True)
+    if ok:
+        assert out.returncode == 0, out.stderr
+    else:
+        assert out.returncode != 0, out.stdout
+    return out
+
+
+def samples(n=400, seed=0):
+    """Two linear modes over a 2-D context (70 % / 30 %), with a little noise."""
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(0.0, 1.0, size=(n, 2))
+    mode = rng.uniform(size=n) < 0.7
+    w = np.stack([c[:, 0] + 2 * c[:, 1], c[:, 0] - c[:, 1], np.ones(n)], axis=1)
+    w = np.where(mode[:, None], w, -w) + 0.01 * rng.normal(size=(n, 3))
+    return c, w
+
+
+def demos(n=60, t=40, seed=1):
+    """n demonstrations of 2 joints, T steps each, as numpy's (n, T, D) array: a bump up for
+    contexts below 0.5, down above."""
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(0.0, 1.0, size=(n, 1))
+    z = np.linspace(0.0, 1.0, t)
+    sign = np.where(c[:, 0] < 0.5, 1.0, -1.0)
+    q0 = sign[:, None] * (0.5 + c) * np.sin(np.pi * z)[None, :]
+    q1 = -0.5 * q0 + 0.1 * c
+    return np.stack([q0, q1], axis=2), c
+
+
+def same_bits(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.fixture
+def sample_files(tmp_path):
+    c, w = samples()
+    path = tmp_path / "train.npz"
+    np.savez(path, contexts=c, samples=w)
+    return c, w, path
+
+
+def test_a_model_saved_from_python_has_the_cli_bytes_and_the_reverse(sample_files, tmp_path):
+    c, w, path = sample_files
+    for method, cls in [("mlcur", mlcur.MlCur), ("em", mlcur.EM)]:
+        est = cls(n_components=2, random_state=3).fit(c, w)
+        cli_model = tmp_path / f"cli-{method}.mlcur"
+        cli("fit", "--samples", path, "--method", method, "-k", 2, "--seed", 3, "--out", cli_model, "-q")
+        assert est.to_bytes() == cli_model.read_bytes(), method
+        py_model = tmp_path / f"py-{method}.mlcur"
+        est.save(py_model)
+        assert py_model.read_bytes() == cli_model.read_bytes()
+        # f32 without covariances, as firmware takes it: `convert` gives the same file.
+        fw = tmp_path / f"fw-{method}.mlcur"
+        est.save(fw, scalar="f32", covariance=False)
+        conv = tmp_path / f"conv-{method}.mlcur"
+        cli("convert", "--model", cli_model, "--out", conv, "--scalar", "f32", "--no-covariance")
+        assert fw.read_bytes() == conv.read_bytes()
+        # The reverse: the CLI's file read in Python writes the same bytes back.
+        back = mlcur.load(cli_model)
+        assert isinstance(back, cls)
+        assert back.to_bytes() == cli_model.read_bytes()
+
+
+def test_demonstrations_fit_the_cli_model_in_both_layouts(tmp_path):
+    traj, c = demos()
+    path = tmp_path / "demos.npz"
+    np.savez(path, trajectories=traj, contexts=c)
+    model = tmp_path / "cli.mlcur"
+    cli("fit", "--demos", path, "-k", 2, "--n-eff", 15, "--basis", 8, "--sample-period", 0.01, "--out", model, "-q")
+    est = mlcur.MlCur(n_components=2, n_eff=15).fit_demos(traj, c, basis=8, sample_period=0.01)
+    assert est.to_bytes() == model.read_bytes()
+    # Stacked with lengths: the same model.
+    stacked = traj.reshape(-1, 2)
+    est2 = mlcur.MlCur(n_components=2, n_eff=15).fit_demos(
+        stacked, c, lengths=[traj.shape[1]] * len(c), basis=8, sample_period=0.01
+    )
+    assert est2.to_bytes() == model.read_bytes()
+    assert est.curricula_.shape == (len(c), 2)
+    assert np.allclose(est.curricula_.sum(axis=0), 1.0)
+    assert est.promp_["joints"] == 2 and len(est.promp_["centres"]) == 8
+    assert est.projection_rmse_ < 1e-2
+
+
+def test_predictions_equal_the_cli_bit_for_bit(tmp_path):
+    traj, c = demos()
+    path = tmp_path / "demos.npz"
+    np.savez(path, trajectories=traj, contexts=c)
+    model = tmp_path / "m.mlcur"
+    cli("fit", "--demos", path, "-k", 2, "--n-eff", 15, "--basis", 8, "--sample-period", 0.01, "--out", model, "-q")
+    est = mlcur.load(model)
+    test_c = np.linspace(0.0, 1.0, 17).reshape(-1, 1)
+    ctx = tmp_path / "test.npy"
+    np.save(ctx, test_c)
+    for flags, rule, seed in [([], "mode", 0), (["--peak"], "peak", 0), (["--sample", "--seed", 7], "sample", 7)]:
+        out = tmp_path / f"{rule}.npz"
+        cli("predict", "--model", model, "--contexts", ctx, *flags, "--out", out)
+        z = np.load(out)
+        if rule == "mode":
+            assert same_bits(est.predict(test_c), z["weights"])
+            assert same_bits(est.predict_component(test_c), z["component"])
+            assert same_bits(est.predict_proba(test_c), z["gating"])
+        elif rule == "peak":
+            assert same_bits(est.predict_peak(test_c), z["weights"])
+        else:
+            w, comp = est.sample(test_c, random_state=7)
+            assert same_bits(w, z["weights"]) and same_bits(comp, z["component"])
+        traj_out = tmp_path / f"{rule}-traj.npz"
+        cli("predict", "--model", model, "--contexts", ctx, *flags, "--trajectory", "--steps", 33,
+            "--out", traj_out)
+        z = np.load(traj_out)
+        t = est.predict_trajectory(test_c, steps=33, rule=rule, random_state=seed)
+        for name in ["positions", "velocities", "times", "weights", "component", "gating"]:
+            assert same_bits(getattr(t, name), z[name]), (rule, name)
+        assert t.positions.shape == (17, 33, 2)
+    # The score is the CLI's mean test log-likelihood.
+    test_w = est.predict(test_c) + 0.01
+    test_set = tmp_path / "test-set.npz"
+    np.savez(test_set, contexts=test_c, samples=test_w)
+    import json
+
+    report = json.loads(cli("eval", "--model", model, "--data", test_set, "--json").stdout)
+    assert est.score(test_c, test_w) == report["mean_log_likelihood"]
+
+
+def test_clone_round_trips_and_refits_to_the_same_bytes(sample_files):
+    from sklearn.base import clone
+
+    c, w, _ = sample_files
+    est = mlcur.MlCur(n_components=3, n_eff="20%", n_init=4, init="mixed", random_state=5, tol=1e-5)
+    twin = clone(est)
+    assert twin.get_params() == est.get_params() and twin is not est
+    assert not hasattr(twin, "model_")
+    assert est.fit(c, w).to_bytes() == twin.fit(c, w).to_bytes()
+    em = clone(mlcur.EM(n_components=2, gating_l2=0.01))
+    assert em.get_params()["gating_l2"] == 0.01
+    assert em.set_params(n_components=3).n_components == 3
+    with pytest.raises(ValueError, match="invalid parameter 'n_eff' for EM"):
+        em.set_params(n_eff=10)
+    assert clone(mlcur.KNN(k=3)).k == 3
+    # The fitted attributes scikit-learn users look for.
+    assert isinstance(est.converged_, bool) and est.n_iter_ == len(est.trace_["objective"])
+    assert est.trace_["effective_samples"].shape == (est.n_iter_, 3)
+    assert est.curricula_.shape == (len(c), 3)
+
+
+def test_bad_inputs_raise_value_error_with_the_cli_message_and_leave_no_file(tmp_path):
+    c, w = samples(n=100)
+    cases = []
+    nan = w.copy()
+    nan[3, 1] = np.nan
+    cases.append(("nan", c, nan, {}, "samples: row 3, column 1 is NaN (values must be finite)"))
+    cases.append(("rows", c[:90], w, {}, "90 contexts but 100 samples"))
+    cases.append(("overcommit", c, w, {"n_components": 12, "n_eff": 30}, "K x n_eff = 12 x 30 exceeds N = 100"))
+    for name, cc, ww, params, says in cases:
+        data = tmp_path / f"{name}.npz"
+        np.savez(data, contexts=cc, samples=ww)
+        out = tmp_path / f"{name}.mlcur"
+        k = params.get("n_components", 2)
+        extra = ["--n-eff", params["n_eff"]] if "n_eff" in params else []
+        err = cli("fit", "--samples", data, "-k", k, *extra, "--out", out, ok=False).stderr
+        assert says in err, err
+        assert not out.exists()
+        est = mlcur.MlCur(**params)
+        with pytest.raises(ValueError) as info:
+            est.fit(cc, ww)
+        message = str(info.value)
+        assert says in message, message
+        # Past the file name the CLI prints the same message.
+        assert message.split("arrays: ")[-1] in err, (message, err)
+        with pytest.raises(ValueError, match="not fitted"):
+            est.save(out)
+        assert not out.exists()
+    # Wrong shapes name the argument.
+    with pytest.raises(ValueError, match=r"weights has shape \[100\], expected 2-D"):
+        mlcur.MlCur().fit(c, w[:, 0])
+    with pytest.raises(ValueError, match="trajectories is 2-D: give lengths"):
+        mlcur.MlCur().fit_demos(np.zeros((40, 2)), np.zeros((4, 1)))
+    fitted = mlcur.MlCur(random_state=0).fit(c, w)
+    with pytest.raises(ValueError, match="contexts have 3 columns, the model expects 2"):
+        fitted.predict(np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="plain vectors, not ProMP weights"):
+        fitted.predict_trajectory(c, steps=10)
+    with pytest.raises(ValueError, match="rule 'best'"):
+        fitted.predict_trajectory(c, rule="best")
+    with pytest.raises(ValueError, match="scalar 'f16'"):
+        fitted.save(tmp_path / "f16.mlcur", scalar="f16")
+    assert not (tmp_path / "f16.mlcur").exists()
+    with pytest.raises(OSError):
+        fitted.save(tmp_path / "no-such-dir" / "m.mlcur")
+    slim = mlcur.MlCur(random_state=0, covariance=False).fit(c, w)
+    with pytest.raises(ValueError, match="no expert covariances"):
+        slim.sample(c)
+
+
+def test_knn_returns_the_nearest_training_sample(sample_files):
+    c, w, _ = sample_files
+    knn = mlcur.KNN(k=1).fit(c, w)
+    assert same_bits(knn.predict(c[:10]), w[:10])
+    with pytest.raises(ValueError):
+        mlcur.KNN(k=0).fit(c, w)
+
+
+def test_fits_release_the_gil():
+    c, w = samples(n=4000)
+    est = mlcur.MlCur(n_components=8, n_init=8, max_iter=200, tol=0.0, random_state=0)
+    worker = threading.Thread(target=est.fit, args=(c, w))
+    ticks = 0
+    worker.start()
+    started = time.perf_counter()
+    while worker.is_alive():
+        ticks += 1
+    elapsed = time.perf_counter() - started
+    worker.join()
+    assert hasattr(est, "model_")
+    # Holding the GIL through the fit would stop this loop until the fit returned.
+    assert elapsed > 0.05, f"the fit took {elapsed:.3f} s: too short to tell"
+    assert ticks > 1000, f"{ticks} loop turns in {elapsed:.3f} s"
