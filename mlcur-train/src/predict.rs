@@ -139,7 +139,8 @@ impl MixtureModel {
         let duration = duration.or(p.duration).ok_or_else(|| {
             TrainError::Infeasible(
                 "the model stores no movement duration (its demonstrations had no timestamps and \
-                 no sample period): give the duration in seconds"
+                 no sample period): give the duration in seconds (`--duration` in the CLI, \
+                 `duration=` in Python)"
                     .into(),
             )
         })?;

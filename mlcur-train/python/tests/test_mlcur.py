@@ -235,3 +235,17 @@ def test_fits_release_the_gil():
     # Holding the GIL through the fit would stop this loop until the fit returned.
     assert elapsed > 0.05, f"the fit took {elapsed:.3f} s: too short to tell"
     assert ticks > 1000, f"{ticks} loop turns in {elapsed:.3f} s"
+
+
+def test_the_readme_quickstart_runs(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## From Python", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    assert len(block.strip().splitlines()) <= 10
+    traj, c = demos(n=200, t=50)
+    np.savez(tmp_path / "demos.npz", trajectories=traj, contexts=c)
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    exec(compile(block, "README.md", "exec"), scope)
+    assert scope["paths"].positions.shape == (5, 100, 2)
+    back = mlcur.load(tmp_path / "task.mlcur")
+    assert back.n_components_ == 12 and not back.model_.has_covariance

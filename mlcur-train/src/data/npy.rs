@@ -295,16 +295,32 @@ pub struct Named<'a> {
 
 /// An array of any shape as `.npy` bytes.
 pub fn npy_nd_bytes(shape: &[usize], values: Values<'_>) -> Vec<u8> {
-    let shape: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
-    let mut out = Vec::new();
-    match values {
-        Values::F64(v) => write_npy(&shape, v, &mut out),
-        Values::I64(v) => write_npy(&shape, v, &mut out),
-    }
+    let mut out = Vec::with_capacity(NPY_HEADER_ROOM + values.byte_len());
+    write_npy_values(shape, values, &mut out);
     out
 }
 
-fn write_npy<T: npyz::AutoSerialize + Copy>(shape: &[u64], values: &[T], out: &mut Vec<u8>) {
+/// Room for an `.npy` header (numpy pads it to a multiple of 64 bytes).
+const NPY_HEADER_ROOM: usize = 256;
+
+impl Values<'_> {
+    fn byte_len(&self) -> usize {
+        match self {
+            Values::F64(v) => 8 * v.len(),
+            Values::I64(v) => 8 * v.len(),
+        }
+    }
+}
+
+fn write_npy_values<W: std::io::Write>(shape: &[usize], values: Values<'_>, out: W) {
+    let shape: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
+    match values {
+        Values::F64(v) => write_npy(&shape, v, out),
+        Values::I64(v) => write_npy(&shape, v, out),
+    }
+}
+
+fn write_npy<T: npyz::AutoSerialize + Copy, W: std::io::Write>(shape: &[u64], values: &[T], out: W) {
     let mut w = npyz::WriteOptions::new()
         .default_dtype()
         .shape(shape)
@@ -315,15 +331,18 @@ fn write_npy<T: npyz::AutoSerialize + Copy>(shape: &[u64], values: &[T], out: &m
     w.finish().expect("writing to memory");
 }
 
-/// Named arrays of any shape as `.npz` bytes (stored, uncompressed, as numpy.savez does).
+/// Named arrays of any shape as `.npz` bytes (stored, uncompressed, as numpy.savez does). Each
+/// array is written straight into the archive's buffer, sized once for all of them.
 pub fn npz_arrays_bytes(arrays: &[Named<'_>]) -> Vec<u8> {
-    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    let options =
-        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    let room: usize = arrays.iter().map(|a| 2 * NPY_HEADER_ROOM + a.values.byte_len()).sum();
+    let buffer = std::io::Cursor::new(Vec::with_capacity(room + 1024));
+    let mut zip = zip::ZipWriter::new(buffer);
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Stored)
+        .large_file(arrays.iter().any(|a| a.values.byte_len() >= u32::MAX as usize));
     for a in arrays {
         zip.start_file(format!("{}.npy", a.name), options).expect("writing to memory");
-        std::io::Write::write_all(&mut zip, &npy_nd_bytes(a.shape, a.values))
-            .expect("writing to memory");
+        write_npy_values(a.shape, a.values, &mut zip);
     }
     zip.finish().expect("writing to memory").into_inner()
 }
