@@ -320,7 +320,11 @@ fn write_npy_values<W: std::io::Write>(shape: &[usize], values: Values<'_>, out:
     }
 }
 
-fn write_npy<T: npyz::AutoSerialize + Copy, W: std::io::Write>(shape: &[u64], values: &[T], out: W) {
+fn write_npy<T: npyz::AutoSerialize + Copy, W: std::io::Write>(
+    shape: &[u64],
+    values: &[T],
+    out: W,
+) {
     let mut w = npyz::WriteOptions::new()
         .default_dtype()
         .shape(shape)
