@@ -293,29 +293,54 @@ pub fn predict_all(
 ) -> Result<Predictions, TrainError> {
     let (k, w) = (model.components() as u64, model.output_dim as u64);
     check_batch(model, contexts, 2 * (k + w))?;
+    let mut out = Predictions::with_rows(model, contexts.nrows());
+    each_row(model, contexts, choice, |i, context, rule| {
+        out.set(i, &model.predict_with(context, rule)?);
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+impl Predictions {
+    fn with_rows(model: &MixtureModel, n: usize) -> Self {
+        Predictions {
+            component: vec![0; n],
+            gating: Mat::zeros(n, model.components()),
+            weights: Mat::zeros(n, model.output_dim),
+        }
+    }
+
+    fn set(&mut self, i: usize, p: &Prediction) {
+        self.component[i] = p.component;
+        for (o, g) in p.gating.iter().enumerate() {
+            self.gating[(i, o)] = *g;
+        }
+        for (j, v) in p.weights.iter().enumerate() {
+            self.weights[(i, j)] = *v;
+        }
+    }
+}
+
+/// Calls `f(i, context, rule)` for every row i of `contexts`, in order; a sample's draws all
+/// come from one ChaCha8 stream seeded with the choice's seed. Errors name the row.
+fn each_row(
+    model: &MixtureModel,
+    contexts: &Mat<f64>,
+    choice: Choice,
+    mut f: impl FnMut(usize, &[f64], Rule<'_>) -> Result<(), TrainError>,
+) -> Result<(), TrainError> {
     model.supports(choice)?;
-    let n = contexts.nrows();
     let seed = if let Choice::Sample { seed } = choice { seed } else { 0 };
     let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
-    let mut component = Vec::with_capacity(n);
-    let mut gating = Mat::zeros(n, model.components());
-    let mut weights = Mat::zeros(n, model.output_dim);
-    for i in 0..n {
+    for i in 0..contexts.nrows() {
         let rule = match choice {
             Choice::Mode => Rule::Mode,
             Choice::Peak => Rule::Peak,
             Choice::Sample { .. } => Rule::Sample(&mut rng),
         };
-        let p = model.predict_with(&rows(contexts, i), rule).map_err(|e| at_row(e, i))?;
-        component.push(p.component);
-        for (o, g) in p.gating.iter().enumerate() {
-            gating[(i, o)] = *g;
-        }
-        for (j, v) in p.weights.iter().enumerate() {
-            weights[(i, j)] = *v;
-        }
+        f(i, &rows(contexts, i), rule).map_err(|e| at_row(e, i))?;
     }
-    Ok(Predictions { component, gating, weights })
+    Ok(())
 }
 
 fn at_row(e: TrainError, i: usize) -> TrainError {
@@ -341,34 +366,16 @@ pub fn trajectories(
     let (k, w) = (model.components() as u64, model.output_dim as u64);
     let per_row = (steps as u64).saturating_mul(2 * joints as u64).saturating_add(2 * (k + w));
     check_batch(model, contexts, per_row)?;
-    model.supports(choice)?;
     let n = contexts.nrows();
-    let seed = if let Choice::Sample { seed } = choice { seed } else { 0 };
-    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
-    let mut component = Vec::with_capacity(n);
-    let mut gating = Mat::zeros(n, model.components());
-    let mut weights = Mat::zeros(n, model.output_dim);
+    let mut predictions = Predictions::with_rows(model, n);
     let mut positions = Vec::with_capacity(n * steps * joints);
     let mut velocities = Vec::with_capacity(n * steps * joints);
-    for i in 0..n {
-        let rule = match choice {
-            Choice::Mode => Rule::Mode,
-            Choice::Peak => Rule::Peak,
-            Choice::Sample { .. } => Rule::Sample(&mut rng),
-        };
-        let t = model
-            .predict_trajectory(&rows(contexts, i), steps, Some(duration), rule)
-            .map_err(|e| at_row(e, i))?;
-        component.push(t.prediction.component);
-        for (o, g) in t.prediction.gating.iter().enumerate() {
-            gating[(i, o)] = *g;
-        }
-        for (j, v) in t.prediction.weights.iter().enumerate() {
-            weights[(i, j)] = *v;
-        }
+    each_row(model, contexts, choice, |i, context, rule| {
+        let t = model.predict_trajectory(context, steps, Some(duration), rule)?;
+        predictions.set(i, &t.prediction);
         positions.extend_from_slice(&t.positions);
         velocities.extend_from_slice(&t.velocities);
-    }
-    let predictions = Predictions { component, gating, weights };
+        Ok(())
+    })?;
     Ok(Trajectories { predictions, steps, joints, duration, positions, velocities })
 }

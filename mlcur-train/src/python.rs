@@ -24,6 +24,12 @@ use crate::{
     TrainError, em, mlcur,
 };
 
+/// The CLI's allocator for the module's Rust code too (see the `mimalloc` feature): a fit's
+/// per-iteration buffers cost measurably more under glibc's malloc.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn err(e: TrainError) -> PyErr {
     // `{:#}`-style: the message and every source, as the CLI's `error:` line shows them.
     let mut message = e.to_string();

@@ -1,37 +1,14 @@
 //! The `mlcur-train` binary end to end: fit, inspect, predict, eval, convert, and its errors.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use faer::Mat;
 use mlcur_train::SampleSet;
 use mlcur_train::data::npy;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mlcur-train"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mlcur-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(!out.status.success(), "{args:?} should fail");
-    String::from_utf8(out.stderr).unwrap()
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::{bin, fails, ok, run, tmp};
 
 /// Two linear modes over a 1-D context, written as an .npz.
 fn write_samples(path: &Path, n: usize, poison: Option<(usize, f64)>) {

@@ -2,39 +2,16 @@
 //! `predict`, joint-space scores out of `eval`, curriculum weights and JSON summaries out of
 //! `fit`, `eval` and `inspect`.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use mlcur_core::ProMp;
 use mlcur_core::basis::Basis;
 use mlcur_train::data::npy::{self, Named, Values};
 use mlcur_train::{MixtureModel, predict};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mlcur-train"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mlcur-trajectories-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(!out.status.success(), "{args:?} should fail");
-    String::from_utf8(out.stderr).unwrap()
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::{fails, ok, tmp};
 
 const N: usize = 40;
 const T: usize = 30;

@@ -9,8 +9,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use mlcur_core::ScalarType;
 
-/// mimalloc (the `mimalloc` feature, on by default): see mlcur-train's Cargo.toml.
-#[cfg(feature = "mimalloc")]
+/// mimalloc (the `mimalloc` feature, on by default): see mlcur-train's Cargo.toml. With the
+/// `python` feature the library sets it (for the Python module), and a program has one.
+#[cfg(all(feature = "mimalloc", not(feature = "python")))]
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
