@@ -37,6 +37,7 @@ pub mod output;
 mod params;
 pub mod pipe;
 pub mod predict;
+mod prepared;
 pub mod promp_fit;
 #[cfg(feature = "python")]
 mod python;

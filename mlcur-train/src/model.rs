@@ -7,11 +7,11 @@ use std::path::Path;
 
 use faer::Mat;
 use mlcur_core::{Dims, Field, Gating, ModelKind, ModelSource, ScalarType, Slot, inference};
-use rand::RngExt;
 
 use crate::error::TrainError;
 use crate::fastexp::log_sum_exp;
 use crate::linalg::{design, gaussian_log_density_rows, half_log_det, residuals};
+use crate::prepared::Prepared;
 
 /// How a model computes p(o|c).
 #[derive(Debug, Clone, PartialEq)]
@@ -189,41 +189,12 @@ impl MixtureModel {
         self.experts.len()
     }
 
-    /// The unnormalised log gating: ln p(c|o) + ln p(o) (context gating) or g_o^T [c; 1]
-    /// (softmax) for every component.
-    fn log_joint(&self, context: &[f64]) -> Vec<f64> {
-        let c = self.context_dim;
-        match &self.gating {
-            GatingModel::Context { prior, means, precision_cholesky } => {
-                let mut diff = vec![0.0; c];
-                (0..self.components())
-                    .map(|o| {
-                        let l = column_major(&precision_cholesky[o]);
-                        let log_norm = inference::context_log_norm(&l, c);
-                        let log_prior = prior[o].ln();
-                        inference::context_log_joint(
-                            context, &means[o], &l, log_prior, log_norm, &mut diff,
-                        )
-                    })
-                    .collect()
-            }
-            GatingModel::Softmax { weights } => (0..self.components())
-                .map(|o| {
-                    let row: Vec<f64> = (0..=c).map(|j| weights[(o, j)]).collect();
-                    inference::softmax_logit(&row, context)
-                })
-                .collect(),
-        }
-    }
-
     /// ln p(o|c) for every component (one log-sum-exp per context). Where no component is in
     /// reach (the likelihoods overflow), every component is equally likely.
     pub fn log_gating(&self, context: &[f64]) -> Vec<f64> {
-        let mut g = self.log_joint(context);
-        match inference::finite_max(&mut g) {
-            Some(max) => inference::log_normalise(&mut g, max),
-            None => g.fill(-(self.components() as f64).ln()),
-        }
+        let prepared = Prepared::new(self);
+        let mut g = vec![0.0; self.components()];
+        prepared.log_gating(context, &mut prepared.scratch(), &mut g);
         g
     }
 
@@ -247,27 +218,22 @@ impl MixtureModel {
     /// whose curriculum averaged several ways). `None` when the log-determinants are unknown
     /// (a file with neither covariances nor log-determinants).
     pub fn predict_peak(&self, context: &[f64]) -> Option<(usize, Vec<f64>)> {
-        let half_log_det: Vec<f64> =
-            self.experts.iter().map(|e| e.half_log_det).collect::<Option<_>>()?;
-        let g = self.log_gating(context);
-        let mut scores = vec![None; g.len()];
-        inference::peak_scores(&g, &half_log_det, &mut scores);
-        let o = inference::best_scored(&scores).unwrap_or(0);
+        let prepared = Prepared::new(self);
+        let mut scratch = prepared.scratch();
+        let mut g = vec![0.0; self.components()];
+        prepared.log_gating(context, &mut scratch, &mut g);
+        let o = prepared.peak(&g, &mut scratch)?;
         Some((o, self.expert_mean(o, context)))
     }
 
     /// A sample: o ~ p(o|c), then w ~ N(A_o^T [c; 1], S_o) (the mean when no covariance is stored).
     pub fn sample(&self, context: &[f64], rng: &mut impl rand::Rng) -> (usize, Vec<f64>) {
-        let g = self.log_gating(context);
-        let u: f64 = rng.random();
-        let p: Vec<f64> = g.iter().map(|v| v.exp()).collect();
-        let o = inference::pick(&p, u, inference::argmax(&g));
-        let mut w = self.expert_mean(o, context);
-        if let Some(l) = &self.experts[o].covariance_cholesky {
-            let z: Vec<f64> =
-                (0..self.output_dim).map(|_| rng.sample(rand_distr::StandardNormal)).collect();
-            inference::add_noise(&column_major(l), &z, &mut w);
-        }
+        let prepared = Prepared::new(self);
+        let mut scratch = prepared.scratch();
+        let mut g = vec![0.0; self.components()];
+        prepared.log_gating(context, &mut scratch, &mut g);
+        let mut w = vec![0.0; self.output_dim];
+        let o = prepared.sample(context, &mut g, rng, &mut scratch, &mut w);
         (o, w)
     }
 
@@ -276,9 +242,14 @@ impl MixtureModel {
         let n = contexts.nrows();
         let k = self.components();
         let mut joint = vec![vec![0.0; k]; n];
+        let prepared = Prepared::new(self);
+        let mut scratch = prepared.scratch();
+        let mut c = vec![0.0; self.context_dim];
         for (i, row) in joint.iter_mut().enumerate() {
-            let c: Vec<f64> = (0..self.context_dim).map(|j| contexts[(i, j)]).collect();
-            row.copy_from_slice(&self.log_gating(&c));
+            for (j, v) in c.iter_mut().enumerate() {
+                *v = contexts[(i, j)];
+            }
+            prepared.log_gating(&c, &mut scratch, row);
         }
         let x = design(contexts.as_ref());
         for o in 0..k {

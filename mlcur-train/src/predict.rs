@@ -10,6 +10,7 @@ use serde::Serialize;
 use crate::data::npy::{self, Named, Values};
 use crate::error::TrainError;
 use crate::model::MixtureModel;
+use crate::prepared::{Prepared, Scratch};
 
 /// How a prediction picks its component and its weights, for one context.
 #[derive(Debug)]
@@ -109,20 +110,40 @@ impl MixtureModel {
 
     /// The prediction for one context under `rule`.
     pub fn predict_with(&self, context: &[f64], rule: Rule<'_>) -> Result<Prediction, TrainError> {
-        self.check_context(context)?;
         let choice = match rule {
             Rule::Mode => Choice::Mode,
             Rule::Peak => Choice::Peak,
             Rule::Sample(_) => Choice::Sample { seed: 0 },
         };
         self.supports(choice)?;
-        let gating: Vec<f64> = self.log_gating(context).iter().map(|g| g.exp()).collect();
-        let (component, weights) = match rule {
-            Rule::Mode => self.predict(context),
-            Rule::Sample(rng) => self.sample(context, rng),
+        let prepared = Prepared::new(self);
+        let mut scratch = prepared.scratch();
+        self.predict_prepared(&prepared, &mut scratch, context, rule)
+    }
+
+    /// [`Self::predict_with`] on a prepared model, `supports` checked by the caller.
+    fn predict_prepared(
+        &self,
+        prepared: &Prepared,
+        scratch: &mut Scratch,
+        context: &[f64],
+        rule: Rule<'_>,
+    ) -> Result<Prediction, TrainError> {
+        self.check_context(context)?;
+        let mut log_gating = vec![0.0; self.components()];
+        prepared.log_gating(context, scratch, &mut log_gating);
+        let mut weights = vec![0.0; self.output_dim];
+        let gating: Vec<f64> = log_gating.iter().map(|g| g.exp()).collect();
+        let component = match rule {
+            Rule::Mode => prepared.mode(&log_gating),
             // `supports` checked the log-determinants.
-            Rule::Peak => self.predict_peak(context).unwrap_or_else(|| self.predict(context)),
+            Rule::Peak => prepared.peak(&log_gating, scratch).unwrap_or(0),
+            Rule::Sample(rng) => {
+                let o = prepared.sample(context, &mut log_gating, rng, scratch, &mut weights);
+                return Ok(Prediction { component: o, gating, weights });
+            }
         };
+        prepared.expert_mean(component, context, &mut weights);
         Ok(Prediction { component, gating, weights })
     }
 
@@ -168,17 +189,25 @@ impl MixtureModel {
         let (promp, duration) = self.playback(duration)?;
         check_steps(steps)?;
         let prediction = self.predict_with(context, rule)?;
-        let joints = prediction.weights.len() / promp.basis_len();
-        let mut positions = vec![0.0; steps * joints];
-        let mut velocities = vec![0.0; steps * joints];
-        let mut scratch = vec![0.0; promp.scratch_len()];
-        promp
-            .trajectory(&prediction.weights, &mut scratch, &mut positions, &mut velocities)
-            .map_err(|e| {
-                TrainError::Infeasible(format!("the predicted weights cannot be played: {e}"))
-            })?;
-        Ok(Trajectory { prediction, joints, duration, positions, velocities })
+        play(&promp, duration, steps, prediction)
     }
+}
+
+/// Plays a prediction's weights as `steps` states over `duration` seconds.
+fn play(
+    promp: &ProMpRef<'_, f64>,
+    duration: f64,
+    steps: usize,
+    prediction: Prediction,
+) -> Result<Trajectory, TrainError> {
+    let joints = prediction.weights.len() / promp.basis_len();
+    let mut positions = vec![0.0; steps * joints];
+    let mut velocities = vec![0.0; steps * joints];
+    let mut scratch = vec![0.0; promp.scratch_len()];
+    promp.trajectory(&prediction.weights, &mut scratch, &mut positions, &mut velocities).map_err(
+        |e| TrainError::Infeasible(format!("the predicted weights cannot be played: {e}")),
+    )?;
+    Ok(Trajectory { prediction, joints, duration, positions, velocities })
 }
 
 /// The most states a trajectory may have.
@@ -267,10 +296,6 @@ impl Trajectories {
     }
 }
 
-fn rows(m: &Mat<f64>, i: usize) -> Vec<f64> {
-    (0..m.ncols()).map(|j| m[(i, j)]).collect()
-}
-
 fn check_batch(model: &MixtureModel, contexts: &Mat<f64>, per_row: u64) -> Result<(), TrainError> {
     if contexts.ncols() != model.context_dim {
         return Err(TrainError::Shape(format!(
@@ -294,8 +319,8 @@ pub fn predict_all(
     let (k, w) = (model.components() as u64, model.output_dim as u64);
     check_batch(model, contexts, 2 * (k + w))?;
     let mut out = Predictions::with_rows(model, contexts.nrows());
-    each_row(model, contexts, choice, |i, context, rule| {
-        out.set(i, &model.predict_with(context, rule)?);
+    each_row(model, contexts, choice, |i, p| {
+        out.set(i, &p);
         Ok(())
     })?;
     Ok(out)
@@ -321,24 +346,32 @@ impl Predictions {
     }
 }
 
-/// Calls `f(i, context, rule)` for every row i of `contexts`, in order; a sample's draws all
-/// come from one ChaCha8 stream seeded with the choice's seed. Errors name the row.
+/// Calls `f(i, prediction)` for every row i of `contexts`, in order, with the model prepared
+/// once; a sample's draws all come from one ChaCha8 stream seeded with the choice's seed.
+/// Errors name the row.
 fn each_row(
     model: &MixtureModel,
     contexts: &Mat<f64>,
     choice: Choice,
-    mut f: impl FnMut(usize, &[f64], Rule<'_>) -> Result<(), TrainError>,
+    mut f: impl FnMut(usize, Prediction) -> Result<(), TrainError>,
 ) -> Result<(), TrainError> {
     model.supports(choice)?;
+    let prepared = Prepared::new(model);
+    let mut scratch = prepared.scratch();
     let seed = if let Choice::Sample { seed } = choice { seed } else { 0 };
     let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
+    let mut context = vec![0.0; contexts.ncols()];
     for i in 0..contexts.nrows() {
         let rule = match choice {
             Choice::Mode => Rule::Mode,
             Choice::Peak => Rule::Peak,
             Choice::Sample { .. } => Rule::Sample(&mut rng),
         };
-        f(i, &rows(contexts, i), rule).map_err(|e| at_row(e, i))?;
+        for (j, c) in context.iter_mut().enumerate() {
+            *c = contexts[(i, j)];
+        }
+        let p = model.predict_prepared(&prepared, &mut scratch, &context, rule);
+        p.and_then(|p| f(i, p)).map_err(|e| at_row(e, i))?;
     }
     Ok(())
 }
@@ -352,7 +385,7 @@ fn at_row(e: TrainError, i: usize) -> TrainError {
 }
 
 /// One trajectory of `steps` states per row of `contexts` under `choice`, over `duration`
-/// seconds (`None`: the model's): [`MixtureModel::predict_trajectory`] row by row.
+/// seconds (`None`: the model's), as [`MixtureModel::predict_trajectory`] plays each.
 pub fn trajectories(
     model: &MixtureModel,
     contexts: &Mat<f64>,
@@ -370,8 +403,9 @@ pub fn trajectories(
     let mut predictions = Predictions::with_rows(model, n);
     let mut positions = Vec::with_capacity(n * steps * joints);
     let mut velocities = Vec::with_capacity(n * steps * joints);
-    each_row(model, contexts, choice, |i, context, rule| {
-        let t = model.predict_trajectory(context, steps, Some(duration), rule)?;
+    let (promp, _) = model.playback(Some(duration))?;
+    each_row(model, contexts, choice, |i, p| {
+        let t = play(&promp, duration, steps, p)?;
         predictions.set(i, &t.prediction);
         positions.extend_from_slice(&t.positions);
         velocities.extend_from_slice(&t.velocities);

@@ -1,6 +1,6 @@
 """Python's overhead against the CLI on the same jobs, interleaved round by round.
 
-    python mlcur-train/python/benches/overhead.py [--rounds 10] [--work out/bench-python]
+    python mlcur-train/python/benches/overhead.py [--rounds 60] [--heavy-rounds 8] [--work DIR]
 
 Jobs (each from the files to the written result, so both sides do the same work):
   fit planar     ML-Cur K = 2, defaults, on the planar reacher's 1,780 training samples
@@ -45,7 +45,8 @@ def fit_seconds(args):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--rounds", type=int, default=10)
+    ap.add_argument("--rounds", type=int, default=60, help="rounds of each job but the Panda fit")
+    ap.add_argument("--heavy-rounds", type=int, default=8, help="rounds of the Panda fit")
     ap.add_argument("--work", default=str(ROOT / "out" / "bench-python"))
     ap.add_argument("--jobs", default="", help="comma-separated job names to run (default: all)")
     a = ap.parse_args()
@@ -125,7 +126,7 @@ def main():
     # Job by job (a job's memory left behind would otherwise slow the next job's Python side),
     # the CLI and Python alternating within each job.
     for name, c, p in jobs:
-        for r in range(a.rounds):
+        for r in range(a.heavy_rounds if name == "fit panda" else a.rounds):
             # Alternate which goes first, so neither always meets a warm cache.
             first, second = (c, p) if r % 2 == 0 else (p, c)
             t1, t2 = first(), second()
@@ -139,7 +140,7 @@ def main():
         assert np.load(work / "p-py.npy").tobytes() == np.load(work / "p-cli.npy").tobytes()
     model = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
     name = next((l.split(":", 1)[1].strip() for l in model.splitlines() if l.startswith("Model name")), "?")
-    print(f"{name}, {os.cpu_count()} CPUs, {a.rounds} interleaved rounds, medians")
+    print(f"{name}, {os.cpu_count()} CPUs, {a.rounds} interleaved rounds ({a.heavy_rounds} of the Panda fit), medians")
     print("| job | CLI | Python | Python / CLI |")
     print("|---|---|---|---|")
     result = {}
