@@ -118,33 +118,38 @@ impl MixtureModel {
         self.supports(choice)?;
         let prepared = Prepared::new(self);
         let mut scratch = prepared.scratch();
-        self.predict_prepared(&prepared, &mut scratch, context, rule)
+        let mut row = Row::new(self);
+        self.predict_prepared(&prepared, &mut scratch, context, rule, &mut row)?;
+        Ok(Prediction { component: row.component, gating: row.gating, weights: row.weights })
     }
 
-    /// [`Self::predict_with`] on a prepared model, `supports` checked by the caller.
+    /// [`Self::predict_with`] on a prepared model into `row`, `supports` checked by the
+    /// caller.
     fn predict_prepared(
         &self,
         prepared: &Prepared,
         scratch: &mut Scratch,
         context: &[f64],
         rule: Rule<'_>,
-    ) -> Result<Prediction, TrainError> {
+        row: &mut Row,
+    ) -> Result<(), TrainError> {
         self.check_context(context)?;
-        let mut log_gating = vec![0.0; self.components()];
-        prepared.log_gating(context, scratch, &mut log_gating);
-        let mut weights = vec![0.0; self.output_dim];
-        let gating: Vec<f64> = log_gating.iter().map(|g| g.exp()).collect();
-        let component = match rule {
-            Rule::Mode => prepared.mode(&log_gating),
+        prepared.log_gating(context, scratch, &mut row.log_gating);
+        for (g, l) in row.gating.iter_mut().zip(&row.log_gating) {
+            *g = l.exp();
+        }
+        row.component = match rule {
+            Rule::Mode => prepared.mode(&row.log_gating),
             // `supports` checked the log-determinants.
-            Rule::Peak => prepared.peak(&log_gating, scratch).unwrap_or(0),
+            Rule::Peak => prepared.peak(&row.log_gating, scratch).unwrap_or(0),
             Rule::Sample(rng) => {
-                let o = prepared.sample(context, &mut log_gating, rng, scratch, &mut weights);
-                return Ok(Prediction { component: o, gating, weights });
+                let (g, w) = (&mut row.log_gating, &mut row.weights);
+                row.component = prepared.sample(context, g, rng, scratch, w);
+                return Ok(());
             }
         };
-        prepared.expert_mean(component, context, &mut weights);
-        Ok(Prediction { component, gating, weights })
+        prepared.expert_mean(row.component, context, &mut row.weights);
+        Ok(())
     }
 
     /// The ProMP this model's weights play on, for a movement of `duration` seconds (`None`:
@@ -204,10 +209,40 @@ fn play(
     let mut positions = vec![0.0; steps * joints];
     let mut velocities = vec![0.0; steps * joints];
     let mut scratch = vec![0.0; promp.scratch_len()];
-    promp.trajectory(&prediction.weights, &mut scratch, &mut positions, &mut velocities).map_err(
-        |e| TrainError::Infeasible(format!("the predicted weights cannot be played: {e}")),
-    )?;
+    play_into(promp, &prediction.weights, &mut scratch, &mut positions, &mut velocities)?;
     Ok(Trajectory { prediction, joints, duration, positions, velocities })
+}
+
+fn play_into(
+    promp: &ProMpRef<'_, f64>,
+    weights: &[f64],
+    scratch: &mut [f64],
+    positions: &mut [f64],
+    velocities: &mut [f64],
+) -> Result<(), TrainError> {
+    promp
+        .trajectory(weights, scratch, positions, velocities)
+        .map_err(|e| TrainError::Infeasible(format!("the predicted weights cannot be played: {e}")))
+}
+
+/// One context's prediction in buffers reused from context to context.
+struct Row {
+    component: usize,
+    log_gating: Vec<f64>,
+    gating: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+impl Row {
+    fn new(model: &MixtureModel) -> Self {
+        let k = model.components();
+        Row {
+            component: 0,
+            log_gating: vec![0.0; k],
+            gating: vec![0.0; k],
+            weights: vec![0.0; model.output_dim],
+        }
+    }
 }
 
 /// The most states a trajectory may have.
@@ -319,8 +354,8 @@ pub fn predict_all(
     let (k, w) = (model.components() as u64, model.output_dim as u64);
     check_batch(model, contexts, 2 * (k + w))?;
     let mut out = Predictions::with_rows(model, contexts.nrows());
-    each_row(model, contexts, choice, |i, p| {
-        out.set(i, &p);
+    each_row(model, contexts, choice, |i, row| {
+        out.set(i, row);
         Ok(())
     })?;
     Ok(out)
@@ -335,7 +370,7 @@ impl Predictions {
         }
     }
 
-    fn set(&mut self, i: usize, p: &Prediction) {
+    fn set(&mut self, i: usize, p: &Row) {
         self.component[i] = p.component;
         for (o, g) in p.gating.iter().enumerate() {
             self.gating[(i, o)] = *g;
@@ -346,14 +381,14 @@ impl Predictions {
     }
 }
 
-/// Calls `f(i, prediction)` for every row i of `contexts`, in order, with the model prepared
+/// Calls `f(i, row)` for every row i of `contexts`, in order, with the model prepared
 /// once; a sample's draws all come from one ChaCha8 stream seeded with the choice's seed.
 /// Errors name the row.
 fn each_row(
     model: &MixtureModel,
     contexts: &Mat<f64>,
     choice: Choice,
-    mut f: impl FnMut(usize, Prediction) -> Result<(), TrainError>,
+    mut f: impl FnMut(usize, &Row) -> Result<(), TrainError>,
 ) -> Result<(), TrainError> {
     model.supports(choice)?;
     let prepared = Prepared::new(model);
@@ -361,6 +396,7 @@ fn each_row(
     let seed = if let Choice::Sample { seed } = choice { seed } else { 0 };
     let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(seed);
     let mut context = vec![0.0; contexts.ncols()];
+    let mut row = Row::new(model);
     for i in 0..contexts.nrows() {
         let rule = match choice {
             Choice::Mode => Rule::Mode,
@@ -370,8 +406,10 @@ fn each_row(
         for (j, c) in context.iter_mut().enumerate() {
             *c = contexts[(i, j)];
         }
-        let p = model.predict_prepared(&prepared, &mut scratch, &context, rule);
-        p.and_then(|p| f(i, p)).map_err(|e| at_row(e, i))?;
+        model
+            .predict_prepared(&prepared, &mut scratch, &context, rule, &mut row)
+            .and_then(|()| f(i, &row))
+            .map_err(|e| at_row(e, i))?;
     }
     Ok(())
 }
@@ -401,14 +439,16 @@ pub fn trajectories(
     check_batch(model, contexts, per_row)?;
     let n = contexts.nrows();
     let mut predictions = Predictions::with_rows(model, n);
-    let mut positions = Vec::with_capacity(n * steps * joints);
-    let mut velocities = Vec::with_capacity(n * steps * joints);
+    let per = steps * joints;
+    let mut positions = vec![0.0; n * per];
+    let mut velocities = vec![0.0; n * per];
     let (promp, _) = model.playback(Some(duration))?;
-    each_row(model, contexts, choice, |i, p| {
-        let t = play(&promp, duration, steps, p)?;
-        predictions.set(i, &t.prediction);
-        positions.extend_from_slice(&t.positions);
-        velocities.extend_from_slice(&t.velocities);
+    let mut scratch = vec![0.0; promp.scratch_len()];
+    each_row(model, contexts, choice, |i, row| {
+        let (q, qd) =
+            (&mut positions[i * per..(i + 1) * per], &mut velocities[i * per..(i + 1) * per]);
+        play_into(&promp, &row.weights, &mut scratch, q, qd)?;
+        predictions.set(i, row);
         Ok(())
     })?;
     Ok(Trajectories { predictions, steps, joints, duration, positions, velocities })
