@@ -11,7 +11,7 @@ use mlcur_core::{Dims, Field, Gating, ModelKind, ModelSource, ScalarType, Slot, 
 use crate::error::TrainError;
 use crate::fastexp::log_sum_exp;
 use crate::linalg::{design, gaussian_log_density_rows, half_log_det, residuals};
-use crate::prepared::Prepared;
+use crate::prepared::{Prepared, column_major};
 
 /// How a model computes p(o|c).
 #[derive(Debug, Clone, PartialEq)]
@@ -382,11 +382,6 @@ impl MixtureModel {
             _ => {}
         }
     }
-}
-
-/// The values of `m` column by column, as the core's inference reads a matrix.
-fn column_major(m: &Mat<f64>) -> Vec<f64> {
-    (0..m.ncols()).flat_map(|j| (0..m.nrows()).map(move |i| m[(i, j)])).collect()
 }
 
 fn encode_vec<T: mlcur_core::Real>(m: &MixtureModel) -> Result<Vec<u8>, TrainError> {

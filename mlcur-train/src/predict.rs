@@ -431,7 +431,7 @@ pub fn trajectories(
     duration: Option<f64>,
     choice: Choice,
 ) -> Result<Trajectories, TrainError> {
-    let (_, duration) = model.playback(duration)?;
+    let (promp, duration) = model.playback(duration)?;
     check_steps(steps)?;
     let joints = model.promp.as_ref().map_or(0, |p| p.joints);
     let (k, w) = (model.components() as u64, model.output_dim as u64);
@@ -442,7 +442,6 @@ pub fn trajectories(
     let per = steps * joints;
     let mut positions = vec![0.0; n * per];
     let mut velocities = vec![0.0; n * per];
-    let (promp, _) = model.playback(Some(duration))?;
     let mut scratch = vec![0.0; promp.scratch_len()];
     each_row(model, contexts, choice, |i, row| {
         let (q, qd) =

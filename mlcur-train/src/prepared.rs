@@ -44,7 +44,7 @@ pub(crate) struct Scratch {
 }
 
 /// The values of `m` column by column, as the core's inference reads a matrix.
-fn column_major(m: &faer::Mat<f64>) -> Vec<f64> {
+pub(crate) fn column_major(m: &faer::Mat<f64>) -> Vec<f64> {
     (0..m.ncols()).flat_map(|j| (0..m.nrows()).map(move |i| m[(i, j)])).collect()
 }
 
