@@ -285,10 +285,11 @@ pub fn section_sizes(name: &str) -> Result<BTreeMap<String, u64>> {
     let mut sizes = BTreeMap::new();
     for line in String::from_utf8_lossy(&out.stdout).lines() {
         let w: Vec<&str> = line.split_whitespace().collect();
-        if w.len() == 3 && w[0].starts_with('.') {
-            if let Ok(n) = w[1].parse() {
-                sizes.insert(w[0].to_string(), n);
-            }
+        if w.len() == 3
+            && w[0].starts_with('.')
+            && let Ok(n) = w[1].parse()
+        {
+            sizes.insert(w[0].to_string(), n);
         }
     }
     Ok(sizes)

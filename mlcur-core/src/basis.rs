@@ -132,10 +132,10 @@ pub fn evaluate<T: Real>(
     if values.len() != n {
         return Err(InputError::LengthMismatch { expected: n, found: values.len() });
     }
-    if let Some(d) = &derivatives {
-        if d.len() != n {
-            return Err(InputError::LengthMismatch { expected: n, found: d.len() });
-        }
+    if let Some(d) = &derivatives
+        && d.len() != n
+    {
+        return Err(InputError::LengthMismatch { expected: n, found: d.len() });
     }
     let scale = exponent_scale(width);
     let spacing = detect_spacing(centres, scale);
@@ -251,6 +251,7 @@ pub(crate) fn kernel<T: Real>(
 
 /// A basis of `B` normalised Gaussian RBFs with fixed size, for firmware.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Basis<T, const B: usize> {
     pub(crate) centres: [T; B],
     pub(crate) width: T,

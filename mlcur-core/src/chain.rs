@@ -10,6 +10,7 @@ use crate::solid::{Cylinder, Placed, Solid, solid_is_valid, sphere_may_touch};
 
 /// A solid that touches an obstacle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Contact {
     /// Index of the solid in the chain.
     pub solid: usize,

@@ -28,6 +28,7 @@ pub const SWEEP_DEPTH: u32 = 5;
 
 /// Where the last state of a movement must bring the tool: within `tolerance` of `point`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Goal<T> {
     /// The target (world frame).
     pub point: [T; 3],

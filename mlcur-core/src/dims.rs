@@ -7,6 +7,7 @@ use crate::real::ScalarType;
 
 /// What a model predicts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum ModelKind {
     /// The output vector is the prediction (e.g. joint angles of the planar reacher).
@@ -44,6 +45,7 @@ impl fmt::Display for ModelKind {
 
 /// How a model computes its gating p(o|c).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Gating {
     /// ML-Cur's: a Gaussian context distribution p(c|o) per component and a prior p(o), inverted
@@ -82,6 +84,7 @@ impl fmt::Display for Gating {
 
 /// A dimension of a model, named in errors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Dimension {
     /// K, the number of components.
@@ -113,6 +116,7 @@ impl fmt::Display for Dimension {
 
 /// Every dimension of a model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Dims {
     /// Vector or ProMP model.
     pub kind: ModelKind,

@@ -7,6 +7,7 @@ use crate::real::ScalarType;
 
 /// Which part of a [`crate::Chain`] description is invalid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ChainPart {
     /// The base pose.
     Base,
@@ -21,6 +22,7 @@ pub enum ChainPart {
 
 /// A part of a model, named in errors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Field {
     /// The categorical prior p(o).
@@ -69,6 +71,7 @@ impl fmt::Display for Field {
 /// A model value that breaks an invariant. Raised by the decoder and, for the same rules, by the
 /// encoder: no file that the decoder would reject can be written.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum ModelError {
     /// A NaN or infinity.
@@ -153,6 +156,7 @@ impl core::error::Error for ModelError {}
 
 /// Why a model file was rejected. Each check has its own variant; decoding never panics.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum DecodeError {
     /// The input ends before the header or the payload announced by the header.
@@ -295,6 +299,7 @@ impl core::error::Error for DecodeError {}
 
 /// Why a model could not be encoded.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum EncodeError {
     /// The output buffer is too small.
@@ -332,6 +337,7 @@ impl core::error::Error for EncodeError {}
 
 /// A run-time input the model cannot evaluate. Inputs are checked; a valid input never gives NaN.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum InputError {
     /// A context entry is NaN or infinite.
@@ -431,6 +437,7 @@ impl core::error::Error for InputError {}
 /// A robot or world description the collision check cannot use: found once, when the controller
 /// builds its [`crate::Chain`] and obstacles, never during a movement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum GeometryError {
     /// A [`crate::Chain`] description with an invalid part.
@@ -471,6 +478,7 @@ impl core::error::Error for GeometryError {}
 /// Joint limits a controller cannot check against, found when it builds its
 /// [`crate::JointLimits`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum LimitsError {
     /// Joint limits with a bound that is not finite, `lower > upper`, or a speed bound <= 0.

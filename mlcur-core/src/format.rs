@@ -58,6 +58,7 @@ impl Dims {
 
 /// A parsed and checked header.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Header {
     /// Format version, 1 to [`VERSION`]: 1 when the file uses nothing newer.
     pub version: u16,
@@ -188,6 +189,7 @@ pub(crate) fn parse<'a>(
 
 /// One value of the payload, in file order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Slot {
     /// Which part of the model.
     pub field: Field,

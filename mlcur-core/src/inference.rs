@@ -171,10 +171,10 @@ pub fn peak_scores<T: Real>(joint: &[T], half_log_det: &[T], scores: &mut [Optio
 pub fn best_scored<T: Real>(scores: &[Option<T>]) -> Option<usize> {
     let mut best = None::<(usize, T)>;
     for (o, score) in scores.iter().enumerate() {
-        if let Some(score) = *score {
-            if best.is_none_or(|(_, b)| score > b) {
-                best = Some((o, score));
-            }
+        if let Some(score) = *score
+            && best.is_none_or(|(_, b)| score > b)
+        {
+            best = Some((o, score));
         }
     }
     best.map(|(o, _)| o)

@@ -12,6 +12,7 @@ use crate::state::State;
 
 /// Which bound a trajectory breaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Limit {
     /// Position below the joint's lower bound (or not finite).
     Lower,
@@ -23,6 +24,7 @@ pub enum Limit {
 
 /// The first step at which a trajectory breaks a limit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Violation {
     /// Step index, as [`crate::ProMp::steps`] counts them.
     pub step: usize,
@@ -35,6 +37,7 @@ pub struct Violation {
 /// Per-joint position range [lower, upper] and speed bound, in the units of the trajectory
 /// (positions as the model's weights give them; speeds per second of the movement duration).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct JointLimits<T, const D: usize> {
     lower: [T; D],
     upper: [T; D],

@@ -52,6 +52,7 @@ pub struct Mixture<
 
 /// Which component a deterministic prediction takes its mean from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Rule {
     /// The most likely component, argmax_o p(o|c): the paper's rule.

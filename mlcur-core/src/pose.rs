@@ -4,6 +4,7 @@ use crate::real::Real;
 
 /// A rigid transform: `rotation` (row-major, orthonormal) then `translation`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Pose<T> {
     /// Rotation matrix, `rotation[row][column]`.
     pub rotation: [[T; 3]; 3],

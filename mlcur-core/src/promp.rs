@@ -266,7 +266,7 @@ impl<'a, T: Real> ProMpRef<'a, T> {
             let expected = joints.max(1) * b;
             return Err(InputError::LengthMismatch { expected, found: weights.len() });
         }
-        if positions.len() % joints != 0 {
+        if !positions.len().is_multiple_of(joints) {
             let expected = positions.len() / joints * joints;
             return Err(InputError::LengthMismatch { expected, found: positions.len() });
         }
@@ -290,6 +290,7 @@ impl<'a, T: Real> ProMpRef<'a, T> {
 
 /// A ProMP with `D` joints, `B` basis functions per joint and `W = D * B` weights.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ProMp<T, const D: usize, const B: usize, const W: usize> {
     pub(crate) basis: Basis<T, B>,
     /// Duration of the demonstrations in seconds; 0 when unknown.

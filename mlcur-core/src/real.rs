@@ -16,6 +16,7 @@ mod sealed {
 
 /// Scalar type tag stored in a model file header.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum ScalarType {
     /// IEEE 754 binary32.

@@ -10,6 +10,7 @@ use crate::real::Real;
 /// vertices, and a box and a capsule that must both contain it (the quick tests in front of the
 /// exact one; `Solid::around`, with the `host` feature, fits them).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Solid<T> {
     /// The frame it moves with: 0 is the base, `j` the frame after joint `j` (1-based).
     pub frame: usize,
@@ -28,6 +29,7 @@ pub struct Solid<T> {
 
 /// An upright cylinder: axis parallel to z through (x, y), from `bottom` to `top`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Cylinder<T> {
     pub(crate) x: T,
     pub(crate) y: T,

@@ -2,6 +2,7 @@
 
 /// Positions and velocities of all joints at one time step.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct State<T, const D: usize> {
     /// Joint positions.
     pub position: [T; D],

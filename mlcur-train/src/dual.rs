@@ -148,10 +148,10 @@ impl Dual<'_> {
     /// degenerate quasi-Newton step can produce) it is an error: argmin stops, and the polish
     /// below settles the bounds by bracketing.
     fn at(&self, theta: f64) -> Result<DualValue, argmin::core::Error> {
-        if let Some((t, v)) = *self.cache.borrow() {
-            if t == theta {
-                return Ok(v);
-            }
+        if let Some((t, v)) = *self.cache.borrow()
+            && t == theta
+        {
+            return Ok(v);
         }
         let alpha = theta.exp();
         if !(alpha.is_finite() && (ALPHA_MIN..=ALPHA_MAX).contains(&alpha)) {

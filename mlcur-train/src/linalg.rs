@@ -21,12 +21,12 @@ pub fn cholesky(a: MatRef<'_, f64>, reg: f64) -> Result<Mat<f64>, TrainError> {
         let sym = Mat::from_fn(n, n, |i, j| {
             0.5 * (a[(i, j)] + a[(j, i)]) + if i == j { jitter } else { 0.0 }
         });
-        if sym.as_ref().is_all_finite() {
-            if let Ok(llt) = sym.llt(Side::Lower) {
-                let l = llt.L().to_owned();
-                if (0..n).all(|i| l[(i, i)] > 0.0 && l[(i, i)].is_finite()) {
-                    return Ok(Mat::from_fn(n, n, |i, j| if i >= j { l[(i, j)] } else { 0.0 }));
-                }
+        if sym.as_ref().is_all_finite()
+            && let Ok(llt) = sym.llt(Side::Lower)
+        {
+            let l = llt.L().to_owned();
+            if (0..n).all(|i| l[(i, i)] > 0.0 && l[(i, i)].is_finite()) {
+                return Ok(Mat::from_fn(n, n, |i, j| if i >= j { l[(i, j)] } else { 0.0 }));
             }
         }
         jitter = if jitter == 0.0 { 1e-12 * scale } else { jitter * 10.0 };

@@ -116,7 +116,7 @@ impl Init {
     /// The kind of start restart `r` (0-based) makes.
     pub fn for_restart(self, r: usize) -> Init {
         match self {
-            Init::Mixed if r % 2 == 0 => Init::KMeansPlusPlus,
+            Init::Mixed if r.is_multiple_of(2) => Init::KMeansPlusPlus,
             Init::Mixed => Init::Random,
             other => other,
         }

@@ -138,13 +138,13 @@ pub fn project_onto(
     if !(params.ridge.is_finite() && params.ridge >= 0.0) {
         return Err(TrainError::param("ridge", "must be finite and >= 0"));
     }
-    if let Some(dt) = params.sample_period {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(TrainError::param(
-                "sample-period",
-                format!("{dt} must be finite and > 0 seconds"),
-            ));
-        }
+    if let Some(dt) = params.sample_period
+        && !(dt.is_finite() && dt > 0.0)
+    {
+        return Err(TrainError::param(
+            "sample-period",
+            format!("{dt} must be finite and > 0 seconds"),
+        ));
     }
     let first = demos.first().ok_or_else(|| TrainError::Infeasible("no demonstrations".into()))?;
     let (b, d, c) = (centres.len(), first.trajectory.ncols(), first.context.len());

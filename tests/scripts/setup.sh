@@ -17,6 +17,16 @@ for comp in rustfmt clippy llvm-tools; do
   fi
 done
 
+# The oldest Rust the published crates declare (their `rust-version`), with the firmware target.
+msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-core/Cargo.toml)
+if ! rustup toolchain list | grep -q "^${msrv}-"; then
+  log "installing Rust ${msrv} (the crates' minimum supported version)"
+  rustup toolchain install "${msrv}" --profile minimal
+fi
+if ! rustup target list --installed --toolchain "${msrv}" | grep -qx thumbv7em-none-eabihf; then
+  rustup target add --toolchain "${msrv}" thumbv7em-none-eabihf
+fi
+
 # QEMU runs the firmware check (machine mps2-an386, semihosting).
 if ! command -v qemu-system-arm >/dev/null 2>&1; then
   log "installing Debian package qemu-system-arm"

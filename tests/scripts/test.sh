@@ -24,8 +24,29 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 # The core as firmware sees it: without the host feature.
 RUSTDOCFLAGS="-D warnings" cargo doc -p mlcur-core --no-deps --no-default-features --quiet
 
-step "mlcur-core builds for thumbv7em-none-eabihf (no_std)"
+step "mlcur-core builds for thumbv7em-none-eabihf (no_std), with defmt, and its firmware example"
 cargo build -p mlcur-core --target thumbv7em-none-eabihf --release --quiet
+cargo build -p mlcur-core --target thumbv7em-none-eabihf --release --features defmt --quiet
+# The example links with cortex-m-rt's script and the example's memory.x; the flags reach only it.
+cargo rustc -p mlcur-core --example firmware --target thumbv7em-none-eabihf --release --quiet -- \
+  -C link-arg=-Tlink.x -L "native=$PWD/mlcur-core/examples"
+# On the host the same loop runs against a simulated board and checks what it commands.
+cargo run -p mlcur-core --example firmware --release --quiet
+
+step "the declared minimum Rust version builds the published crates"
+msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-core/Cargo.toml)
+for manifest in mlcur-core/Cargo.toml mlcur-train/Cargo.toml; do
+  declared=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' "$manifest")
+  [ "$declared" = "$msrv" ] || { echo "$manifest declares rust-version $declared, the check builds $msrv"; exit 1; }
+done
+# Its own target folder: another compiler's artefacts would evict the main build's.
+msrv_target="$PWD/target/msrv"
+CARGO_TARGET_DIR="$msrv_target" cargo "+$msrv" check -p mlcur-core --target thumbv7em-none-eabihf --features defmt --quiet
+CARGO_TARGET_DIR="$msrv_target" cargo "+$msrv" check -p mlcur-core --features host --quiet
+CARGO_TARGET_DIR="$msrv_target" cargo "+$msrv" check -p mlcur-train --quiet
+
+step "the published crates package (cargo package, with verification)"
+cargo package -p mlcur-core -p mlcur-train --allow-dirty --quiet
 
 step "tests"
 cargo test --workspace --release

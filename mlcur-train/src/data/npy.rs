@@ -143,13 +143,13 @@ fn read_npy<R: Read>(
             "header claims {count} values but the file holds {available} bytes"
         )));
     }
-    if count == 0 {
-        if let Some(d) = shape.iter().find(|&&d| d as u64 > MAX_EMPTY_DIM) {
-            return Err(bad(format!(
-                "empty array of shape {shape:?}: a dimension of {d} holds nothing (at most \
+    if count == 0
+        && let Some(d) = shape.iter().find(|&&d| d as u64 > MAX_EMPTY_DIM)
+    {
+        return Err(bad(format!(
+            "empty array of shape {shape:?}: a dimension of {d} holds nothing (at most \
                  {MAX_EMPTY_DIM} in an empty array)"
-            )));
-        }
+        )));
     }
     // The data's size is known before a byte of it is read or inflated: a zip entry whose
     // declared size is short of it is truncated, and one that is long enough is bounded by the

@@ -12,8 +12,10 @@ use cortex_m_semihosting::{debug, hprint, hprintln};
 use mlcur_core::Rule;
 use mlcur_firmware_check::*;
 use panic_semihosting as _;
+use static_cell::ConstStaticCell;
 
-static mut MODEL: PandaModel = PandaModel::zeroed();
+/// The model's RAM, handed out once (no `static mut`).
+static MODEL: ConstStaticCell<PandaModel> = ConstStaticCell::new(PandaModel::zeroed());
 
 fn hex(values: &[f32]) {
     for v in values {
@@ -24,10 +26,7 @@ fn hex(values: &[f32]) {
 #[entry]
 fn main() -> ! {
     let mut cp = cortex_m::Peripherals::take().unwrap();
-    // SAFETY: the only reference to MODEL, taken once before anything else runs.
-    // Through a raw pointer: a plain `&mut MODEL` is the static_mut_refs error clippy cannot see.
-    #[allow(clippy::deref_addrof)]
-    let model: &mut PandaModel = unsafe { &mut *(&raw mut MODEL) };
+    let model: &mut PandaModel = MODEL.take();
 
     let sp = paint_stack();
     let decoded = decode(model);

@@ -119,13 +119,10 @@ fn fit(a: &FitArgs) -> Result<()> {
     ];
     for (i, (flag, path)) in outputs_named.iter().enumerate() {
         for (other, path2) in &outputs_named[i + 1..] {
-            if let (Some(p), Some(q)) = (path, path2) {
-                if same_target(p, q) {
-                    bail!(
-                        "{other} and {flag} name the same file, {}: give each its own",
-                        p.display()
-                    );
-                }
+            if let (Some(p), Some(q)) = (path, path2)
+                && same_target(p, q)
+            {
+                bail!("{other} and {flag} name the same file, {}: give each its own", p.display());
             }
         }
     }

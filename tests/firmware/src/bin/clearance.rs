@@ -13,15 +13,15 @@ use cortex_m_semihosting::{debug, hprint, hprintln};
 use mlcur_core::{Clearance, Rule};
 use mlcur_firmware_check::*;
 use panic_semihosting as _;
+use static_cell::ConstStaticCell;
 
-static mut MODEL: PandaModel = PandaModel::zeroed();
+/// The model's RAM, handed out once (no `static mut`).
+static MODEL: ConstStaticCell<PandaModel> = ConstStaticCell::new(PandaModel::zeroed());
 
 #[entry]
 fn main() -> ! {
     let mut cp = cortex_m::Peripherals::take().unwrap();
-    // SAFETY: the only reference to MODEL, taken once before anything else runs.
-    #[allow(clippy::deref_addrof)]
-    let model: &mut PandaModel = unsafe { &mut *(&raw mut MODEL) };
+    let model: &mut PandaModel = MODEL.take();
     if model.decode_into(black_box(&SHIPPED_MODEL_FILE)).is_err() {
         fail("DECODE error");
     }

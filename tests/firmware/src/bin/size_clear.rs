@@ -11,15 +11,14 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::debug;
 use mlcur_core::{Clearance, Rule};
 use mlcur_firmware_check::{MODEL_FILE, PandaModel, TASK_CONTEXTS, chain, obstacles};
+use static_cell::ConstStaticCell;
 
-static mut MODEL: PandaModel = PandaModel::zeroed();
+/// The model's RAM, handed out once (no `static mut`).
+static MODEL: ConstStaticCell<PandaModel> = ConstStaticCell::new(PandaModel::zeroed());
 
 #[entry]
 fn main() -> ! {
-    // SAFETY: the only reference to MODEL.
-    // Through a raw pointer: a plain `&mut MODEL` is the static_mut_refs error clippy cannot see.
-    #[allow(clippy::deref_addrof)]
-    let model: &mut PandaModel = unsafe { &mut *(&raw mut MODEL) };
+    let model: &mut PandaModel = MODEL.take();
     let mut ok = model.decode_into(black_box(&MODEL_FILE)).is_ok();
     let mut w = [0.0f32; 140];
     let mut acc = 0.0f32;

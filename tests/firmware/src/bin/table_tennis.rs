@@ -14,11 +14,13 @@ use cortex_m_semihosting::{debug, hprint, hprintln};
 use mlcur_core::table_tennis::{Model, WEIGHTS};
 use mlcur_firmware_check::*;
 use panic_semihosting as _;
+use static_cell::ConstStaticCell;
 
 type Small = Model<f32, 20>;
 type Large = Model<f32, 60>;
 
-static mut SMALL: Small = Small::zeroed();
+/// Internal RAM, handed out once (no `static mut`).
+static SMALL: ConstStaticCell<Small> = ConstStaticCell::new(Small::zeroed());
 
 #[unsafe(link_section = ".extram")]
 static mut LARGE: MaybeUninit<Large> = MaybeUninit::uninit();
@@ -71,13 +73,15 @@ fn context_instructions<const K: usize>(model: &Model<f32, K>) -> u32 {
 #[entry]
 fn main() -> ! {
     let mut cp = cortex_m::Peripherals::take().unwrap();
-    // SAFETY: the only references to SMALL and LARGE, taken once before anything else runs;
-    // LARGE is written whole (a zeroed model) before it is referenced.
+    let small: &mut Small = SMALL.take();
+    // SAFETY: the only reference to LARGE, taken once before anything else runs, and written
+    // whole (a zeroed model) before it is read. External RAM is not initialised at start, so a
+    // cell with an "already taken" flag cannot live there; this is the one `static mut` left.
     #[allow(clippy::deref_addrof)]
-    let (small, large): (&mut Small, &mut Large) = unsafe {
+    let large: &mut Large = unsafe {
         let large = &raw mut LARGE;
         (*large).write(Large::zeroed());
-        (&mut *(&raw mut SMALL), (*large).assume_init_mut())
+        (*large).assume_init_mut()
     };
     for (k, decoded) in [
         (20, small.decode_into(black_box(&TABLE_TENNIS_K20))),
