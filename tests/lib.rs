@@ -12,3 +12,8 @@ pub fn root() -> PathBuf {
         .expect("tests/ is inside the workspace")
         .to_path_buf()
 }
+
+/// The README's Rust snippets, compiled and run as doc-tests (`cargo test -p mlcur-tests --doc`).
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -43,6 +43,12 @@ pub fn width_from_spacing<T: Real>(count: usize, margin: T, factor: T) -> T {
 
 /// Checks basis settings: width finite and > 0, centres finite, and what evaluation derives
 /// from them finite (a normal exponent scale, centres near enough for the width).
+///
+/// # Errors
+///
+/// [`ModelError::InvalidSetting`] for a width that is not finite and > 0,
+/// [`ModelError::NonFinite`] naming the first centre that is not finite,
+/// [`ModelError::Unevaluable`] when the width is too small for the centres' range.
 pub fn check_settings<T: Real>(centres: &[T], width: T) -> Result<(), ModelError> {
     if !(width.is_finite() && width > T::ZERO) {
         return Err(ModelError::InvalidSetting { field: Field::BasisWidth });
@@ -121,6 +127,11 @@ pub(crate) fn detect_spacing<T: Real>(centres: &[T], scale: T) -> Option<Spacing
 /// d phi_i / dz into `derivatives` when given. `z` is used as given (callers clamp).
 ///
 /// Slices of mismatched lengths are an error; the const-generic [`Basis`] cannot mismatch.
+///
+/// # Errors
+///
+/// [`ModelError`] when the centres and the width fail [`check_settings`], or the output slices do
+/// not hold one value per centre.
 pub fn evaluate<T: Real>(
     centres: &[T],
     width: T,
@@ -250,6 +261,17 @@ pub(crate) fn kernel<T: Real>(
 }
 
 /// A basis of `B` normalised Gaussian RBFs with fixed size, for firmware.
+///
+/// ```
+/// use mlcur_core::Basis;
+///
+/// // Three normalised Gaussians over the phase [0, 1]: at every phase they sum to one.
+/// let basis = Basis::<f64, 3>::new([0.0, 0.5, 1.0], 0.05)?;
+/// let mut phi = [0.0; 3];
+/// basis.values(0.5, &mut phi);
+/// assert!(phi[1] > phi[0] && (phi.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+/// # Ok::<(), mlcur_core::ModelError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Basis<T, const B: usize> {
@@ -287,6 +309,11 @@ impl<T: Real, const B: usize> Basis<T, B> {
     /// assert!((phi.iter().sum::<f32>() - 1.0).abs() < 1e-6);
     /// # Ok::<(), mlcur_core::ModelError>(())
     /// ```
+    ///
+    /// # Errors
+    ///
+    /// [`ModelError`] when [`check_settings`] refuses the centres and the width: a width that is
+    /// not finite and > 0, a centre that is not finite, or a width too small for the centres.
     pub fn new(centres: [T; B], width: T) -> Result<Self, ModelError> {
         let () = Self::NON_EMPTY;
         check_settings(&centres, width)?;
@@ -296,6 +323,11 @@ impl<T: Real, const B: usize> Basis<T, B> {
     }
 
     /// `B` centres spread over [-margin, 1 + margin] with width h = spacing^2 / `factor`.
+    ///
+    /// # Errors
+    ///
+    /// [`ModelError`] when the margin or the width factor give centres or a width that
+    /// [`check_settings`] refuses (not finite, or a width <= 0).
     pub fn uniform(margin: T, factor: T) -> Result<Self, ModelError> {
         let () = Self::NON_EMPTY;
         let mut centres = [T::ZERO; B];

@@ -9,6 +9,21 @@ use crate::real::{MAX_ANGLE, Real};
 use crate::solid::{Cylinder, Placed, Solid, solid_is_valid, sphere_may_touch};
 
 /// A solid that touches an obstacle.
+///
+/// ```
+/// use mlcur_core::{Chain, Cylinder, Pose, Solid};
+///
+/// // A one-joint arm: a 0.4 m bar along x, turning about the base's z axis.
+/// let bar = [[0.0, -0.01, -0.01], [0.4, -0.01, -0.01], [0.0, 0.01, -0.01], [0.4, 0.01, -0.01],
+///            [0.0, -0.01, 0.01], [0.4, -0.01, 0.01], [0.0, 0.01, 0.01], [0.4, 0.01, 0.01]];
+/// let axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let solid = Solid::around(1, &bar, &axes, [0, 8], 0.0); // on joint 1's frame, hull = bar[0..8]
+/// let chain = Chain::new(Pose::identity(), [Pose::identity()], [solid], &bar, 1, [0.4, 0.0, 0.0])?;
+/// let post = [Cylinder::new(0.3, 0.0, 0.02, -1.0, 1.0)?];
+/// let contact = chain.first_contact(&[0.0], &post)?;
+/// assert_eq!(contact, Some(mlcur_core::Contact { solid: 0, obstacle: 0 }));
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Contact {
@@ -25,6 +40,21 @@ pub struct Contact {
 /// frame before it and turns about its own z axis by the joint's position; solids and the tool
 /// move with the frame they name. This is how MuJoCo and URDF describe an arm whose joint axes are
 /// the bodies' z axes (the Panda's are).
+///
+/// ```
+/// use mlcur_core::{Chain, Cylinder, Pose, Solid};
+///
+/// // A one-joint arm: a 0.4 m bar along x, turning about the base's z axis.
+/// let bar = [[0.0, -0.01, -0.01], [0.4, -0.01, -0.01], [0.0, 0.01, -0.01], [0.4, 0.01, -0.01],
+///            [0.0, -0.01, 0.01], [0.4, -0.01, 0.01], [0.0, 0.01, 0.01], [0.4, 0.01, 0.01]];
+/// let axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let solid = Solid::around(1, &bar, &axes, [0, 8], 0.0); // on joint 1's frame, hull = bar[0..8]
+/// let chain = Chain::new(Pose::identity(), [Pose::identity()], [solid], &bar, 1, [0.4, 0.0, 0.0])?;
+/// let post = [Cylinder::new(0.3, 0.0, 0.02, -1.0, 1.0)?];
+/// assert!(chain.first_contact(&[0.0], &post)?.is_some()); // the bar lies across the post
+/// assert!(chain.first_contact(&[1.5], &post)?.is_none()); // turned away from it
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chain<'v, T, const J: usize, const S: usize> {
     base: Pose<T>,
@@ -45,6 +75,12 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
     /// A chain from its description; [`GeometryError::InvalidChain`] names the first part that is
     /// not valid (a pose not finite or not a rotation, a frame past joint `J`, a negative radius,
     /// a hull range outside `vertices`, a vertex not finite).
+    ///
+    /// # Errors
+    ///
+    /// [`GeometryError::InvalidChain`] naming the first part that is wrong: the base or a joint
+    /// pose that is not finite, a solid (frame beyond the joints, hull range outside `vertices`,
+    /// a value or vertex not finite), or the tool (frame beyond the joints, not finite).
     pub fn new(
         base: Pose<T>,
         joints: [Pose<T>; J],
@@ -164,6 +200,11 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
     /// The first solid (by frame, then by index) that touches one of `obstacles` at `q`, or
     /// `None` when all are clear. A position that is not finite, or beyond 10,000 rad, gives
     /// [`InputError::InvalidPosition`].
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::InvalidPosition`] when a joint position is NaN, infinite or beyond the chain's
+    /// bound; nothing is checked then.
     pub fn first_contact(
         &self,
         q: &[T; J],
@@ -176,6 +217,11 @@ impl<'v, T: Real, const J: usize, const S: usize> Chain<'v, T, J, S> {
     /// [`Chain::sweep_margins`]`(q, half)`: `None` proves every solid clear of the obstacles
     /// at every configuration on the straight joint-space path from `q` to any configuration
     /// within `half` of it.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::InvalidPosition`] when a joint position of either configuration is NaN,
+    /// infinite or beyond the chain's bound.
     pub fn first_contact_swept(
         &self,
         q: &[T; J],

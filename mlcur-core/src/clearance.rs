@@ -27,6 +27,15 @@ use crate::state::State;
 pub const SWEEP_DEPTH: u32 = 5;
 
 /// Where the last state of a movement must bring the tool: within `tolerance` of `point`.
+///
+/// ```
+/// use mlcur_core::{Goal, panda};
+///
+/// // The Panda task's goal for a context: 2 cm around (0.74, y_goal, 0.25) m.
+/// let goal: Goal<f64> = panda::goal(&[0.0, 0.05, -0.05, 0.1]);
+/// assert_eq!(goal.point[1], 0.1);
+/// assert_eq!(goal.tolerance, panda::GOAL_TOLERANCE);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Goal<T> {
@@ -39,6 +48,26 @@ pub struct Goal<T> {
 /// Everything a controller checks a trajectory against before it moves: the joint limits at
 /// every state, the chain clear of the obstacles at every state, and optionally the goal at the
 /// last one. [`crate::ProMpModel::weights_clear`] falls back through the components with it.
+///
+/// ```
+/// use mlcur_core::{Chain, Clearance, Cylinder, Goal, JointLimits, Pose, Solid, State};
+///
+/// // A one-joint arm: a 0.4 m bar along x, turning about the base's z axis.
+/// let bar = [[0.0, -0.01, -0.01], [0.4, -0.01, -0.01], [0.0, 0.01, -0.01], [0.4, 0.01, -0.01],
+///            [0.0, -0.01, 0.01], [0.4, -0.01, 0.01], [0.0, 0.01, 0.01], [0.4, 0.01, 0.01]];
+/// let axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let solid = Solid::around(1, &bar, &axes, [0, 8], 0.0); // on joint 1's frame, hull = bar[0..8]
+/// let chain = Chain::new(Pose::identity(), [Pose::identity()], [solid], &bar, 1, [0.4, 0.0, 0.0])?;
+/// let post = [Cylinder::new(0.3, 0.0, 0.02, -1.0, 1.0)?];
+/// let limits = JointLimits::new([-3.0], [3.0], [10.0])?;
+/// let goal = Some(Goal { point: [0.0, 0.4, 0.0], tolerance: 0.01 });
+/// let clearance = Clearance { limits: &limits, chain: &chain, obstacles: &post, goal };
+/// let across = State { position: [0.0], velocity: [0.0] };
+/// let away = State { position: [std::f64::consts::FRAC_PI_2], velocity: [0.0] };
+/// assert!(!clearance.admits(0, 10, &across)); // touches the post
+/// assert!(clearance.admits(9, 10, &away));    // clear, and the last state reaches the goal
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, Copy)]
 pub struct Clearance<'a, T, const D: usize, const S: usize> {
     /// Position ranges and speed bounds.

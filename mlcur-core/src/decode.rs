@@ -11,6 +11,11 @@ use crate::format::{self, Header, Slot, Validator, for_each_slot};
 use crate::real::Real;
 
 /// Checks header, lengths and checksum of a model file; the payload values are not checked.
+///
+/// # Errors
+///
+/// [`DecodeError`] when the bytes are too short for a header, the magic or version is unknown, the
+/// dimensions are invalid, or the stated length does not match.
 pub fn read_header(bytes: &[u8]) -> Result<Header, DecodeError> {
     format::parse(bytes, None).map(|(header, _)| header)
 }
@@ -70,12 +75,22 @@ pub(crate) fn decode_checked<T: Real>(
 
 /// Reads a whole model file of scalar type `T` with run-time dimensions: checks it fully (the
 /// same checks as the fixed-size decoders), then calls `visit` with every value in file order.
+///
+/// # Errors
+///
+/// [`DecodeError`] for any fault of the file: header, length, CRC-32, a non-finite or out-of-range
+/// value, a context bound, a Cholesky factor that is not positive; `visit` has seen every value
+/// only when this returns `Ok`.
 pub fn read<T: Real>(bytes: &[u8], visit: impl FnMut(&Slot, T)) -> Result<Header, DecodeError> {
     decode_checked::<T>(bytes, None, visit)
 }
 
 #[cfg(feature = "host")]
 /// [`read`] for a file of either scalar type, with values widened to `f64`.
+///
+/// # Errors
+///
+/// [`DecodeError`] as [`read`]: any fault of the header, the length, the CRC-32 or the values.
 pub fn read_f64(bytes: &[u8], mut visit: impl FnMut(&Slot, f64)) -> Result<Header, DecodeError> {
     match read_header(bytes)?.scalar {
         crate::real::ScalarType::F32 => read::<f32>(bytes, |s, v| visit(s, f64::from(v))),

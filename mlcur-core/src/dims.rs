@@ -115,6 +115,16 @@ impl fmt::Display for Dimension {
 }
 
 /// Every dimension of a model.
+///
+/// ```
+/// use mlcur_core::{Gating, ModelKind, ProMpModel};
+///
+/// // The dimensions a model type decodes, as the file header states them.
+/// let dims = ProMpModel::<f32, 12, 4, 5, 7, 20, 140, 0>::dims();
+/// assert_eq!((dims.kind, dims.gating), (ModelKind::ProMp, Gating::Context));
+/// assert_eq!((dims.components, dims.output, dims.covariance), (12, 140, 0));
+/// assert!(dims.is_valid());
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Dims {

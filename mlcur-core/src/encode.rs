@@ -9,6 +9,10 @@ use crate::real::Real;
 use crate::source::{ModelSource, value_of};
 
 /// Size in bytes of the file [`encode`] writes for `src` with scalar type `T`.
+///
+/// # Errors
+///
+/// [`EncodeError`] when the source's dimensions are invalid or its size overflows `usize`.
 pub fn encoded_len<T: Real>(src: &impl ModelSource) -> Result<usize, EncodeError> {
     let dims = src.dims();
     if !dims.is_valid() {
@@ -22,6 +26,12 @@ pub fn encoded_len<T: Real>(src: &impl ModelSource) -> Result<usize, EncodeError
 ///
 /// Every value is rounded to `T` and checked by the same rules the decoder applies, so a file this
 /// writes always decodes. On error the contents of `out` are unspecified.
+///
+/// # Errors
+///
+/// [`EncodeError`] when the dimensions are invalid, `out` is shorter than [`encoded_len`], or a
+/// value is not finite or not representable in `T`; `out` may then hold a partial file and must not
+/// be used.
 pub fn encode<T: Real>(src: &impl ModelSource, out: &mut [u8]) -> Result<usize, EncodeError> {
     let dims = src.dims();
     let total = encoded_len::<T>(src)?;

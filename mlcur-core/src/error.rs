@@ -70,6 +70,13 @@ impl fmt::Display for Field {
 
 /// A model value that breaks an invariant. Raised by the decoder and, for the same rules, by the
 /// encoder: no file that the decoder would reject can be written.
+///
+/// ```
+/// use mlcur_core::{Basis, ModelError};
+///
+/// let err = Basis::<f64, 3>::new([0.0, 0.5, 1.0], 0.0).unwrap_err(); // a width of zero
+/// assert!(matches!(err, ModelError::InvalidSetting { .. }));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -155,6 +162,18 @@ impl fmt::Display for ModelError {
 impl core::error::Error for ModelError {}
 
 /// Why a model file was rejected. Each check has its own variant; decoding never panics.
+///
+/// ```
+/// use mlcur_core::{DecodeError, ProMpModel};
+///
+/// let mut file = include_bytes!("../../models/golden-promp-f32.mlcur").to_vec();
+/// let last = file.len() - 1;
+/// file[last] ^= 1; // one flipped bit
+/// let mut model = ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed();
+/// let err = model.decode_into(&file).unwrap_err();
+/// assert!(matches!(err, DecodeError::ChecksumMismatch { .. }));
+/// assert_eq!(model, ProMpModel::zeroed()); // nothing was stored
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -336,6 +355,17 @@ impl fmt::Display for EncodeError {
 impl core::error::Error for EncodeError {}
 
 /// A run-time input the model cannot evaluate. Inputs are checked; a valid input never gives NaN.
+///
+/// ```
+/// use mlcur_core::{InputError, ProMpModel};
+///
+/// let mut model = ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed();
+/// model.decode_into(include_bytes!("../../models/golden-promp-f32.mlcur"))?;
+/// let mut weights = [0.0f32; 8];
+/// let err = model.weights(&[f32::NAN, 0.0], &mut weights).unwrap_err();
+/// assert_eq!(err, InputError::NonFiniteContext { index: 0 });
+/// # Ok::<(), mlcur_core::DecodeError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -436,6 +466,12 @@ impl core::error::Error for InputError {}
 
 /// A robot or world description the collision check cannot use: found once, when the controller
 /// builds its [`crate::Chain`] and obstacles, never during a movement.
+///
+/// ```
+/// use mlcur_core::{Cylinder, GeometryError};
+///
+/// assert_eq!(Cylinder::new(0.5, f64::NAN, 0.02, 0.0, 0.4), Err(GeometryError::InvalidObstacle));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -477,6 +513,13 @@ impl core::error::Error for GeometryError {}
 
 /// Joint limits a controller cannot check against, found when it builds its
 /// [`crate::JointLimits`].
+///
+/// ```
+/// use mlcur_core::{JointLimits, LimitsError};
+///
+/// let err = JointLimits::new([0.0, 1.0], [1.0, 0.5], [1.0, 1.0]).unwrap_err(); // joint 1: lower > upper
+/// assert!(matches!(err, LimitsError::InvalidLimits { .. }));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]

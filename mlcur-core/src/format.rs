@@ -57,6 +57,15 @@ impl Dims {
 }
 
 /// A parsed and checked header.
+///
+/// ```
+/// use mlcur_core::{ModelKind, ScalarType, read_header};
+///
+/// let header = read_header(include_bytes!("../../models/golden-promp-f32.mlcur"))?;
+/// assert_eq!((header.version, header.scalar), (1, ScalarType::F32));
+/// assert_eq!((header.dims.kind, header.dims.components, header.dims.joints), (ModelKind::ProMp, 3, 2));
+/// # Ok::<(), mlcur_core::DecodeError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Header {
@@ -188,6 +197,18 @@ pub(crate) fn parse<'a>(
 }
 
 /// One value of the payload, in file order.
+///
+/// ```
+/// use mlcur_core::{Field, read};
+///
+/// // Every value of a file with the slot it fills, after every check passed.
+/// let mut centres = 0;
+/// read::<f32>(include_bytes!("../../models/golden-promp-f32.mlcur"), |slot, _value| {
+///     centres += usize::from(slot.field == Field::BasisCentres);
+/// })?;
+/// assert_eq!(centres, 4);
+/// # Ok::<(), mlcur_core::DecodeError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Slot {
@@ -205,6 +226,10 @@ pub struct Slot {
 
 /// Calls `f` for every payload value in file order. The [`Field::Duration`] slot stands for the
 /// optional duration (a postcard `Option`). This is the single definition of the payload layout.
+///
+/// # Errors
+///
+/// The first error `f` returns; the walk stops there.
 pub fn for_each_slot<E>(dims: &Dims, mut f: impl FnMut(Slot) -> Result<(), E>) -> Result<(), E> {
     let slot = |field, component, index, row, col| Slot { field, component, index, row, col };
     let context_gating = dims.gating == Gating::Context;

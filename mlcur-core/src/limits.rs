@@ -11,6 +11,15 @@ use crate::real::Real;
 use crate::state::State;
 
 /// Which bound a trajectory breaks.
+///
+/// ```
+/// use mlcur_core::{JointLimits, Limit, State};
+///
+/// let limits = JointLimits::new([-1.0], [1.0], [0.5])?;
+/// let too_fast = State { position: [0.0], velocity: [0.8] };
+/// assert_eq!(limits.first_broken(&too_fast), Some((0, Limit::Speed)));
+/// # Ok::<(), mlcur_core::LimitsError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Limit {
@@ -23,6 +32,17 @@ pub enum Limit {
 }
 
 /// The first step at which a trajectory breaks a limit.
+///
+/// ```
+/// use mlcur_core::{Basis, JointLimits, Limit, ProMp, Violation};
+///
+/// let promp = ProMp::<f64, 1, 3, 3>::new(Basis::new([0.0, 0.5, 1.0], 0.05)?, Some(2.0))?;
+/// let limits = JointLimits::new([-1.0], [0.5], [10.0])?;
+/// // The position climbs to 1: past the upper bound of 0.5 before the end.
+/// let v = promp.first_violation(&[0.0, 0.5, 1.0], None, 101, &limits)?;
+/// assert!(matches!(v, Some(Violation { joint: 0, limit: Limit::Upper, step }) if step > 0 && step < 100));
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Violation {
@@ -36,6 +56,17 @@ pub struct Violation {
 
 /// Per-joint position range [lower, upper] and speed bound, in the units of the trajectory
 /// (positions as the model's weights give them; speeds per second of the movement duration).
+///
+/// ```
+/// use mlcur_core::{JointLimits, Limit, State};
+///
+/// // Two joints: position ranges (rad) and speed bounds (rad/s).
+/// let limits = JointLimits::new([-1.0, -2.0], [1.0, 2.0], [0.5, 0.5])?;
+/// let state = State { position: [0.2, 2.5], velocity: [0.1, 0.0] };
+/// assert_eq!(limits.first_broken(&state), Some((1, Limit::Upper)));
+/// assert!(JointLimits::new([1.0], [-1.0], [0.5]).is_err()); // lower above upper
+/// # Ok::<(), mlcur_core::LimitsError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct JointLimits<T, const D: usize> {
@@ -47,6 +78,11 @@ pub struct JointLimits<T, const D: usize> {
 impl<T: Real, const D: usize> JointLimits<T, D> {
     /// Limits from per-joint bounds. Every bound must be finite, `lower <= upper` and
     /// `speed > 0`; otherwise [`LimitsError::InvalidLimits`] names the first joint that is not.
+    ///
+    /// # Errors
+    ///
+    /// [`LimitsError::InvalidLimits`] naming the first joint whose bounds are not finite, whose
+    /// lower bound is not below its upper one, or whose speed bound is not finite and > 0.
     pub fn new(lower: [T; D], upper: [T; D], speed: [T; D]) -> Result<Self, LimitsError> {
         for joint in 0..D {
             let (lo, hi, s) = (lower[joint], upper[joint], speed[joint]);

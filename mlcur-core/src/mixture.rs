@@ -11,6 +11,25 @@ use crate::real::Real;
 /// A mixture of `K` linear experts over contexts of dimension `C` (`C1 = C + 1`) predicting
 /// vectors of dimension `W`. `S` is the side of the stored expert covariance factor: `W` to
 /// sample with noise, or 0 to store none (the firmware default: it needs W^2 values per component).
+///
+/// ```
+/// use mlcur_core::{ProMpModel, Rule};
+///
+/// let file = include_bytes!("../../models/golden-promp-f32.mlcur");
+/// // 3 components, 2-D context (C1 = 3), 2 joints x 4 basis functions (W = 8), no covariance.
+/// let mut model = ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed();
+/// model.decode_into(file)?;
+/// let mixture = model.mixture();
+/// let mut gating = [0.0f32; 3];
+/// let best = mixture.gating(&[0.5, -0.5], &mut gating)?;     // p(o|c), summing to 1
+/// let mut weights = [0.0f32; 8];
+/// assert_eq!(mixture.predict(&[0.5, -0.5], &mut weights)?, best);
+/// // Sampling takes the caller's random numbers: a uniform for the component, normals for the
+/// // expert's noise (none here: the file has no covariances).
+/// let o = mixture.sample(&[0.5, -0.5], 0.3, &[], &mut weights)?;
+/// assert!(o < 3);
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mixture<
     T,
@@ -51,6 +70,21 @@ pub struct Mixture<
 }
 
 /// Which component a deterministic prediction takes its mean from.
+///
+/// ```
+/// use mlcur_core::{InputError, ProMpModel, Rule};
+///
+/// let file = include_bytes!("../../models/golden-promp-f32.mlcur");
+/// // 3 components, 2-D context (C1 = 3), 2 joints x 4 basis functions (W = 8), no covariance.
+/// let mut model = ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed();
+/// model.decode_into(file)?;
+/// let mut weights = [0.0f32; 8];
+/// model.mixture().predict_by(&[0.5, -0.5], Rule::MostLikely, &mut weights)?;
+/// // The highest peak needs 1/2 ln |S_o|, which this version-1 file does not store.
+/// let peak = model.mixture().predict_by(&[0.5, -0.5], Rule::HighestPeak, &mut weights);
+/// assert_eq!(peak, Err(InputError::LogDetUnknown));
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -114,6 +148,10 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     }
 
     /// 1/2 ln |S_o| of component `o`, if known.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::ComponentOutOfRange`] when `o >= K`.
     pub fn expert_half_log_det(&self, o: usize) -> Result<Option<T>, InputError> {
         let o = check_component::<K>(o)?;
         Ok(self.has_log_det.then(|| self.expert_half_log_det[o]))
@@ -159,21 +197,37 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     }
 
     /// Mean of the context Gaussian of component `o`.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::ComponentOutOfRange`] when `o >= K`.
     pub fn context_mean(&self, o: usize) -> Result<&[T; C], InputError> {
         Ok(&self.context_mean[check_component::<K>(o)?])
     }
 
     /// Lower Cholesky factor of the context precision of component `o`.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::ComponentOutOfRange`] when `o >= K`.
     pub fn context_precision_cholesky(&self, o: usize) -> Result<&SMatrix<T, C, C>, InputError> {
         Ok(&self.context_precision[check_component::<K>(o)?])
     }
 
     /// Expert matrix A_o of component `o` (column j: slopes, then bias, of output j).
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::ComponentOutOfRange`] when `o >= K`.
     pub fn expert_matrix(&self, o: usize) -> Result<&SMatrix<T, C1, W>, InputError> {
         Ok(&self.expert[check_component::<K>(o)?])
     }
 
     /// Lower Cholesky factor of the expert covariance of component `o` (empty when S = 0).
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::ComponentOutOfRange`] when `o >= K`.
     pub fn expert_covariance_cholesky(&self, o: usize) -> Result<&SMatrix<T, S, S>, InputError> {
         Ok(&self.expert_covariance[check_component::<K>(o)?])
     }
@@ -211,6 +265,12 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// Gating p(o|c) into `gating`, with a log-sum-exp per context: a context far from every
     /// component still gives a distribution (the nearest component in Mahalanobis terms wins).
     /// Returns the most likely component.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NonFiniteContext`] for a NaN or infinite context entry;
+    /// [`InputError::ContextOutOfRange`] when the context is so far from every component that no
+    /// likelihood is representable.
     pub fn gating(&self, context: &[T; C], gating: &mut [T; K]) -> Result<usize, InputError> {
         let max = self.joint_log(context, gating)?;
         inference::normalise(gating, max);
@@ -218,6 +278,11 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     }
 
     /// ln p(o|c) for every component (finite; -inf is replaced by a very negative finite value).
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NonFiniteContext`] or [`InputError::ContextOutOfRange`], as
+    /// [`Mixture::gating`].
     pub fn log_gating(
         &self,
         context: &[T; C],
@@ -231,12 +296,22 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// Components ordered from most to least likely for `context`, with their gating
     /// probability: a controller whose first choice fails a check (a collision test, a joint
     /// limit) can fall back to the next mode without another gating pass.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NonFiniteContext`] or [`InputError::ContextOutOfRange`], as
+    /// [`Mixture::gating`].
     pub fn ranked(&self, context: &[T; C]) -> Result<heapless::Vec<(usize, T), K>, InputError> {
         self.ranked_by(context, Rule::MostLikely)
     }
 
     /// Components in the order `rule` prefers them for `context` (its choice first), each with
     /// its gating probability p(o|c): the fallback order that goes with [`Mixture::choose`].
+    ///
+    /// # Errors
+    ///
+    /// As [`Mixture::gating`]; and [`InputError::LogDetUnknown`] for [`Rule::HighestPeak`] on a
+    /// model whose file stores neither covariances nor log-determinants.
     pub fn ranked_by(
         &self,
         context: &[T; C],
@@ -298,6 +373,12 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     }
 
     /// Expert mean A_o^T [c; 1] of component `o` into `out`.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::ComponentOutOfRange`] when `o >= K`, [`InputError::NonFiniteContext`] for a
+    /// NaN or infinite context entry, [`InputError::ContextOutOfRange`] when the mean is not
+    /// representable in `T`.
     pub fn expert_mean(
         &self,
         o: usize,
@@ -334,11 +415,20 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     }
 
     /// Deterministic prediction: the mean of the most likely component. Returns that component.
+    ///
+    /// # Errors
+    ///
+    /// As [`Mixture::gating`] and [`Mixture::expert_mean`]: a context that is not finite, or so far
+    /// out that no likelihood or mean is representable.
     pub fn predict(&self, context: &[T; C], out: &mut [T; W]) -> Result<usize, InputError> {
         self.predict_by(context, Rule::MostLikely, out)
     }
 
     /// The component `rule` picks for `context`.
+    ///
+    /// # Errors
+    ///
+    /// As [`Mixture::ranked_by`].
     pub fn choose(&self, context: &[T; C], rule: Rule) -> Result<usize, InputError> {
         match rule {
             Rule::MostLikely => {
@@ -356,6 +446,10 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
 
     /// Deterministic prediction by `rule`: the mean of the component it picks, into `out`.
     /// Returns that component.
+    ///
+    /// # Errors
+    ///
+    /// As [`Mixture::ranked_by`] and [`Mixture::expert_mean`].
     pub fn predict_by(
         &self,
         context: &[T; C],
@@ -371,6 +465,11 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// then w = A_o^T [c; 1] + L_o `normal` with `normal` standard-normal numbers (ignored when
     /// S = 0, where the sample is the component mean). The caller brings the random numbers, so
     /// the core needs no RNG. Returns the component drawn.
+    ///
+    /// # Errors
+    ///
+    /// As [`Mixture::predict`]; and [`InputError::NonFiniteUniform`] or
+    /// [`InputError::NonFiniteNoise`] when the caller's random numbers are not finite.
     pub fn sample(
         &self,
         context: &[T; C],

@@ -52,6 +52,13 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
     /// let mut model = Mixture::<f32, 2, 1, 2, 3, 0>::zeroed();
     /// assert_eq!(model.decode_into(b"not a model"), Err(DecodeError::BadMagic));
     /// ```
+    ///
+    /// # Errors
+    ///
+    /// [`DecodeError`] for any fault of the file (header, length, CRC-32, values), or
+    /// [`DecodeError::KindMismatch`], [`DecodeError::DimensionMismatch`] or
+    /// [`DecodeError::ScalarMismatch`] when it is not a file of this type; `self` is then
+    /// unchanged.
     pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), DecodeError> {
         let () = Self::SHAPE;
         // The closure only runs once every check has passed.
@@ -164,6 +171,20 @@ impl<T: Real, const K: usize, const C: usize, const C1: usize, const W: usize, c
 /// `D` joints with `B` basis functions each (`W = D * B` weights), expert covariance side `S`
 /// (0 or W). For example the Franka Panda obstacle task on firmware:
 /// `ProMpModel<f32, 12, 4, 5, 7, 20, 140, 0>`.
+///
+/// ```
+/// use mlcur_core::{ProMpModel, Rule};
+///
+/// let file = include_bytes!("../../models/golden-promp-f32.mlcur");
+/// // 3 components, 2-D context (C1 = 3), 2 joints x 4 basis functions (W = 8), no covariance.
+/// let mut model = ProMpModel::<f32, 3, 2, 3, 2, 4, 8, 0>::zeroed();
+/// model.decode_into(file)?;
+/// let mut weights = [0.0f32; 8];
+/// let component = model.weights(&[0.5, -0.5], &mut weights)?;
+/// let (mut q, mut qd) = ([[0.0f32; 2]; 50], [[0.0f32; 2]; 50]);
+/// assert_eq!(model.trajectory(&[0.5, -0.5], None, &mut q, &mut qd)?, component);
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProMpModel<
     T,
@@ -213,6 +234,13 @@ impl<
     }
 
     /// Decodes a ProMP model file into `self`, in place; on error `self` is unchanged.
+    ///
+    /// # Errors
+    ///
+    /// [`DecodeError`] for any fault of the file (header, length, CRC-32, values), or
+    /// [`DecodeError::KindMismatch`], [`DecodeError::DimensionMismatch`] or
+    /// [`DecodeError::ScalarMismatch`] when it is not a file of this type; `self` is then
+    /// unchanged.
     pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), DecodeError> {
         let () = ProMp::<T, D, B, W>::SHAPE;
         let () = Mixture::<T, K, C, C1, W, S>::SHAPE;
@@ -253,12 +281,21 @@ impl<
     }
 
     /// ProMP weights of the most likely component for `context`; returns that component.
+    ///
+    /// # Errors
+    ///
+    /// As [`Mixture::predict`]: a context that is not finite, or so far out that no likelihood or
+    /// mean is representable.
     pub fn weights(&self, context: &[T; C], weights: &mut [T; W]) -> Result<usize, InputError> {
         self.mixture.predict(context, weights)
     }
 
     /// The trajectory of the most likely component for `context`, `position.len()` steps from
     /// phase 0 to 1 (see [`ProMp::trajectory`]). Returns the component.
+    ///
+    /// # Errors
+    ///
+    /// As [`ProMpModel::trajectory_by`].
     pub fn trajectory(
         &self,
         context: &[T; C],
@@ -270,6 +307,12 @@ impl<
     }
 
     /// [`ProMpModel::trajectory`] of the component `rule` picks.
+    ///
+    /// # Errors
+    ///
+    /// As [`Mixture::predict_by`]; and, from the ProMP, [`InputError::LengthMismatch`] for slices
+    /// of different lengths, [`InputError::DurationUnknown`] or [`InputError::InvalidDuration`] for
+    /// the duration, [`InputError::Overflow`] for weights that overflow.
     pub fn trajectory_by(
         &self,
         context: &[T; C],
@@ -294,6 +337,11 @@ impl<
     /// controller must not start the movement. Each component tried costs one trajectory; all
     /// K may be tried, the unlikely ones last (a controller that wants to stop earlier walks
     /// [`Mixture::ranked_by`] itself, with the probabilities it returns).
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NoComponentPasses`] when no component's movement passes `check`: do not move.
+    /// Otherwise as [`Mixture::ranked_by`] and [`ProMp::steps`].
     pub fn weights_passing(
         &self,
         context: &[T; C],
@@ -316,6 +364,11 @@ impl<
     /// [`ProMpModel::weights_passing`] with the check that every state keeps `limits`
     /// ([`JointLimits::first_broken`]): a linear expert extrapolates, and near the edge of its
     /// data a component can ask for more than the robot allows.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NoComponentPasses`] when every component's movement breaks `limits`: do not
+    /// move. Otherwise as [`ProMpModel::weights_passing`].
     pub fn weights_within_limits(
         &self,
         context: &[T; C],
@@ -335,6 +388,11 @@ impl<
     /// every state, the robot clear of the obstacles at every state and along the straight
     /// joint-space steps between them. [`InputError::NoComponentPasses`] when none does, and
     /// the controller should not move.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NoComponentPasses`] when no component's movement passes `clearance`: do not
+    /// move. Otherwise as [`Mixture::ranked_by`] and [`ProMp::steps`].
     pub fn weights_clear<const N: usize>(
         &self,
         context: &[T; C],

@@ -69,6 +69,11 @@ pub const SPEED_SHARE: f64 = 0.95;
 
 /// The joint limits a controller checks a trajectory against: [`JOINT_RANGE`] pulled in by
 /// [`RANGE_INSET`], [`SPEED_SHARE`] of [`VELOCITY_LIMIT`].
+///
+/// # Errors
+///
+/// [`LimitsError`] only if the task's constants were edited into invalid limits; the shipped ones
+/// are valid (a unit test checks it).
 pub fn limits<T: Real>() -> Result<JointLimits<T, JOINTS>, LimitsError> {
     let lower = JOINT_RANGE.map(|r| T::from_f64(r[0] + RANGE_INSET));
     let upper = JOINT_RANGE.map(|r| T::from_f64(r[1] - RANGE_INSET));
@@ -77,6 +82,11 @@ pub fn limits<T: Real>() -> Result<JointLimits<T, JOINTS>, LimitsError> {
 }
 
 /// The obstacles of `context`, their radius grown by `safety` (m).
+///
+/// # Errors
+///
+/// [`GeometryError::InvalidObstacle`] when a context entry or `safety` makes a cylinder that is not
+/// finite, or whose radius is negative.
 pub fn obstacles<T: Real>(
     context: &[T; CONTEXT],
     safety: f64,

@@ -3,6 +3,15 @@
 use crate::real::Real;
 
 /// A rigid transform: `rotation` (row-major, orthonormal) then `translation`.
+///
+/// ```
+/// use mlcur_core::Pose;
+///
+/// // A frame 0.3 m up, turned a quarter turn about z.
+/// let turn = Pose { rotation: [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], translation: [0.0, 0.0, 0.3] };
+/// let p = Pose::identity().then(&turn).point(&[1.0, 0.0, 0.0]);
+/// assert_eq!(p, [0.0, 1.0, 0.3]);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Pose<T> {

@@ -11,6 +11,10 @@ use crate::real::Real;
 use crate::state::State;
 
 /// Clamps a finite phase to [0, 1]; NaN and infinities are an error.
+///
+/// # Errors
+///
+/// [`InputError::NonFinitePhase`] for a NaN or infinite phase.
 #[inline]
 pub fn clamp_phase<T: Real>(z: T) -> Result<T, InputError> {
     if !z.is_finite() {
@@ -26,6 +30,10 @@ pub fn clamp_phase<T: Real>(z: T) -> Result<T, InputError> {
 }
 
 /// Checks a movement duration: finite and > 0.
+///
+/// # Errors
+///
+/// [`InputError::InvalidDuration`] when the duration is not finite and > 0.
 #[inline]
 pub fn check_duration<T: Real>(duration: T) -> Result<T, InputError> {
     if duration.is_finite() && duration > T::ZERO {
@@ -38,6 +46,11 @@ pub fn check_duration<T: Real>(duration: T) -> Result<T, InputError> {
 /// Checks ProMP settings as the decoder does: the basis ([`crate::basis::check_settings`]) and,
 /// when given, the duration, with every quantity playback derives from them finite in `T`.
 /// The trainer calls it before a fit, so settings its file could not hold fail early.
+///
+/// # Errors
+///
+/// [`InputError::InvalidDuration`] for a duration that is not finite and > 0,
+/// [`InputError::Overflow`] for weights that would overflow a position or velocity over it.
 pub fn check_playback<T: Real>(
     centres: &[T],
     width: T,
@@ -108,6 +121,11 @@ pub fn steps_at_rate(duration: f64, rate: f64) -> usize {
 
 /// `out[j] = sum_b basis[b] * weights[j * B + b]` for every joint j, where B = basis.len() and the
 /// number of joints is out.len(). The one combination rule shared by trainer and firmware.
+///
+/// # Errors
+///
+/// [`InputError::LengthMismatch`] when `weights` does not hold `basis.len()` values per entry of
+/// `out`.
 pub fn combine<T: Real>(basis: &[T], weights: &[T], out: &mut [T]) -> Result<(), InputError> {
     let expected = basis.len() * out.len();
     if weights.len() != expected || basis.is_empty() {
@@ -184,6 +202,11 @@ pub struct ProMpRef<'a, T> {
 impl<'a, T: Real> ProMpRef<'a, T> {
     /// A ProMP over the basis `centres` and `width` (checked as the decoder checks a model
     /// file's), for a movement of `duration` seconds.
+    ///
+    /// # Errors
+    ///
+    /// [`ModelError`] when the centres and width fail [`crate::basis::check_settings`], or the
+    /// duration is not finite and > 0.
     pub fn new(centres: &'a [T], width: T, duration: T) -> Result<Self, ModelError> {
         if centres.is_empty() {
             return Err(ModelError::InvalidSetting { field: Field::BasisCentres });
@@ -213,6 +236,12 @@ impl<'a, T: Real> ProMpRef<'a, T> {
     /// Positions and velocities (D values each) of joint-major `weights` at phase `z`
     /// (finite; clamped to [0, 1]), e.g. at a recorded demonstration's time stamps. `scratch`
     /// holds at least [`ProMpRef::scratch_len`] values.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NonFinitePhase`] for a NaN or infinite phase; [`InputError::LengthMismatch`]
+    /// when the weights, the outputs or the scratch do not fit the basis; [`InputError::Overflow`]
+    /// when the weights would overflow a position or velocity.
     pub fn state(
         &self,
         z: T,
@@ -253,6 +282,12 @@ impl<'a, T: Real> ProMpRef<'a, T> {
     /// `steps x D` row by row, at the phases [`phase_of_step`]`(t, steps)`, where D is
     /// `weights.len() / B` and `steps` is `positions.len() / D`. `scratch` holds at least
     /// [`ProMpRef::scratch_len`] values (the caller owns the memory: no heap here).
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::LengthMismatch`] when the weights, the outputs or the scratch do not fit the
+    /// basis and each other; [`InputError::Overflow`] when the weights would overflow a position or
+    /// velocity.
     pub fn trajectory(
         &self,
         weights: &[T],
@@ -289,6 +324,17 @@ impl<'a, T: Real> ProMpRef<'a, T> {
 }
 
 /// A ProMP with `D` joints, `B` basis functions per joint and `W = D * B` weights.
+///
+/// ```
+/// use mlcur_core::{Basis, ProMp};
+///
+/// // One joint (D = 1) on three basis functions (W = 3 weights), a movement of 2 s.
+/// let promp = ProMp::<f64, 1, 3, 3>::new(Basis::new([0.0, 0.5, 1.0], 0.05)?, Some(2.0))?;
+/// let weights = [0.0, 0.5, 1.0];
+/// let (start, middle) = (promp.state(0.0, &weights, None)?, promp.state(0.5, &weights, None)?);
+/// assert!(start.position[0] < middle.position[0] && middle.velocity[0] > 0.0);
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ProMp<T, const D: usize, const B: usize, const W: usize> {
@@ -310,6 +356,10 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
     }
 
     /// A ProMP over `basis`, with the movement duration if known.
+    ///
+    /// # Errors
+    ///
+    /// [`ModelError`] when the duration is given and is not finite and > 0.
     pub fn new(basis: Basis<T, B>, duration: Option<T>) -> Result<Self, ModelError> {
         let () = Self::SHAPE;
         let duration = match duration {
@@ -340,6 +390,11 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
     }
 
     /// Joint positions at phase `z` (finite; clamped to [0, 1]).
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NonFinitePhase`] for a NaN or infinite phase; [`InputError::Overflow`] for
+    /// weights that are not finite.
     pub fn position(
         &self,
         z: T,
@@ -357,6 +412,12 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
     /// Joint positions and velocities at phase `z` (clamped to [0, 1]) for a movement of
     /// `duration` seconds (`None`: the duration stored in the model). The B basis values are
     /// computed once and shared by all joints.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::NonFinitePhase`] for a NaN or infinite phase; [`InputError::DurationUnknown`]
+    /// or [`InputError::InvalidDuration`] for the duration; [`InputError::Overflow`] for weights
+    /// that would overflow a position or velocity.
     pub fn state(
         &self,
         z: T,
@@ -381,6 +442,11 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
 
     /// The whole trajectory: `position.len()` equally spaced steps from phase 0 to 1, written into
     /// the caller's slices (which must have equal lengths).
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::LengthMismatch`] for slices of different lengths; otherwise as
+    /// [`ProMp::steps`].
     pub fn trajectory(
         &self,
         weights: &[T; W],
@@ -405,6 +471,12 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
 
     /// Iterator over `steps` equally spaced states from phase 0 to 1: what a control loop calls
     /// once per tick. Each step costs the same: B basis values, then 2 D B multiply-adds.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError::DurationUnknown`] when `duration` is `None` and the model stores none,
+    /// [`InputError::InvalidDuration`] when it is not finite and > 0, [`InputError::Overflow`] for
+    /// weights that would overflow a position or velocity.
     pub fn steps<'a>(
         &'a self,
         weights: &'a [T; W],
@@ -420,6 +492,10 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
     /// them) that breaks `limits`, or `None` when every step respects them. It evaluates the
     /// same states the control loop will, at the cost of the whole trajectory: call it once per
     /// new context, before the movement starts.
+    ///
+    /// # Errors
+    ///
+    /// As [`ProMp::steps`].
     pub fn first_violation(
         &self,
         weights: &[T; W],
@@ -437,6 +513,21 @@ impl<T: Real, const D: usize, const B: usize, const W: usize> ProMp<T, D, B, W> 
 }
 
 /// Step-by-step playback of a ProMP trajectory; see [`ProMp::steps`].
+///
+/// ```
+/// use mlcur_core::{Basis, ProMp};
+///
+/// let promp = ProMp::<f64, 1, 3, 3>::new(Basis::new([0.0, 0.5, 1.0], 0.05)?, Some(2.0))?;
+/// let weights = [0.0, 0.5, 1.0];
+/// // 101 control ticks over the movement, both ends included: one state per tick.
+/// let steps = promp.steps(&weights, None, 101)?;
+/// assert_eq!(steps.len(), 101);
+/// for state in steps {
+///     // send state.position and state.velocity to the joint controllers
+///     assert!(state.position[0].is_finite());
+/// }
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct Steps<'a, T, const D: usize, const B: usize, const W: usize> {
     promp: &'a ProMp<T, D, B, W>,

@@ -15,6 +15,13 @@ mod sealed {
 }
 
 /// Scalar type tag stored in a model file header.
+///
+/// ```
+/// use mlcur_core::ScalarType;
+///
+/// assert_eq!(ScalarType::F32.size(), 4);
+/// assert_eq!(ScalarType::from_tag(ScalarType::F64.tag()), Some(ScalarType::F64));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -227,7 +234,7 @@ impl Real for f64 {
 
 /// Sine and cosine in single precision only. libm's `sinf` and `cosf` evaluate in double
 /// precision, which a Cortex-M4F emulates in software (most of the forward kinematics' time and
-/// a large share of the flash, BENCHMARKS.md); this reduces by pi/2 in three f32 parts (Cody
+/// a large share of the flash, docs/design-notes.md); this reduces by pi/2 in three f32 parts (Cody
 /// and Waite) and uses Cephes' minimax polynomials on [-pi/4, pi/4]: within 2e-7 of the true
 /// values for |x| <= [`MAX_ANGLE`]. Joint angles are a few radians; beyond that, and for NaN,
 /// both are NaN (the chain rejects such positions before it gets here).

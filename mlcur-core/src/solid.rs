@@ -9,6 +9,21 @@ use crate::real::Real;
 /// One rigid part of the robot, fixed in a frame of the [`crate::Chain`]: the convex hull of its
 /// vertices, and a box and a capsule that must both contain it (the quick tests in front of the
 /// exact one; `Solid::around`, with the `host` feature, fits them).
+///
+/// ```
+/// use mlcur_core::{Chain, Cylinder, Pose, Solid};
+///
+/// // A one-joint arm: a 0.4 m bar along x, turning about the base's z axis.
+/// let bar = [[0.0, -0.01, -0.01], [0.4, -0.01, -0.01], [0.0, 0.01, -0.01], [0.4, 0.01, -0.01],
+///            [0.0, -0.01, 0.01], [0.4, -0.01, 0.01], [0.0, 0.01, 0.01], [0.4, 0.01, 0.01]];
+/// let axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let solid = Solid::around(1, &bar, &axes, [0, 8], 0.0); // on joint 1's frame, hull = bar[0..8]
+/// let chain = Chain::new(Pose::identity(), [Pose::identity()], [solid], &bar, 1, [0.4, 0.0, 0.0])?;
+/// let post = [Cylinder::new(0.3, 0.0, 0.02, -1.0, 1.0)?];
+/// assert_eq!(chain.solids()[0].frame, 1);
+/// # let _ = post;
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Solid<T> {
@@ -28,6 +43,16 @@ pub struct Solid<T> {
 }
 
 /// An upright cylinder: axis parallel to z through (x, y), from `bottom` to `top`.
+///
+/// ```
+/// use mlcur_core::Cylinder;
+///
+/// // An upright post at (0.5, 0), radius 2 cm, from the floor to 0.38 m.
+/// let post = Cylinder::new(0.5, 0.0, 0.02, 0.0, 0.38)?;
+/// assert!(Cylinder::new(0.5, 0.0, -0.02, 0.0, 0.38).is_err()); // negative radius
+/// # let _ = post;
+/// # Ok::<(), mlcur_core::GeometryError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Cylinder<T> {
@@ -42,6 +67,11 @@ impl<T: Real> Cylinder<T> {
     /// An obstacle. Add the controller's safety distance to `radius` (and to the ends) to keep
     /// that far from it. Every value must be finite, `radius >= 0` and `bottom <= top`; otherwise
     /// [`GeometryError::InvalidObstacle`].
+    ///
+    /// # Errors
+    ///
+    /// [`GeometryError::InvalidObstacle`] when a value is not finite, the radius is negative, or
+    /// the bottom is above the top.
     pub fn new(x: T, y: T, radius: T, bottom: T, top: T) -> Result<Self, GeometryError> {
         let finite = [x, y, radius, bottom, top].iter().all(|v| v.is_finite());
         if !(finite && radius >= T::ZERO && bottom <= top) {

@@ -13,8 +13,12 @@ pub type Area<'a, DB> = DrawingArea<DB, Shift>;
 
 /// A picture made of panels side by side, drawn on any plotters backend.
 pub trait Picture {
-    /// Panels, left to right.
+    /// Panels, left to right, then row by row.
     fn panels(&self) -> usize;
+    /// Panels per row (default: all in one row).
+    fn columns(&self) -> usize {
+        self.panels()
+    }
     /// Draws panel `index` on `area`.
     fn draw<DB: DrawingBackend>(&self, index: usize, area: &Area<'_, DB>) -> anyhow::Result<()>
     where
@@ -108,6 +112,11 @@ fn fonts() {
     });
 }
 
+fn grid(picture: &(impl Picture + ?Sized)) -> (usize, usize) {
+    let columns = picture.columns().clamp(1, picture.panels().max(1));
+    (picture.panels().div_ceil(columns).max(1), columns)
+}
+
 fn draw_all<DB: DrawingBackend>(
     root: Area<'_, DB>,
     picture: &(impl Picture + ?Sized),
@@ -115,7 +124,8 @@ fn draw_all<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    for (i, area) in root.split_evenly((1, picture.panels())).iter().enumerate() {
+    let (rows, columns) = grid(picture);
+    for (i, area) in root.split_evenly((rows, columns)).iter().enumerate().take(picture.panels()) {
         picture.draw(i, area)?;
     }
     plotting(root.present())
@@ -129,9 +139,144 @@ pub fn write(
     picture: &(impl Picture + ?Sized),
 ) -> anyhow::Result<()> {
     fonts();
-    let size = (panel.0 * picture.panels() as u32, panel.1);
+    let (rows, columns) = grid(picture);
+    let size = (panel.0 * columns as u32, panel.1 * rows as u32);
     let svg = dir.join(format!("{stem}.svg"));
     draw_all(SVGBackend::new(&svg, size).into_drawing_area(), picture)?;
     let png = dir.join(format!("{stem}.png"));
     draw_all(BitMapBackend::new(&png, size).into_drawing_area(), picture)
+}
+
+/// One line of a [`Lines`] panel: points (x, mean, spread), drawn as the mean with a band of
+/// mean +- spread.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Colour of the line and its band.
+    pub colour: RGBColor,
+    /// (x, mean, spread) by increasing x.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// A panel of lines with bands against one axis, titled and labelled.
+#[derive(Debug, Clone)]
+pub struct Lines {
+    /// Title above the panel.
+    pub title: String,
+    /// Label of the x axis, with its unit.
+    pub x_desc: String,
+    /// Label of the y axis, with its unit.
+    pub y_desc: String,
+    /// The lines.
+    pub series: Vec<Series>,
+    /// A log-scale x axis (for sizes that double).
+    pub log_x: bool,
+    /// A log-scale y axis (for times over decades).
+    pub log_y: bool,
+    /// Where the legend goes.
+    pub legend: SeriesLabelPosition,
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    // All values equal (a rate that stays zero): an axis of width one around them.
+    if hi - lo < 1e-9 {
+        return (lo - 0.5, hi + 0.5);
+    }
+    let pad = 0.08 * (hi - lo).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// A value on an axis: log10 of it on a log axis (the panel draws log axes as linear ones over
+/// the logarithms, and labels them with the values).
+fn on_axis(v: f64, log: bool) -> f64 {
+    if log { v.max(f64::MIN_POSITIVE).log10() } else { v }
+}
+
+fn tick_label(v: f64, log: bool) -> String {
+    let v = if log { 10f64.powf(v) } else { v };
+    if v != 0.0 && (v.abs() >= 1e4 || v.abs() < 1e-2) {
+        format!("{v:.0e}")
+    } else if v.fract().abs() < 1e-9 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+impl Panel for Lines {
+    fn draw<DB: DrawingBackend>(&self, area: &Area<'_, DB>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        plotting(area.fill(&WHITE))?;
+        let (lx, ly) = (self.log_x, self.log_y);
+        // Points on the axes: (x, mean, low, high); a band that reaches below zero on a log
+        // axis stops at the mean.
+        let series: Vec<Vec<(f64, f64, f64, f64)>> = self
+            .series
+            .iter()
+            .map(|s| {
+                s.points
+                    .iter()
+                    .map(|&(x, m, d)| {
+                        let low = if ly && m - d <= 0.0 { m } else { m - d };
+                        (on_axis(x, lx), on_axis(m, ly), on_axis(low, ly), on_axis(m + d, ly))
+                    })
+                    .collect()
+            })
+            .collect();
+        let (x0, x1) = range(series.iter().flatten().map(|p| p.0));
+        let (y0, y1) = range(series.iter().flatten().flat_map(|p| [p.2, p.3]));
+        // Rates, distances and times start at zero on a linear axis.
+        let y0 = if !ly && series.iter().flatten().all(|p| p.2 >= 0.0) { 0.0 } else { y0 };
+        let mut chart = plotting(
+            ChartBuilder::on(area)
+                .margin(12)
+                .caption(self.title.as_str(), ("sans-serif", 16))
+                .x_label_area_size(40)
+                .y_label_area_size(56)
+                .build_cartesian_2d(x0..x1, y0..y1),
+        )?;
+        let fx = |v: &f64| tick_label(*v, lx);
+        let fy = |v: &f64| tick_label(*v, ly);
+        plotting(
+            chart
+                .configure_mesh()
+                .x_desc(self.x_desc.as_str())
+                .y_desc(self.y_desc.as_str())
+                .x_label_formatter(&fx)
+                .y_label_formatter(&fy)
+                .label_style(("sans-serif", 12))
+                .axis_desc_style(("sans-serif", 14))
+                .light_line_style(WHITE)
+                .draw(),
+        )?;
+        for (s, points) in self.series.iter().zip(&series) {
+            let mut band: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.3)).collect();
+            band.extend(points.iter().rev().map(|p| (p.0, p.2)));
+            plotting(chart.draw_series(std::iter::once(Polygon::new(band, s.colour.mix(0.2)))))?;
+            let colour = s.colour;
+            plotting(chart.draw_series(LineSeries::new(
+                points.iter().map(|p| (p.0, p.1)),
+                colour.stroke_width(2),
+            )))?
+            .label(s.label.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+            });
+            plotting(
+                chart.draw_series(
+                    points.iter().map(|p| Circle::new((p.0, p.1), 3, colour.filled())),
+                ),
+            )?;
+        }
+        legend(&mut chart, self.legend.clone())
+    }
 }

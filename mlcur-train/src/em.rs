@@ -129,12 +129,22 @@ fn fit_gating(x: &Mat<f64>, gamma: &[Vec<f64>], l2: f64, start: Vec<f64>) -> Vec
 }
 
 /// Fits EM to `data`.
+///
+/// # Errors
+///
+/// [`TrainError::Infeasible`] when the data cannot support K components (too few samples, a
+/// degenerate dimension); [`TrainError::Memory`] when the fit's buffers would pass the memory
+/// limit.
 pub fn fit(data: &SampleSet, params: &EmValidParams) -> Result<EmFit, TrainError> {
     fit_observed(data, params, &Unobserved)
 }
 
 /// [`fit`] under `observer`: it sees every iteration (progress bars, logs) and every step (a
 /// [`crate::StepTimer`] times them).
+///
+/// # Errors
+///
+/// As [`fit`].
 pub fn fit_observed(
     data: &SampleSet,
     params: &EmValidParams,

@@ -34,6 +34,10 @@ impl KnnParams {
     }
 
     /// Checks the parameters: at least one neighbour.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::InvalidParameter`] when k is 0.
     pub fn check(self) -> Result<KnnValidParams, TrainError> {
         if self.k == 0 {
             return Err(TrainError::param("k", "must be at least 1"));
@@ -51,6 +55,10 @@ impl KnnValidParams {
 
 impl Knn {
     /// Keeps `data` for queries with `k` neighbours ([`KnnParams`] checked, then fitted).
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::InvalidParameter`] when k is 0 or larger than the number of samples.
     pub fn fit(data: &SampleSet, k: usize) -> Result<Knn, TrainError> {
         Knn::fit_checked(data, &KnnParams::new(k).check()?)
     }

@@ -14,6 +14,11 @@ pub trait Fit {
     type Object;
 
     /// Fits `data` with these parameters.
+    ///
+    /// # Errors
+    ///
+    /// The learner's: [`TrainError::Infeasible`] when the data cannot support the fit,
+    /// [`TrainError::Memory`] when it would pass the memory limit.
     fn fit(&self, data: &SampleSet) -> Result<Self::Object, TrainError>;
 }
 

@@ -15,6 +15,7 @@
 //! assert!(fit.report.n_iter > 0);
 //! # Ok::<(), mlcur_train::TrainError>(())
 //! ```
+#![warn(clippy::missing_errors_doc)]
 
 mod batch;
 mod component;

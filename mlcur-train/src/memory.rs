@@ -40,6 +40,10 @@ pub fn limit() -> u64 {
 }
 
 /// Sets the limit (`None`: back to the default). A limit of 0 bytes is refused.
+///
+/// # Errors
+///
+/// [`TrainError::InvalidParameter`] when the limit is 0.
 pub fn set_limit(bytes: Option<u64>) -> Result<(), TrainError> {
     match bytes {
         Some(0) => Err(TrainError::param("max-memory", "must be more than 0 bytes")),
@@ -56,6 +60,10 @@ pub fn set_limit(bytes: Option<u64>) -> Result<(), TrainError> {
 
 /// Refuses `bytes` (an estimate; `None` when it overflows u64) above the limit; `what` says what
 /// needs it and from which shapes.
+///
+/// # Errors
+///
+/// [`TrainError::Memory`] when `bytes` is unknown (more than u64 holds) or passes the limit.
 pub fn check(what: impl FnOnce() -> String, bytes: Option<u64>) -> Result<(), TrainError> {
     let limit = limit();
     match bytes {
@@ -65,6 +73,11 @@ pub fn check(what: impl FnOnce() -> String, bytes: Option<u64>) -> Result<(), Tr
 }
 
 /// Refuses a file larger than the limit before it is read whole.
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the file's size cannot be read; [`TrainError::Memory`] when reading it
+/// would pass the limit.
 pub fn check_file(path: &std::path::Path) -> Result<(), TrainError> {
     let len = std::fs::metadata(path)
         .map_err(|source| TrainError::Io { path: path.into(), source })?
@@ -91,6 +104,11 @@ pub fn human(bytes: u64) -> String {
 
 /// Parses a size: bytes, or a number with a suffix K, M, G or T (powers of 1024; `KiB`, `MB`,
 /// `GB` and the like are read the same way).
+///
+/// # Errors
+///
+/// [`TrainError::InvalidParameter`] when the text is not a number with an optional unit (K, M, G, T,
+/// with or without iB) or overflows.
 pub fn parse_size(text: &str) -> Result<u64, TrainError> {
     let bad = || {
         TrainError::param(
@@ -165,6 +183,10 @@ impl FitShape {
     }
 
     /// Refuses the fit when [`FitShape::estimate`] is above the limit.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Memory`] when the estimate passes the limit.
     pub fn check(&self) -> Result<(), TrainError> {
         check(
             || {

@@ -69,6 +69,10 @@ impl ProMpSettings {
     /// Checks the settings as a model file of `scalar` would hold them (the decoder's rules,
     /// derived quantities included), so a basis or duration the file could not hold fails
     /// before a fit rather than after it.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Encode`] when a value is not finite, or not representable in `scalar`.
     pub fn check(&self, scalar: ScalarType) -> Result<(), TrainError> {
         let result = match scalar {
             ScalarType::F32 => {
@@ -283,6 +287,11 @@ impl MixtureModel {
     }
 
     /// Encodes the model as a model file with scalar type `scalar`.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Encode`] when a value is not finite or not representable in `scalar`, or the
+    /// model breaks an invariant of the format.
     pub fn to_bytes(&self, scalar: ScalarType) -> Result<Vec<u8>, TrainError> {
         Ok(match scalar {
             ScalarType::F32 => encode_vec::<f32>(self)?,
@@ -292,12 +301,22 @@ impl MixtureModel {
 
     /// Writes the model file atomically: to a temporary file beside `path`, then renamed, so a
     /// failure never leaves a partial model where a robot would load it.
+    ///
+    /// # Errors
+    ///
+    /// As [`MixtureModel::to_bytes`]; and [`TrainError::Io`] when the file cannot be written
+    /// (nothing is left half-written: the file is replaced atomically).
     pub fn save(&self, path: &Path, scalar: ScalarType) -> Result<(), TrainError> {
         let bytes = self.to_bytes(scalar)?;
         crate::output::write_atomically(path, &bytes)
     }
 
     /// Reads a model file of either scalar type.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Io`] when the file cannot be read; [`TrainError::Decode`] for any fault the
+    /// core's decoder finds.
     pub fn load(path: &Path) -> Result<Self, TrainError> {
         crate::memory::check_file(path)?;
         let bytes =
@@ -306,6 +325,10 @@ impl MixtureModel {
     }
 
     /// Decodes a model file of either scalar type (values widened to f64).
+    ///
+    /// # Errors
+    ///
+    /// Any [`mlcur_core::DecodeError`] of the core's decoder: header, length, CRC-32, values.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, mlcur_core::DecodeError> {
         let header = mlcur_core::read_header(bytes)?;
         let d = header.dims;

@@ -40,6 +40,11 @@ pub struct Outputs {
 
 /// The folder and file name of `path`, checking that the folder exists and `path` is not a
 /// folder itself. Commands call it before their work, so a wrong path fails at once.
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the path has no file name, or its folder does not exist or is not a
+/// folder.
 pub fn check_target(path: &Path) -> Result<(PathBuf, std::ffi::OsString), TrainError> {
     let bad = |m: &str| TrainError::Io {
         path: path.into(),
@@ -82,6 +87,10 @@ impl Outputs {
 
     /// Writes `bytes` for `path` into a temporary file in its folder and syncs it. A path that
     /// names the same file as one staged before is refused.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Io`] when the temporary file beside `path` cannot be created or written.
     pub fn stage(&mut self, path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
         if let Some(s) = self.staged.iter().find(|s| same_target(&s.target, path)) {
             return Err(TrainError::Io {
@@ -104,6 +113,11 @@ impl Outputs {
     }
 
     /// Renames every staged file over its target, then syncs each folder.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Io`] when a staged file cannot be moved into place; the files moved before
+    /// stay, none is half-written.
     pub fn commit(self) -> Result<(), TrainError> {
         let mut dirs: Vec<PathBuf> = Vec::new();
         for s in self.staged {
@@ -198,6 +212,11 @@ fn remove_stale(dir: &Path, prefix: &str) {
 
 /// Writes one file all-or-nothing: [`Outputs::stage`] then [`Outputs::commit`]. Readers see the
 /// old file or the new one, never a partial one.
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the temporary file cannot be written or renamed over `path`; `path` is
+/// then unchanged.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
     let mut out = Outputs::new();
     out.stage(path, bytes)?;

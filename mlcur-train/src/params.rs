@@ -327,6 +327,11 @@ impl MlCurParams {
     }
 
     /// Checks every parameter.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::InvalidParameter`] naming the first parameter outside its domain (K, n_eff,
+    /// alpha, iterations, tolerance, restarts, regularisation).
     pub fn check(self) -> Result<MlCurValidParams, TrainError> {
         self.common.check()?;
         match self.alpha {
@@ -388,6 +393,11 @@ impl EmParams {
     }
 
     /// Checks every parameter.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::InvalidParameter`] naming the first parameter outside its domain (K,
+    /// iterations, tolerance, restarts, regularisation).
     pub fn check(self) -> Result<EmValidParams, TrainError> {
         self.common.check()?;
         if !(self.gating_l2.is_finite() && self.gating_l2 >= 0.0) {

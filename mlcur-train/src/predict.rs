@@ -86,6 +86,11 @@ impl MixtureModel {
 
     /// Whether the model can predict by `choice`: the highest peak needs the experts'
     /// log-determinants, a sample their covariances.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Infeasible`] saying why: the highest peak needs log-determinants, sampling
+    /// needs expert covariances.
     pub fn supports(&self, choice: Choice) -> Result<(), TrainError> {
         match choice {
             Choice::Peak if self.experts.iter().any(|e| e.half_log_det.is_none()) => {
@@ -109,6 +114,12 @@ impl MixtureModel {
     }
 
     /// The prediction for one context under `rule`.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Shape`] for a context of the wrong length or with a non-finite value;
+    /// [`TrainError::Infeasible`] when the model cannot predict by `rule` (see
+    /// [`MixtureModel::supports`]).
     pub fn predict_with(&self, context: &[f64], rule: Rule<'_>) -> Result<Prediction, TrainError> {
         let choice = match rule {
             Rule::Mode => Choice::Mode,
@@ -184,6 +195,12 @@ impl MixtureModel {
 
     /// The prediction for one context under `rule`, played by the core's ProMP as `steps`
     /// equally spaced states from phase 0 to 1 over `duration` seconds (`None`: the model's).
+    ///
+    /// # Errors
+    ///
+    /// As [`MixtureModel::predict_with`]; and [`TrainError::Infeasible`] for a model without a
+    /// ProMP or without a duration, [`TrainError::InvalidParameter`] for a duration or step count
+    /// out of range.
     pub fn predict_trajectory(
         &self,
         context: &[f64],
@@ -346,6 +363,10 @@ fn check_batch(model: &MixtureModel, contexts: &Mat<f64>, per_row: u64) -> Resul
 }
 
 /// One prediction per row of `contexts` under `choice`.
+///
+/// # Errors
+///
+/// As [`MixtureModel::predict_with`], for the first context that fails.
 pub fn predict_all(
     model: &MixtureModel,
     contexts: &Mat<f64>,
@@ -424,6 +445,11 @@ fn at_row(e: TrainError, i: usize) -> TrainError {
 
 /// One trajectory of `steps` states per row of `contexts` under `choice`, over `duration`
 /// seconds (`None`: the model's), as [`MixtureModel::predict_trajectory`] plays each.
+///
+/// # Errors
+///
+/// As [`MixtureModel::predict_trajectory`], for the first context that fails;
+/// [`TrainError::Memory`] when the output would pass the memory limit.
 pub fn trajectories(
     model: &MixtureModel,
     contexts: &Mat<f64>,

@@ -38,6 +38,10 @@ pub const MAX_MARGIN: f64 = 10.0;
 
 impl BasisSpec {
     /// The centres and width this layout gives.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::InvalidParameter`] when the basis size or width are out of range.
     pub fn resolve(&self) -> Result<(Vec<f64>, f64), TrainError> {
         if self.count == 0 {
             return Err(TrainError::param("basis", "needs at least one basis function"));
@@ -119,6 +123,12 @@ pub fn phases(demo: &Demonstration, sample_period: Option<f64>) -> (Vec<f64>, Op
 }
 
 /// Projects every demonstration onto the ProMP basis.
+///
+/// # Errors
+///
+/// [`TrainError::InvalidParameter`] for a basis size or width out of range;
+/// [`TrainError::Infeasible`] when the demonstrations cannot be projected (no timing, too few
+/// samples for the basis).
 pub fn project(
     demos: &[Demonstration],
     params: &ProjectionParams,
@@ -129,6 +139,11 @@ pub fn project(
 
 /// [`project`] onto a given basis (`centres` and `width`, e.g. a model's, to score test
 /// demonstrations in its weight space); `params.basis` is not used.
+///
+/// # Errors
+///
+/// [`TrainError::Shape`] when the demonstrations' joints differ from the model's;
+/// [`TrainError::Infeasible`] for a model without a ProMP or demonstrations without timing.
 pub fn project_onto(
     demos: &[Demonstration],
     centres: Vec<f64>,

@@ -82,6 +82,11 @@ pub struct JointScores {
 
 /// [`JointScores`] of `model` (over ProMP weights) on `demos`; `sample_period` as the
 /// projection took it (phases come from timestamps where recorded).
+///
+/// # Errors
+///
+/// As [`MixtureModel::predict_trajectory`]; and [`TrainError::Shape`] when the demonstrations do
+/// not match the model.
 pub fn joint_scores(
     model: &MixtureModel,
     demos: &[Demonstration],

@@ -18,11 +18,14 @@ cargo clippy --workspace --all-targets --quiet -- -D warnings
 # The Python package's native module (behind the python feature).
 PYO3_PYTHON="$PWD/.mlcur/venv/bin/python" cargo clippy -p mlcur-train --features python --lib --quiet -- -D warnings
 (cd tests/firmware && cargo clippy --release --quiet -- -D warnings)
+cargo clippy -p mlcur-core --example firmware --target thumbv7em-none-eabihf --quiet -- -D warnings
 
 step "docs"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 # The core as firmware sees it: without the host feature.
 RUSTDOCFLAGS="-D warnings" cargo doc -p mlcur-core --no-deps --no-default-features --quiet
+# No link in the Markdown docs may point outside the repository, or to a file that is not there.
+bash tests/scripts/links.sh
 
 step "mlcur-core builds for thumbv7em-none-eabihf (no_std), with defmt, and its firmware example"
 cargo build -p mlcur-core --target thumbv7em-none-eabihf --release --quiet
@@ -50,6 +53,9 @@ cargo package -p mlcur-core -p mlcur-train --allow-dirty --quiet
 
 step "tests"
 cargo test --workspace --release
+
+step "the README's command-line block"
+bash tests/scripts/readme.sh
 
 step "the Python package (maturin, pytest)"
 bash tests/scripts/python.sh

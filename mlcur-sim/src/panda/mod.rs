@@ -4,6 +4,7 @@ pub mod demonstrator;
 pub mod fits;
 pub mod geometry;
 pub mod playback;
+pub mod plot;
 pub mod run;
 pub mod scene;
 pub mod selection;

@@ -5,7 +5,9 @@
 
 use mlcur_core::panda::SAFETY;
 use mlcur_core::{Rule, ScalarType};
+use mlcur_train::MixtureModel;
 use mlcur_train::knn::Knn;
+use mlcur_train::predict::{Choice, Rule as TrainRule};
 use serde::Serialize;
 
 use super::demonstrator::{PandaDemo, PandaDemonstrator};
@@ -144,10 +146,12 @@ pub struct SeedSummary {
 }
 
 /// [`run`] for `seeds` seeds, summarised per method.
+/// `done` is called after every seed.
 pub fn compare(
     scene: &Scene,
     base: &PandaConfig,
     seeds: usize,
+    done: &dyn Fn(),
 ) -> anyhow::Result<Vec<SeedSummary>> {
     /// One method's figures, one per seed.
     #[derive(Default)]
@@ -160,6 +164,7 @@ pub fn compare(
     let mut per: Vec<PerSeed> = Vec::new();
     for s in 0..seeds as u64 {
         let r = run(scene, &PandaConfig { seed: base.seed.wrapping_add(s), ..base.clone() })?;
+        done();
         for row in r.rows {
             let i = match per.iter().position(|e| e.method == row.method) {
                 Some(i) => i,
@@ -190,4 +195,55 @@ pub fn compare(
             distance_collision_free: stats(&e.distance),
         })
         .collect())
+}
+
+/// A user's model file in the task: the trainer's model (any component count and basis) picks
+/// and plays the trajectory of every test context of `cfg`'s seed through the core's ProMP, at
+/// the task's rate over the model's duration, and the scene executes it. Rows: the
+/// demonstrations, then the model's modes, and its highest peaks when the file allows them.
+pub fn evaluate_file(
+    scene: &Scene,
+    cfg: &PandaConfig,
+    name: &str,
+    model: &MixtureModel,
+) -> anyhow::Result<Vec<Row>> {
+    let joints = model.promp.as_ref().map(|p| p.joints);
+    if model.context_dim != 4 || joints != Some(JOINTS) {
+        anyhow::bail!(
+            "the Panda task needs a ProMP model from 4 context values (three obstacles' y and the \
+             goal's y, m) to {JOINTS} joints; this one has {} context values and {}",
+            model.context_dim,
+            joints.map_or("no ProMP".to_string(), |j| format!("{j} joints"))
+        );
+    }
+    let duration = model.promp.as_ref().and_then(|p| p.duration).ok_or_else(|| {
+        anyhow::anyhow!(
+            "the model stores no movement duration, so its trajectories have no timing: fit it \
+             from demonstrations with timestamps or --sample-period"
+        )
+    })?;
+    let steps = mlcur_core::promp::steps_at_rate(duration, cfg.rate);
+    let demonstrator = PandaDemonstrator { rate: cfg.rate, ..PandaDemonstrator::default() };
+    let test = demonstrator.generate(scene, cfg.n_test, cfg.seed.wrapping_add(0x5EED_0000));
+    let play = |d: &PandaDemo, t: &[[f64; JOINTS]]| {
+        execute(scene, &d.context, t, cfg.rate, cfg.execution).outcome()
+    };
+    let demos: Vec<Outcome> = test.iter().map(|d| play(d, &d.trajectory)).collect();
+    let mut rows = vec![row("demonstrations", &demos, None)];
+    let mut rules = vec![(name.to_string(), Choice::Mode)];
+    if model.supports(Choice::Peak).is_ok() {
+        rules.push((format!("{name} peak"), Choice::Peak));
+    }
+    for (label, choice) in rules {
+        let mut outcomes = Vec::with_capacity(test.len());
+        for d in &test {
+            let rule = if choice == Choice::Peak { TrainRule::Peak } else { TrainRule::Mode };
+            let t = model.predict_trajectory(&d.context, steps, None, rule)?;
+            let positions: Vec<[f64; JOINTS]> =
+                t.positions.chunks_exact(JOINTS).map(|q| std::array::from_fn(|j| q[j])).collect();
+            outcomes.push(play(d, &positions));
+        }
+        rows.push(row(&label, &outcomes, None));
+    }
+    Ok(rows)
 }

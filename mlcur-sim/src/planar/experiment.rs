@@ -7,8 +7,10 @@ use std::time::Instant;
 use faer::Mat;
 use mlcur_core::ScalarType;
 use mlcur_train::knn::Knn;
+use mlcur_train::predict::Choice;
 use mlcur_train::{
-    Ablation, Alpha, EffectiveSamples, EmParams, MlCurParams, Overcommit, SampleSet, em, mlcur,
+    Ablation, Alpha, EffectiveSamples, EmParams, MixtureModel, MlCurParams, Overcommit, SampleSet,
+    em, mlcur,
 };
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
@@ -225,10 +227,12 @@ pub struct SweepRow {
 }
 
 /// Both methods for every K in `components` over `seeds` seeds (data and fits seeded alike).
+/// `done` is called after every fit.
 pub fn sweep(
     base: &PlanarConfig,
     components: &[usize],
     seeds: usize,
+    done: &dyn Fn(),
 ) -> anyhow::Result<Vec<SweepRow>> {
     let demonstrator = Demonstrator::default();
     let mut acc: Vec<(String, usize, Vec<[f64; 4]>)> = Vec::new();
@@ -254,6 +258,7 @@ pub fn sweep(
                 sample,
                 fitted.fit_seconds,
             ]);
+            done();
         }
     }
     Ok(acc
@@ -271,4 +276,106 @@ pub fn sweep(
             }
         })
         .collect())
+}
+
+/// A user's model file, answered through the trainer's model (any component count): modes,
+/// and one sample per context when the file has expert covariances.
+#[derive(Debug)]
+pub struct FilePredictor(MixtureModel);
+
+impl FilePredictor {
+    /// The model, if it is one for this task: a vector model from the 2-D target to the
+    /// [`LINKS`] joint angles.
+    pub fn new(model: MixtureModel) -> anyhow::Result<Self> {
+        if model.promp.is_some() || model.context_dim != 2 || model.output_dim != LINKS {
+            anyhow::bail!(
+                "the planar reacher needs a model from 2 context values (the target) to {LINKS} \
+                 joint angles, without a ProMP; this one maps {} values to {}{}",
+                model.context_dim,
+                model.output_dim,
+                if model.promp.is_some() { " ProMP weights" } else { "" }
+            );
+        }
+        Ok(FilePredictor(model))
+    }
+}
+
+impl Predictor for FilePredictor {
+    fn mode(&mut self, _: usize, context: &[f64]) -> Vec<f64> {
+        self.0.predict(context).1
+    }
+
+    fn sample(&mut self, _: usize, context: &[f64], rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
+        self.0.supports(Choice::Sample { seed: 0 }).ok()?;
+        Some(self.0.sample(context, rng).1)
+    }
+}
+
+/// Scores a user's model `name` on the test targets of `cfg`'s seed, beside the
+/// demonstrations and 1-NN on the training data of the same seed.
+pub fn evaluate_file(
+    cfg: &PlanarConfig,
+    name: &str,
+    model: MixtureModel,
+) -> anyhow::Result<Vec<Row>> {
+    let mut predictor = FilePredictor::new(model)?;
+    let demonstrator = Demonstrator::default();
+    let train = demonstrator.generate(cfg.n_train, cfg.seed);
+    let test = demonstrator.generate(cfg.n_test, cfg.seed.wrapping_add(0x5EED_0000));
+    let ctx = contexts(&test);
+    let eval_seed = cfg.seed.wrapping_add(1);
+    let mut one = KnnPredictor(Knn::fit(&sample_set(&train), 1)?);
+    Ok(vec![
+        evaluate("demonstrations", &mut DemoPredictor(&test), &ctx, &score, eval_seed),
+        evaluate("1-NN", &mut one, &ctx, &score, eval_seed),
+        evaluate(name, &mut predictor, &ctx, &score, eval_seed),
+    ])
+}
+
+/// One method's fit time at one data size and component count.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FitTimeRow {
+    /// "EM" or "ML-Cur".
+    pub method: String,
+    /// Training demonstrations N.
+    pub n: usize,
+    /// Components K.
+    pub components: usize,
+    /// Fit time (s) over the seeds.
+    pub seconds: Spread,
+}
+
+/// Fit times of both methods with their default settings on planar data of every size in `ns`
+/// at every K in `ks`, over `seeds` seeds; `done` is called after every fit.
+pub fn fit_times(
+    ns: &[usize],
+    ks: &[usize],
+    seeds: usize,
+    done: &dyn Fn(),
+) -> anyhow::Result<Vec<FitTimeRow>> {
+    let demonstrator = Demonstrator::default();
+    let mut rows = Vec::new();
+    for &n in ns {
+        for &k in ks {
+            for method in ["EM", "ML-Cur"] {
+                let mut seconds = Vec::with_capacity(seeds);
+                for s in 0..seeds as u64 {
+                    let set = sample_set(&demonstrator.generate(n, s));
+                    let cfg =
+                        PlanarConfig { n_train: n, components: k, seed: s, ..Default::default() };
+                    let fitted =
+                        if method == "EM" { fit_em(&set, &cfg)? } else { fit_ml_cur(&set, &cfg)? };
+                    seconds.push(fitted.fit_seconds);
+                    done();
+                }
+                rows.push(FitTimeRow {
+                    method: method.into(),
+                    n,
+                    components: k,
+                    seconds: spread(&seconds),
+                });
+            }
+        }
+    }
+    Ok(rows)
 }

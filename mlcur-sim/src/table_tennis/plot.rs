@@ -32,6 +32,7 @@ struct Curve {
 /// One panel of curves over categories (the x values, evenly spaced), with horizontal
 /// reference lines and an optional vertical marker at a value between the categories.
 struct Curves {
+    title: String,
     x_label: String,
     y_label: String,
     x_values: Vec<f64>,
@@ -55,6 +56,7 @@ impl Panel for Curves {
         let mut chart = plotting(
             ChartBuilder::on(area)
                 .margin(12)
+                .caption(self.title.as_str(), ("sans-serif", 16))
                 .x_label_area_size(42)
                 .y_label_area_size(56)
                 .build_cartesian_2d(x0..x1, y0..y1),
@@ -200,12 +202,15 @@ fn against_components(
                 .into_iter()
                 .filter_map(|(f, c)| level(summary, f, c, distance))
                 .collect();
+        let seeds = summary.iter().map(|s| s.seeds).max().unwrap_or(0);
+        let what = if distance { "landing error" } else { "valid strikes" };
         Curves {
+            title: format!("{what} against K (mean +- std, {seeds} seeds)"),
             x_label: "components K".into(),
             y_label: if distance {
                 "landing error of valid strikes (m)"
             } else {
-                "valid strike rate"
+                "valid strike rate (share of test contexts)"
             }
             .into(),
             x_values: cfg.components.iter().map(|&k| k as f64).collect(),
@@ -234,12 +239,17 @@ fn against_n_eff(dir: &Path, cfg: &TableTennisConfig, summary: &[Summary]) -> an
             asked,
             distance,
         )];
+        let seeds = summary.iter().map(|s| s.seeds).max().unwrap_or(0);
+        let what = if distance { "landing error" } else { "valid strikes" };
         Curves {
+            title: format!(
+                "{what} against n_eff, ML-Cur K = {N_EFF_SWEEP_COMPONENTS} ({seeds} seeds)"
+            ),
             x_label: "minimum effective samples n_eff".into(),
             y_label: if distance {
                 "landing error of valid strikes (m)"
             } else {
-                "valid strike rate"
+                "valid strike rate (share of test contexts)"
             }
             .into(),
             x_values: cfg.n_eff_sweep.iter().map(|&n| n as f64).collect(),

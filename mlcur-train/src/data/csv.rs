@@ -25,6 +25,11 @@ impl Table {
 }
 
 /// Reads a numeric CSV file. Errors name the row (1-based, as an editor shows it) and column.
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the file cannot be read; [`TrainError::Data`] naming the row and column
+/// of a malformed or non-numeric cell, or rows of different lengths.
 pub fn read_table(path: &Path) -> Result<Table, TrainError> {
     crate::memory::check_file(path)?;
     let bytes =
@@ -33,12 +38,22 @@ pub fn read_table(path: &Path) -> Result<Table, TrainError> {
 }
 
 /// Parses numeric CSV bytes (`path` names them in errors).
+///
+/// # Errors
+///
+/// [`TrainError::Data`] naming the row and column of a malformed or non-numeric cell, or rows of
+/// different lengths.
 pub fn parse_table(bytes: &[u8], path: &Path) -> Result<Table, TrainError> {
     parse_table_with(bytes, path, None)
 }
 
 /// Reads a numeric CSV file in which one column, named `text_column` in the header (any
 /// case), may hold text: its cells come back in [`Table::text`], the other columns as numbers.
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the file cannot be read; [`TrainError::Data`] for a malformed cell, rows
+/// of different lengths, or a missing `text_column`.
 pub fn read_table_with(path: &Path, text_column: &str) -> Result<Table, TrainError> {
     crate::memory::check_file(path)?;
     let bytes =
@@ -47,6 +62,11 @@ pub fn read_table_with(path: &Path, text_column: &str) -> Result<Table, TrainErr
 }
 
 /// [`parse_table`], with an optional text column (see [`read_table_with`]).
+///
+/// # Errors
+///
+/// [`TrainError::Data`] for a malformed cell, rows of different lengths, or a missing
+/// `text_column`.
 pub fn parse_table_with(
     bytes: &[u8],
     path: &Path,

@@ -43,6 +43,11 @@ pub(crate) fn check_finite(
 
 impl SampleSet {
     /// Builds a sample set, checking shapes and finiteness (`path` names the source in errors).
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Data`] when the two matrices have different row counts, no rows, or a
+    /// non-finite value.
     pub fn new(contexts: Mat<f64>, samples: Mat<f64>, path: &Path) -> Result<Self, TrainError> {
         if contexts.nrows() != samples.nrows() {
             return Err(TrainError::data(
@@ -99,6 +104,12 @@ impl SampleSet {
     }
 
     /// Reads arrays `contexts_name` (N x C) and `samples_name` (N x W) from an `.npz` file.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Io`] when the file cannot be read; [`TrainError::Data`] for a missing array, a
+    /// wrong dtype or shape, non-finite values, or row counts that disagree; [`TrainError::Memory`]
+    /// when the arrays would pass the memory limit.
     pub fn from_npz(
         path: &Path,
         contexts_name: &str,
@@ -108,6 +119,11 @@ impl SampleSet {
     }
 
     /// [`SampleSet::from_npz`] on an archive already open (`path` names it in errors).
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Data`] for a missing array, a wrong dtype or shape, non-finite values, or row
+    /// counts that disagree; [`TrainError::Memory`] when the arrays would pass the memory limit.
     pub fn from_archive<R: std::io::Read + std::io::Seek>(
         npz: &mut npy::Npz<R>,
         path: &Path,
@@ -122,6 +138,11 @@ impl SampleSet {
     }
 
     /// Reads contexts and samples from two CSV files (one row per sample).
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Io`] when a file cannot be read; [`TrainError::Data`] for a malformed cell,
+    /// non-finite values, or row counts that disagree.
     pub fn from_csv(contexts: &Path, samples: &Path) -> Result<Self, TrainError> {
         let c = csv::read_table(contexts)?;
         let s = csv::read_table(samples)?;
@@ -132,6 +153,11 @@ impl SampleSet {
 
     /// Reads a sample set by file extension: `.npz` (array names as given) or `.csv` pairs are
     /// handled by [`SampleSet::from_csv`].
+    ///
+    /// # Errors
+    ///
+    /// As [`SampleSet::from_npz`]; [`TrainError::Data`] for a file that is not `.npz` (a CSV
+    /// sample set is two files: [`SampleSet::from_csv`]).
     pub fn from_file(
         path: &Path,
         contexts_name: &str,
@@ -212,11 +238,22 @@ pub fn demos_to_npz_bytes(demos: &[Demonstration]) -> Vec<u8> {
 /// Reads demonstrations from an `.npz` file: `trajectories` (sum T_i x D, the demonstrations
 /// stacked) with `lengths` (N integers T_i), or `trajectories` N x T x D (equal lengths, no
 /// `lengths` needed); `contexts` (N x C) and optionally `timestamps` (sum T_i values, or N x T).
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the file cannot be read; [`TrainError::Data`] for missing or
+/// contradicting arrays (trajectories, lengths, contexts, timestamps), wrong shapes or non-finite
+/// values.
 pub fn demos_from_npz(path: &Path, contexts_name: &str) -> Result<Vec<Demonstration>, TrainError> {
     demos_from_archive(&mut npy::Npz::open(path)?, path, contexts_name)
 }
 
 /// [`demos_from_npz`] on an archive already open (`path` names it in errors).
+///
+/// # Errors
+///
+/// [`TrainError::Data`] for missing or contradicting arrays (trajectories, lengths, contexts,
+/// timestamps), wrong shapes or non-finite values.
 pub fn demos_from_archive<R: std::io::Read + std::io::Seek>(
     npz: &mut npy::Npz<R>,
     path: &Path,
@@ -358,11 +395,21 @@ fn natural_key(name: &str) -> Vec<(String, usize, String)> {
 /// named `file` in `contexts.csv` names each row's demonstration file; without it, the files
 /// pair with the rows in natural order of their names (`d2.csv` before `d10.csv`), and names
 /// that natural order cannot tell apart (`d5.csv` and `d05.csv`) are refused.
+///
+/// # Errors
+///
+/// As [`read_csv_demos`].
 pub fn demos_from_csv_dir(dir: &Path) -> Result<Vec<Demonstration>, TrainError> {
     read_csv_demos(dir).map(|d| d.demos)
 }
 
 /// [`demos_from_csv_dir`], also saying which file went with which row and why.
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the folder or a file cannot be read; [`TrainError::Data`] for a
+/// malformed file, demonstrations of different joint counts, a contexts file that does not pair one
+/// row with each demonstration, or an ambiguous pairing.
 pub fn read_csv_demos(dir: &Path) -> Result<CsvDemos, TrainError> {
     let contexts_path = dir.join("contexts.csv");
     let contexts = csv::read_table_with(&contexts_path, "file")?;
@@ -460,6 +507,11 @@ pub fn read_csv_demos(dir: &Path) -> Result<CsvDemos, TrainError> {
 }
 
 /// Checks demonstrations agree in joints and context dimension, and timestamps increase.
+///
+/// # Errors
+///
+/// [`TrainError::Data`] naming the first demonstration that is empty, has non-finite values, or a
+/// joint or context count that differs from the first's.
 pub fn check_demos(path: &Path, demos: &[Demonstration]) -> Result<(), TrainError> {
     let first = demos.first().ok_or_else(|| TrainError::data(path, "no demonstrations"))?;
     let (d, c) = (first.trajectory.ncols(), first.context.len());

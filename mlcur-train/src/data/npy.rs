@@ -40,6 +40,11 @@ pub struct Array {
 
 impl Array {
     /// As a matrix: a 2-D array, or a 1-D array as one column; `what` names it in errors.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Data`] when the array is not two-dimensional with the expected columns, or
+    /// holds a non-finite value.
     pub fn into_matrix(
         self,
         path: &Path,
@@ -204,6 +209,11 @@ fn read_npy<R: Read>(
 }
 
 /// Reads a `.npy` file.
+///
+/// # Errors
+///
+/// [`TrainError::Io`] when the file cannot be read; [`TrainError::Data`] for a malformed header, an
+/// unsupported dtype or order, or a length that does not match the shape.
 pub fn read_npy_file(path: &Path) -> Result<Array, TrainError> {
     memory::check_file(path)?;
     let bytes =
@@ -212,6 +222,11 @@ pub fn read_npy_file(path: &Path) -> Result<Array, TrainError> {
 }
 
 /// Reads `.npy` bytes (`path` and `name` only name them in errors).
+///
+/// # Errors
+///
+/// [`TrainError::Data`] for a malformed header, an unsupported dtype or order, or a length that
+/// does not match the shape.
 pub fn read_npy_bytes(bytes: &[u8], path: &Path, name: &str) -> Result<Array, TrainError> {
     read_npy(bytes, bytes.len() as u64, path, name)
 }
@@ -225,6 +240,11 @@ pub struct Npz<R: Read + Seek> {
 
 impl Npz<std::io::Cursor<Vec<u8>>> {
     /// Opens an `.npz` file.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Io`] when the file cannot be read; [`TrainError::Data`] when it is not a zip
+    /// archive.
     pub fn open(path: &Path) -> Result<Self, TrainError> {
         memory::check_file(path)?;
         let bytes =
@@ -233,6 +253,10 @@ impl Npz<std::io::Cursor<Vec<u8>>> {
     }
 
     /// Opens `.npz` bytes (`path` names them in errors).
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Data`] when the bytes are not a zip archive.
     pub fn from_bytes(bytes: Vec<u8>, path: &Path) -> Result<Self, TrainError> {
         let zip = zip::ZipArchive::new(std::io::Cursor::new(bytes)).map_err(|e| {
             TrainError::data(path, format!("not an .npz archive ({e}); save it with numpy.savez"))
@@ -248,6 +272,11 @@ impl<R: Read + Seek> Npz<R> {
     }
 
     /// Reads array `name`; an error names the arrays that exist when it is missing.
+    ///
+    /// # Errors
+    ///
+    /// [`TrainError::Data`] when the archive has no array `name`, or it is not a valid `.npy`;
+    /// [`TrainError::Memory`] when it would pass the memory limit.
     pub fn array(&mut self, name: &str) -> Result<Array, TrainError> {
         let mut names = self.names();
         names.sort();

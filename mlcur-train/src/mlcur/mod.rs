@@ -47,12 +47,22 @@ pub struct MlCurFit {
 }
 
 /// Fits ML-Cur to `data`.
+///
+/// # Errors
+///
+/// [`TrainError::Infeasible`] when the data cannot support the fit (K times n_eff above N, too few
+/// samples, a degenerate dimension); [`TrainError::Memory`] when the fit's buffers would pass the
+/// memory limit.
 pub fn fit(data: &SampleSet, params: &MlCurValidParams) -> Result<MlCurFit, TrainError> {
     fit_observed(data, params, &Unobserved)
 }
 
 /// [`fit`] under `observer`: it sees every iteration (progress bars, logs) and every step (a
 /// [`crate::StepTimer`] times them).
+///
+/// # Errors
+///
+/// As [`fit`].
 pub fn fit_observed(
     data: &SampleSet,
     params: &MlCurValidParams,

@@ -8,11 +8,13 @@ use mlcur_sim::core_model::{VectorModel, load_planar};
 use mlcur_sim::evaluate::table;
 use mlcur_sim::panda::fits::{self as panda_fits, PandaConfig};
 use mlcur_sim::panda::playback::Execution;
+use mlcur_sim::panda::plot as panda_plot;
 use mlcur_sim::panda::run as panda_run;
 use mlcur_sim::planar::experiment::{self, PlanarConfig};
-use mlcur_sim::planar::plot::{self, ArmPanel};
+use mlcur_sim::planar::plot;
 use mlcur_train::{Ablation, write_atomically};
 
+mod progress;
 mod table_tennis;
 
 use table_tennis::TableTennisArgs;
@@ -43,9 +45,16 @@ enum Command {
         /// Seed of data and fits.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Also run K in {1, 2, 4, 8} over this many seeds (mean +- std) into sweep.json.
+        /// Also run K in {1, 2, 4, 8} over this many seeds (mean +- std) into results.json.
         #[arg(long)]
         sweep: Option<usize>,
+        /// Evaluate this model file (a vector model from the 2-D target to the 10 joint angles,
+        /// e.g. from `mlcur-train fit --samples out/planar/train.npz`) on the test targets
+        /// instead of fitting EM and ML-Cur.
+        #[arg(long, value_name = "FILE", conflicts_with = "sweep")]
+        model: Option<PathBuf>,
+        #[command(flatten)]
+        output: Output,
     },
     /// How the start decides the optimum (the measurement behind the default start): ML-Cur
     /// and EM with K = 2 on the planar reacher, every start policy over shares of the three ways,
@@ -66,6 +75,24 @@ enum Command {
         /// Only this method (ML-Cur or EM).
         #[arg(long)]
         method: Option<String>,
+    },
+    /// Fit time of EM and ML-Cur (default settings) against the data size and the component
+    /// count, on planar-reacher data: fit-times.png and results.json.
+    FitTimes {
+        /// Folder for the picture and results.json.
+        #[arg(long, default_value = "out/fit-times")]
+        out: PathBuf,
+        /// Training set sizes, comma separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [300, 890, 1780, 3560])]
+        sizes: Vec<usize>,
+        /// Component counts, comma separated.
+        #[arg(short = 'k', long, value_delimiter = ',', default_values_t = [1, 2, 4, 8])]
+        components: Vec<usize>,
+        /// Seeds per cell.
+        #[arg(long, default_value_t = 3)]
+        seeds: usize,
+        #[command(flatten)]
+        output: Output,
     },
     /// The Franka Panda obstacle task in MuJoCo: demonstrations, ProMP + ML-Cur / EM / k-NN,
     /// playback of the core's f32 trajectories, scores.
@@ -99,6 +126,17 @@ enum Command {
         /// the one k-means++ start the shipped models were trained from.
         #[arg(long, conflicts_with_all = ["ship", "ship_checked"])]
         default_start: bool,
+        /// Also run the firmware check at safety distances from 0 to 20 mm (safety.png, and
+        /// "safety" in results.json).
+        #[arg(long)]
+        safety_sweep: bool,
+        /// Evaluate this model file (a ProMP model from the 4-D context to 7 joints, e.g. from
+        /// `mlcur-train fit --demos out/panda/train-demos.npz --sample-period 0.01`) on the test
+        /// contexts in MuJoCo instead of fitting the methods.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["compare", "ship", "ship_checked", "default_start", "safety_sweep"])]
+        model: Option<PathBuf>,
+        #[command(flatten)]
+        output: Output,
     },
     /// Robot table tennis in MuJoCo (the paper's headline task): demonstrations that return the
     /// ball forehand and backhand, ProMP + ML-Cur / EM / k-NN, the core's f32 trajectories
@@ -132,11 +170,45 @@ enum Command {
     },
 }
 
+/// How a run reports: the text table, or the results as JSON, and the progress bar.
+#[derive(Debug, Clone, Copy, clap::Args)]
+struct Output {
+    /// Print the results (configuration and table rows) as JSON on stdout; the text goes to
+    /// stderr.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long, short = 'q')]
+    quiet: bool,
+}
+
+impl Output {
+    /// A line of the text report: stdout, or stderr when stdout carries the JSON.
+    fn say(&self, text: &str) {
+        if self.json {
+            eprint!("{text}");
+        } else {
+            print!("{text}");
+        }
+    }
+
+    /// Writes `results` to `out`/results.json, and to stdout with `--json`.
+    fn finish(&self, out: &Path, results: &serde_json::Value) -> anyhow::Result<()> {
+        let text = serde_json::to_string_pretty(results)?;
+        write(&out.join("results.json"), text.as_bytes())?;
+        if self.json {
+            println!("{text}");
+        }
+        self.say(&format!("wrote {}\n", out.display()));
+        Ok(())
+    }
+}
+
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     write_atomically(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Result<()> {
+fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>, o: Output) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let run = experiment::run(cfg)?;
     write(&out.join("train.npz"), &experiment::sample_set(&run.train).to_npz_bytes())?;
@@ -144,29 +216,14 @@ fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Resul
     let k = cfg.components;
     write(&out.join(format!("ml-cur-k{k}.mlcur")), &run.ml_cur.bytes)?;
     write(&out.join(format!("em-k{k}.mlcur")), &run.em.bytes)?;
-    println!(
-        "planar reacher: {} training demonstrations, {} test targets, K = {k}, seed {}",
+    o.say(&format!(
+        "planar reacher: {} training demonstrations, {} test targets, K = {k}, seed {}\n",
         cfg.n_train, cfg.n_test, cfg.seed
-    );
-    print!("{}", table(&run.rows, "links"));
-    // Pictures: 24 training demonstrations, then both models on 24 test targets.
-    let shown = 24.min(run.test.targets.len());
-    let demo_panel = ArmPanel {
-        arms: (0..shown.min(run.train.targets.len()))
-            .map(|i| (run.train.targets[i], run.train.configurations[i].to_vec()))
-            .collect(),
-    };
+    ));
+    o.say(&table(&run.rows, "links"));
     let em = load_planar(&run.em.bytes)?;
     let cur = load_planar(&run.ml_cur.bytes)?;
-    let panel = |m: &dyn mlcur_sim::core_model::VectorModel| ArmPanel {
-        arms: (0..shown)
-            .map(|i| {
-                let t = run.test.targets[i];
-                (t, m.predict(&t).unwrap_or_else(|_| vec![f64::NAN; 10]))
-            })
-            .collect(),
-    };
-    plot::arms(out, "arms", &[demo_panel, panel(em.as_ref()), panel(cur.as_ref())])?;
+    plot::arms_of_run(out, &run, &[("EM", em.as_ref()), ("ML-Cur", cur.as_ref())], k)?;
     // Context Gaussians of ML-Cur with K and with 6 components, then with 6 under each of
     // the ablations (the paper's Fig. 6).
     let six = |ablation: Ablation| -> anyhow::Result<Box<dyn VectorModel>> {
@@ -196,19 +253,20 @@ fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Resul
     let named: Vec<(String, &dyn VectorModel)> =
         ablated.iter().map(|(n, m)| (n.clone(), m.as_ref())).collect();
     plot::context_gaussians(out, "ablations", &run.train, &named)?;
-    let mut json = serde_json::json!({ "config": {
-        "n_train": cfg.n_train, "n_test": cfg.n_test, "components": k, "seed": cfg.seed,
-        "max_iter": cfg.max_iter, "n_eff_fraction": cfg.n_eff }, "rows": run.rows });
+    let mut json = serde_json::json!({ "config": planar_config(cfg), "rows": run.rows });
     if let Some(seeds) = sweep {
-        let rows = experiment::sweep(cfg, &[1, 2, 4, 8], seeds)?;
-        println!("\nsweep over {seeds} seeds (mode predictions, mean +- std):");
-        println!(
-            "{:<8} {:>3} {:>18} {:>18} {:>20} {:>16}",
+        const KS: [usize; 4] = [1, 2, 4, 8];
+        let bar = progress::bar(o.quiet, (seeds * KS.len() * 2) as u64, "sweep");
+        let rows = experiment::sweep(cfg, &KS, seeds, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        o.say(&format!("\nsweep over {seeds} seeds (mode predictions, mean +- std):\n"));
+        o.say(&format!(
+            "{:<8} {:>3} {:>18} {:>18} {:>20} {:>16}\n",
             "method", "K", "collision rate", "mean distance", "sample collisions", "fit (ms)"
-        );
+        ));
         for r in &rows {
-            println!(
-                "{:<8} {:>3} {:>8.3} +- {:<6.3} {:>8.3} +- {:<6.3} {:>10.3} +- {:<6.3} {:>7.1} +- {:<5.1}",
+            o.say(&format!(
+                "{:<8} {:>3} {:>8.3} +- {:<6.3} {:>8.3} +- {:<6.3} {:>10.3} +- {:<6.3} {:>7.1} +- {:<5.1}\n",
                 r.method,
                 r.components,
                 r.collision_rate.mean,
@@ -219,13 +277,80 @@ fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>) -> anyhow::Resul
                 r.sample_collision_rate.std,
                 1e3 * r.fit_seconds.mean,
                 1e3 * r.fit_seconds.std
-            );
+            ));
         }
+        plot::sweep(out, &rows)?;
         json["sweep"] = serde_json::to_value(&rows)?;
     }
-    write(&out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
-    println!("wrote {}", out.display());
-    Ok(())
+    o.finish(out, &json)
+}
+
+fn planar_config(cfg: &PlanarConfig) -> serde_json::Value {
+    serde_json::json!({ "n_train": cfg.n_train, "n_test": cfg.n_test, "components": cfg.components,
+        "seed": cfg.seed, "max_iter": cfg.max_iter, "n_eff_fraction": cfg.n_eff })
+}
+
+/// A user's model file in the planar task.
+fn planar_file(out: &Path, cfg: &PlanarConfig, model: &Path, o: Output) -> anyhow::Result<()> {
+    let loaded = mlcur_train::MixtureModel::load(model)
+        .with_context(|| format!("reading the model {}", model.display()))?;
+    let name = format!("{} (K={})", model.display(), loaded.components());
+    let rows = experiment::evaluate_file(cfg, &name, loaded)
+        .with_context(|| format!("evaluating {}", model.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    o.say(&format!(
+        "planar reacher: {} test targets of seed {} (1-NN on {} training demonstrations)\n",
+        cfg.n_test, cfg.seed, cfg.n_train
+    ));
+    o.say(&table(&rows, "links"));
+    let mut config = planar_config(cfg);
+    config["model"] = model.display().to_string().into();
+    o.finish(out, &serde_json::json!({ "config": config, "rows": rows }))
+}
+
+fn fit_times(
+    out: &Path,
+    sizes: &[usize],
+    components: &[usize],
+    seeds: usize,
+    o: Output,
+) -> anyhow::Result<()> {
+    if sizes.is_empty() || components.is_empty() || seeds == 0 {
+        anyhow::bail!("--sizes, --components and --seeds need at least one value each");
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let cpu = cpu_model();
+    let bar = progress::bar(o.quiet, (sizes.len() * components.len() * 2 * seeds) as u64, "fits");
+    let rows = experiment::fit_times(sizes, components, seeds, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    o.say(&format!(
+        "fit time (s, mean +- std over {seeds} seeds) on {cpu}, {} threads\n",
+        rayon::current_num_threads()
+    ));
+    o.say(&format!("{:<8} {:>6} {:>3} {:>20}\n", "method", "N", "K", "fit (s)"));
+    for r in &rows {
+        o.say(&format!(
+            "{:<8} {:>6} {:>3} {:>10.3} +- {:<7.3}\n",
+            r.method, r.n, r.components, r.seconds.mean, r.seconds.std
+        ));
+    }
+    plot::fit_times(out, &rows, &cpu)?;
+    let json = serde_json::json!({ "cpu": cpu, "threads": rayon::current_num_threads(),
+        "seeds": seeds, "rows": rows });
+    o.finish(out, &json)
+}
+
+/// The processor's model name, as `lscpu` prints it.
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown processor".into())
 }
 
 fn planar_starts(
@@ -271,7 +396,8 @@ fn panda(
     cfg: &PandaConfig,
     ship: Option<&Path>,
     ship_checked: Option<&Path>,
-    compare: Option<usize>,
+    extra: PandaExtras,
+    o: Output,
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let scene = panda_run::scene()?;
@@ -290,36 +416,64 @@ fn panda(
     if let Some(path) = ship_checked {
         write(path, &run.ml_cur_checked)?;
     }
-    println!(
+    o.say(&format!(
         "Franka Panda obstacle task (MuJoCo 3.17.0): {} training demonstrations, {} test contexts, seed {}, \
-         ProMP reconstruction RMSE {:.4} rad, {:.1} s",
+         ProMP reconstruction RMSE {:.4} rad, {:.1} s\n",
         cfg.n_train,
         cfg.n_test,
         cfg.seed,
         run.projection_rmse,
         t.elapsed().as_secs_f64()
-    );
+    ));
     let how = match cfg.execution {
         Execution::Kinematic => "played back kinematically",
         Execution::Tracked => "tracked by the position actuators in the physics",
     };
-    println!("trajectories from the f32 model files through mlcur-core, {how} at {} Hz", cfg.rate);
-    print!("{}", table(&run.rows, "m"));
-    let mut json = serde_json::json!({ "config": {
-        "n_train": cfg.n_train, "n_test": cfg.n_test, "seed": cfg.seed, "n_eff": cfg.n_eff,
-        "components": panda_fits::K, "max_iter": cfg.max_iter, "rate_hz": cfg.rate },
+    o.say(&format!(
+        "trajectories from the f32 model files through mlcur-core, {how} at {} Hz\n",
+        cfg.rate
+    ));
+    o.say(&table(&run.rows, "m"));
+    panda_plot::scene_views(out, &scene, cfg, &run, 3)?;
+    let mut json = serde_json::json!({ "config": panda_config(cfg),
         "projection_rmse": run.projection_rmse, "rows": run.rows });
-    if let Some(seeds) = compare {
-        let rows = panda_run::compare(&scene, cfg, seeds)?;
-        println!("\nover {seeds} seeds (mean +- std):");
-        let w = rows.iter().map(|r| r.method.len()).fold(16, usize::max);
-        println!(
-            "{:<w$} {:>20} {:>20} {:>34}",
-            "method", "collision rate", "refused", "distance, collision-free (m)"
-        );
+    if extra.safety_sweep {
+        const SAFETY_MM: [f64; 8] = [0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0];
+        let safeties = SAFETY_MM.map(|mm| 1e-3 * mm);
+        let bar = progress::bar(o.quiet, 2 * safeties.len() as u64, "safety distances");
+        let rows = panda_plot::safety_sweep(&scene, cfg, &run, &safeties, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        o.say("\nfirmware check against its safety distance (highest peak first):\n");
+        o.say(&format!(
+            "{:>3} {:>12} {:>8} {:>10} {:>14}\n",
+            "K", "safety (mm)", "moved", "collided", "distance (m)"
+        ));
         for r in &rows {
-            println!(
-                "{:<w$} {:>9.3} +- {:<7.3} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}",
+            o.say(&format!(
+                "{:>3} {:>12.1} {:>8.3} {:>10.3} {:>14.4}\n",
+                r.components,
+                1e3 * r.safety,
+                r.moved,
+                r.collided,
+                r.distance
+            ));
+        }
+        panda_plot::safety(out, &rows, run.test.len())?;
+        json["safety"] = serde_json::to_value(&rows)?;
+    }
+    if let Some(seeds) = extra.compare {
+        let bar = progress::bar(o.quiet, seeds as u64, "seeds");
+        let rows = panda_run::compare(&scene, cfg, seeds, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        o.say(&format!("\nover {seeds} seeds (mean +- std):\n"));
+        let w = rows.iter().map(|r| r.method.len()).fold(16, usize::max);
+        o.say(&format!(
+            "{:<w$} {:>20} {:>20} {:>34}\n",
+            "method", "collision rate", "refused", "distance, collision-free (m)"
+        ));
+        for r in &rows {
+            o.say(&format!(
+                "{:<w$} {:>9.3} +- {:<7.3} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}\n",
                 r.method,
                 r.collision_rate[0],
                 r.collision_rate[1],
@@ -327,20 +481,53 @@ fn panda(
                 r.refusal_rate[1],
                 r.distance_collision_free[0],
                 r.distance_collision_free[1]
-            );
+            ));
         }
         json["compare"] = serde_json::to_value(&rows)?;
     }
-    write(&out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
-    println!("wrote {}", out.display());
-    Ok(())
+    o.finish(out, &json)
+}
+
+/// The optional parts of a Panda run.
+#[derive(Debug, Clone, Copy)]
+struct PandaExtras {
+    /// Seeds to summarise.
+    compare: Option<usize>,
+    /// The firmware check over safety distances.
+    safety_sweep: bool,
+}
+
+fn panda_config(cfg: &PandaConfig) -> serde_json::Value {
+    serde_json::json!({ "n_train": cfg.n_train, "n_test": cfg.n_test, "seed": cfg.seed,
+        "n_eff": cfg.n_eff, "components": panda_fits::K, "max_iter": cfg.max_iter,
+        "rate_hz": cfg.rate })
+}
+
+/// A user's model file in the Panda task.
+fn panda_file(out: &Path, cfg: &PandaConfig, model: &Path, o: Output) -> anyhow::Result<()> {
+    let loaded = mlcur_train::MixtureModel::load(model)
+        .with_context(|| format!("reading the model {}", model.display()))?;
+    let scene = panda_run::scene()?;
+    let name = format!("{} (K={})", model.display(), loaded.components());
+    let rows = panda_run::evaluate_file(&scene, cfg, &name, &loaded)
+        .with_context(|| format!("evaluating {}", model.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    o.say(&format!(
+        "Franka Panda obstacle task (MuJoCo 3.17.0): {} test contexts of seed {}, the model's \
+         trajectories through mlcur-core at {} Hz\n",
+        cfg.n_test, cfg.seed, cfg.rate
+    ));
+    o.say(&table(&rows, "m"));
+    let mut config = panda_config(cfg);
+    config["model"] = model.display().to_string().into();
+    o.finish(out, &serde_json::json!({ "config": config, "rows": rows }))
 }
 
 fn main() -> std::process::ExitCode {
     mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Planar { out, train, test, components, seed, sweep } => {
+        Command::Planar { out, train, test, components, seed, sweep, model, output } => {
             let cfg = PlanarConfig {
                 n_train: train,
                 n_test: test,
@@ -348,7 +535,10 @@ fn main() -> std::process::ExitCode {
                 seed,
                 ..Default::default()
             };
-            planar(&out, &cfg, sweep)
+            match model {
+                Some(model) => planar_file(&out, &cfg, &model, output),
+                None => planar(&out, &cfg, sweep, output),
+            }
         }
         Command::TableTennis(args) => table_tennis::table_tennis(&args),
         Command::TableTennisModels { out } => table_tennis::models(&out),
@@ -363,6 +553,9 @@ fn main() -> std::process::ExitCode {
             compare,
             physics,
             default_start,
+            safety_sweep,
+            model,
+            output,
         } => {
             let execution = if physics { Execution::Tracked } else { Execution::Kinematic };
             let mut cfg =
@@ -370,7 +563,16 @@ fn main() -> std::process::ExitCode {
             if default_start {
                 cfg.start = None;
             }
-            panda(&out, &cfg, ship.as_deref(), ship_checked.as_deref(), compare)
+            match model {
+                Some(model) => panda_file(&out, &cfg, &model, output),
+                None => {
+                    let extra = PandaExtras { compare, safety_sweep };
+                    panda(&out, &cfg, ship.as_deref(), ship_checked.as_deref(), extra, output)
+                }
+            }
+        }
+        Command::FitTimes { out, sizes, components, seeds, output } => {
+            fit_times(&out, &sizes, &components, seeds, output)
         }
         Command::PlanarStarts { out, seeds, sizes, only, method } => {
             planar_starts(&out, seeds, sizes, &only, method)

@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use mlcur_sim::evaluate::Spread;
 use mlcur_sim::table_tennis::demonstrator::Stroke;
 use mlcur_sim::table_tennis::playback::to_demonstrations;
@@ -58,6 +57,10 @@ pub struct TableTennisArgs {
     /// No progress bar.
     #[arg(long, short = 'q')]
     quiet: bool,
+    /// Print the results (results.json: configuration, every seed's rows, their summary) as JSON
+    /// on stdout; the text goes to stderr.
+    #[arg(long)]
+    json: bool,
 }
 
 impl TableTennisArgs {
@@ -83,18 +86,6 @@ impl TableTennisArgs {
     }
 }
 
-fn bar(quiet: bool, len: u64) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(len);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {percent}% ({elapsed}, eta {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar
-}
-
 /// Runs `mlcur-sim table-tennis`.
 pub fn table_tennis(args: &TableTennisArgs) -> anyhow::Result<()> {
     let cfg = args.config();
@@ -103,7 +94,7 @@ pub fn table_tennis(args: &TableTennisArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let scene = Scene::load()?;
     let started = std::time::Instant::now();
-    let bar = bar(args.quiet, cfg.work());
+    let bar = crate::progress::bar(args.quiet, cfg.work(), "seed 1");
     let mut rows: Vec<Vec<StrikeRow>> = Vec::new();
     let mut demos = Vec::new();
     let mut first: Option<SeedRun> = None;
@@ -131,15 +122,32 @@ pub fn table_tennis(args: &TableTennisArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let Some(first) = first else { anyhow::bail!("no seed ran") };
     let summary = summarise(&rows);
-    print_summary(&cfg, &first, &summary, started.elapsed().as_secs_f64());
+    let text = summary_text(&cfg, &first, &summary, started.elapsed().as_secs_f64());
     plot::all(out, &scene, &cfg, &first, &summary)?;
-    println!("wrote {}", out.display());
+    let text = format!("{text}wrote {}\n", out.display());
+    if args.json {
+        eprint!("{text}");
+        let results = out.join("results.json");
+        let json = std::fs::read_to_string(&results)
+            .with_context(|| format!("reading {}", results.display()))?;
+        println!("{json}");
+    } else {
+        print!("{text}");
+    }
     Ok(())
 }
 
-fn print_summary(cfg: &TableTennisConfig, first: &SeedRun, summary: &[Summary], seconds: f64) {
+fn summary_text(
+    cfg: &TableTennisConfig,
+    first: &SeedRun,
+    summary: &[Summary],
+    seconds: f64,
+) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
     let forehand = first.train.iter().filter(|d| d.stroke == Stroke::Forehand).count();
-    println!(
+    let _ = writeln!(
+        out,
         "seed {}: {} demonstrations ({forehand} forehand, {} backhand) from {} candidate contexts in {:.1} s on {} threads",
         first.seed,
         first.train.len(),
@@ -148,17 +156,20 @@ fn print_summary(cfg: &TableTennisConfig, first: &SeedRun, summary: &[Summary], 
         first.demo_seconds,
         rayon::current_num_threads()
     );
-    println!(
+    let _ = writeln!(
+        out,
         "{} seeds, {} test contexts each, {:.0} s; mean +- std over the seeds:",
         cfg.seeds, cfg.n_test, seconds
     );
-    println!("{:44} {:>6} {:>16} {:>18}", "method", "seeds", "valid", "distance (m)");
+    let _ = writeln!(out, "{:44} {:>6} {:>16} {:>18}", "method", "seeds", "valid", "distance (m)");
     for s in summary {
-        println!(
+        let _ = writeln!(
+            out,
             "{:44} {:>6} {:>7.3} +- {:<6.3} {:>8.3} +- {:<6.3}",
             s.method, s.seeds, s.valid_rate.mean, s.valid_rate.std, s.distance.mean, s.distance.std
         );
     }
+    out
 }
 
 /// The first seed's demonstrations and ML-Cur models of the K sweep.

@@ -1,0 +1,100 @@
+//! `mlcur-sim` as a user runs it: `--json` results, `--model` with a file of their own, and the
+//! refusal of a model made for another task.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn sim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mlcur-sim"))
+        .args(args)
+        // The binary finds MuJoCo and the scenes under the repository's .mlcur/.
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
+        .output()
+        .expect("mlcur-sim runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mlcur-sim-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON document")
+}
+
+fn row<'a>(results: &'a serde_json::Value, method: &str) -> &'a serde_json::Value {
+    results["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["method"] == method)
+        .unwrap_or_else(|| panic!("no row {method} in {results}"))
+}
+
+#[test]
+fn planar_json_and_a_users_model_file_give_the_same_scores() {
+    let dir = tmp("planar");
+    let d = dir.to_str().unwrap();
+    let fitted = json(&sim(&["planar", "--train", "300", "--test", "60", "--out", d, "--json"]));
+    // The JSON on stdout is the results.json written beside the data.
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap();
+    assert_eq!(fitted, written);
+    for picture in ["arms.png", "contexts.png", "ablations.png"] {
+        assert!(dir.join(picture).metadata().unwrap().len() > 10_000, "{picture}");
+    }
+
+    // The run's own ML-Cur file, evaluated as a user's model on the same seed's test targets,
+    // scores as the run scored it.
+    let model = dir.join("ml-cur-k2.mlcur");
+    let other = tmp("planar-model");
+    let o = other.to_str().unwrap();
+    let args = ["planar", "--train", "300", "--test", "60", "--out", o, "--json", "--model"];
+    let users = json(&sim(&[&args[..], &[model.to_str().unwrap()]].concat()));
+    let name = format!("{} (K=2)", model.display());
+    for metric in ["collision_rate", "mean_distance"] {
+        let (a, b) =
+            (&row(&fitted, "ML-Cur K=2")["mode"][metric], &row(&users, &name)["mode"][metric]);
+        let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+        assert!((a - b).abs() < 1e-9, "{metric}: run {a}, --model {b}");
+    }
+    assert_eq!(row(&fitted, "1-NN"), row(&users, "1-NN"));
+}
+
+#[test]
+fn a_model_for_another_task_is_refused_by_name() {
+    let dir = tmp("refused");
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/panda-obstacles.mlcur");
+    let out =
+        sim(&["planar", "--out", dir.to_str().unwrap(), "--model", shipped.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("the planar reacher needs a model from 2 context values")
+            && err.contains("this one maps 4 values to 140 ProMP weights"),
+        "{err}"
+    );
+    assert!(!dir.join("results.json").exists(), "nothing is written for a refused model");
+}
+
+#[test]
+fn panda_evaluates_a_users_model_file_in_mujoco() {
+    let dir = tmp("panda");
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/panda-obstacles.mlcur");
+    let args = ["panda", "--test", "8", "--out", dir.to_str().unwrap(), "--json", "--model"];
+    let results = json(&sim(&[&args[..], &[shipped.to_str().unwrap()]].concat()));
+    let name = format!("{} (K=12)", shipped.display());
+    let demos = row(&results, "demonstrations");
+    assert_eq!(demos["mode"]["collision_rate"], 0.0);
+    for method in [name.clone(), format!("{name} peak")] {
+        let r = row(&results, &method);
+        let collisions = r["mode"]["collision_rate"].as_f64().unwrap();
+        let distance = r["mode"]["mean_distance"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&collisions), "{method}: {collisions}");
+        // The shipped model reaches the goal: within a few centimetres on average.
+        assert!(distance < 0.05, "{method}: mean distance {distance} m");
+    }
+    assert_eq!(results["config"]["model"], shipped.display().to_string());
+}
