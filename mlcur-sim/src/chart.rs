@@ -234,8 +234,10 @@ impl Panel for Lines {
             .collect();
         let (x0, x1) = range(series.iter().flatten().map(|p| p.0));
         let (y0, y1) = range(series.iter().flatten().flat_map(|p| [p.2, p.3]));
-        // Rates, distances and times start at zero on a linear axis.
+        // Rates, distances and times start at zero on a linear axis; a log axis spans decades,
+        // so it gets room above the data for the legend.
         let y0 = if !ly && series.iter().flatten().all(|p| p.2 >= 0.0) { 0.0 } else { y0 };
+        let y1 = if ly { y1 + 0.3 * (y1 - y0) } else { y1 };
         let mut chart = plotting(
             ChartBuilder::on(area)
                 .margin(12)
