@@ -281,7 +281,11 @@ pub fn sweep(
 /// A user's model file, answered through the trainer's model (any component count): modes,
 /// and one sample per context when the file has expert covariances.
 #[derive(Debug)]
-pub struct FilePredictor(MixtureModel);
+pub struct FilePredictor {
+    model: MixtureModel,
+    /// Whether the file has the expert covariances a sample needs (known once, not per context).
+    samples: bool,
+}
 
 impl FilePredictor {
     /// The model, if it is one for this task: a vector model from the 2-D target to the
@@ -296,18 +300,18 @@ impl FilePredictor {
                 if model.promp.is_some() { " ProMP weights" } else { "" }
             );
         }
-        Ok(FilePredictor(model))
+        let samples = model.supports(Choice::Sample { seed: 0 }).is_ok();
+        Ok(FilePredictor { model, samples })
     }
 }
 
 impl Predictor for FilePredictor {
     fn mode(&mut self, _: usize, context: &[f64]) -> Vec<f64> {
-        self.0.predict(context).1
+        self.model.predict(context).1
     }
 
     fn sample(&mut self, _: usize, context: &[f64], rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
-        self.0.supports(Choice::Sample { seed: 0 }).ok()?;
-        Some(self.0.sample(context, rng).1)
+        self.samples.then(|| self.model.sample(context, rng).1)
     }
 }
 
