@@ -27,6 +27,12 @@ pub const CHECKSUM_LEN: usize = 4;
 /// CRC-32/ISO-HDLC: the CRC of zlib, PNG and Ethernet, so any tool can check a file.
 pub(crate) const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
+/// The model file's checksum of `bytes` (CRC-32/ISO-HDLC), for the other files that carry one
+/// (the trainer's host models), so the project has one checksum.
+pub fn checksum(bytes: &[u8]) -> u32 {
+    CRC.checksum(bytes)
+}
+
 impl Dims {
     /// Length of the whole file, or `None` on overflow.
     pub fn file_len(&self, scalar: ScalarType, has_duration: bool) -> Option<usize> {

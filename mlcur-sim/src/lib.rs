@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod baselines;
 pub mod chart;
 pub mod core_model;
 pub mod demonstration;

@@ -114,7 +114,7 @@ impl Gradient for SoftmaxRegression<'_> {
 }
 
 /// Fits the softmax gating to responsibilities `gamma` (K rows of N), from `start`.
-fn fit_gating(x: &Mat<f64>, gamma: &[Vec<f64>], l2: f64, start: Vec<f64>) -> Vec<f64> {
+pub(crate) fn fit_gating(x: &Mat<f64>, gamma: &[Vec<f64>], l2: f64, start: Vec<f64>) -> Vec<f64> {
     let problem = SoftmaxRegression { x, gamma, l2, evaluations: std::cell::Cell::new(0) };
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 7).with_tolerance_grad(1e-8);
     let fallback = start.clone();

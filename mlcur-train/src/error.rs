@@ -32,6 +32,14 @@ pub enum TrainError {
         /// Why.
         reason: mlcur_core::DecodeError,
     },
+    /// A host-model file (a network) was rejected by its decoder.
+    #[error("{path}: {reason}")]
+    HostModel {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: crate::nn::HostFileError,
+    },
     /// A model could not be encoded (a value breaks a model invariant).
     #[error("cannot write model: {0}")]
     Encode(mlcur_core::EncodeError),

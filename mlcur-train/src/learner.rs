@@ -45,3 +45,27 @@ impl Fit for KnnValidParams {
         Knn::fit_checked(data, self)
     }
 }
+
+impl Fit for crate::nn::MdnValidParams {
+    type Object = crate::nn::mdn::MdnFit;
+
+    fn fit(&self, data: &SampleSet) -> Result<Self::Object, TrainError> {
+        crate::nn::mdn::fit(data, self)
+    }
+}
+
+impl Fit for crate::nn::FlowValidParams {
+    type Object = crate::nn::flow::FlowFit;
+
+    fn fit(&self, data: &SampleSet) -> Result<Self::Object, TrainError> {
+        crate::nn::flow::fit(data, self)
+    }
+}
+
+impl Fit for crate::nn::EimValidParams {
+    type Object = crate::nn::eim::EimFit;
+
+    fn fit(&self, data: &SampleSet) -> Result<Self::Object, TrainError> {
+        crate::nn::eim::fit(data, self)
+    }
+}

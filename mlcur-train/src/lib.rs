@@ -34,6 +34,7 @@ mod linalg;
 pub mod memory;
 pub mod mlcur;
 mod model;
+pub mod nn;
 pub mod output;
 mod params;
 pub mod pipe;

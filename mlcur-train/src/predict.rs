@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::data::npy::{self, Named, Values};
 use crate::error::TrainError;
-use crate::model::MixtureModel;
+use crate::model::{MixtureModel, ProMpSettings};
 use crate::prepared::{Prepared, Scratch};
 
 /// How a prediction picks its component and its weights, for one context.
@@ -166,31 +166,7 @@ impl MixtureModel {
     /// The ProMP this model's weights play on, for a movement of `duration` seconds (`None`:
     /// the duration stored in the model).
     fn playback(&self, duration: Option<f64>) -> Result<(ProMpRef<'_, f64>, f64), TrainError> {
-        let Some(p) = &self.promp else {
-            return Err(TrainError::Infeasible(
-                "the model predicts plain vectors, not ProMP weights, so it has no trajectory \
-                 (fit it on demonstrations to get one)"
-                    .into(),
-            ));
-        };
-        let duration = duration.or(p.duration).ok_or_else(|| {
-            TrainError::Infeasible(
-                "the model stores no movement duration (its demonstrations had no timestamps and \
-                 no sample period): give the duration in seconds (`--duration` in the CLI, \
-                 `duration=` in Python)"
-                    .into(),
-            )
-        })?;
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(TrainError::param(
-                "duration",
-                format!("{duration} must be a finite number of seconds > 0"),
-            ));
-        }
-        let promp = ProMpRef::new(&p.centres, p.width, duration).map_err(|e| {
-            TrainError::Infeasible(format!("the model's ProMP cannot be played: {e}"))
-        })?;
-        Ok((promp, duration))
+        playback(self.promp.as_ref(), duration)
     }
 
     /// The prediction for one context under `rule`, played by the core's ProMP as `steps`
@@ -213,6 +189,77 @@ impl MixtureModel {
         let prediction = self.predict_with(context, rule)?;
         play(&promp, duration, steps, prediction)
     }
+}
+
+/// The ProMP a model's weights play on, for a movement of `duration` seconds (`None`: the
+/// duration stored with the settings).
+fn playback(
+    promp: Option<&ProMpSettings>,
+    duration: Option<f64>,
+) -> Result<(ProMpRef<'_, f64>, f64), TrainError> {
+    let Some(p) = promp else {
+        return Err(TrainError::Infeasible(
+            "the model predicts plain vectors, not ProMP weights, so it has no trajectory \
+             (fit it on demonstrations to get one)"
+                .into(),
+        ));
+    };
+    let duration = duration.or(p.duration).ok_or_else(|| {
+        TrainError::Infeasible(
+            "the model stores no movement duration (its demonstrations had no timestamps and \
+             no sample period): give the duration in seconds (`--duration` in the CLI, \
+             `duration=` in Python)"
+                .into(),
+        )
+    })?;
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(TrainError::param(
+            "duration",
+            format!("{duration} must be a finite number of seconds > 0"),
+        ));
+    }
+    let promp = ProMpRef::new(&p.centres, p.width, duration)
+        .map_err(|e| TrainError::Infeasible(format!("the model's ProMP cannot be played: {e}")))?;
+    Ok((promp, duration))
+}
+
+/// Plays predictions made elsewhere (a host model's, [`crate::nn::HostModel`]) as
+/// trajectories of `steps` states over `duration` seconds (`None`: the settings') on the
+/// ProMP of `promp`, as [`trajectories`] plays a mixture's.
+///
+/// # Errors
+///
+/// [`TrainError::Infeasible`] without ProMP settings or a duration;
+/// [`TrainError::InvalidParameter`] for a duration or step count out of range;
+/// [`TrainError::Memory`] when the output would pass the memory limit.
+pub fn play_predictions(
+    promp: Option<&ProMpSettings>,
+    predictions: Predictions,
+    steps: usize,
+    duration: Option<f64>,
+) -> Result<Trajectories, TrainError> {
+    let (player, duration) = playback(promp, duration)?;
+    check_steps(steps)?;
+    let joints = promp.map_or(0, |p| p.joints);
+    let n = predictions.component.len();
+    let per = steps * joints;
+    crate::memory::check(
+        || format!("{n} trajectories of {steps} states x {joints} joints"),
+        (n as u64).checked_mul(2 * per as u64).and_then(crate::memory::f64s),
+    )?;
+    let mut positions = vec![0.0; n * per];
+    let mut velocities = vec![0.0; n * per];
+    let mut scratch = vec![0.0; player.scratch_len()];
+    let mut weights = vec![0.0; predictions.weights.ncols()];
+    for i in 0..n {
+        for (j, v) in weights.iter_mut().enumerate() {
+            *v = predictions.weights[(i, j)];
+        }
+        let (q, qd) =
+            (&mut positions[i * per..(i + 1) * per], &mut velocities[i * per..(i + 1) * per]);
+        play_into(&player, &weights, &mut scratch, q, qd).map_err(|e| at_row(e, i))?;
+    }
+    Ok(Trajectories { predictions, steps, joints, duration, positions, velocities })
 }
 
 /// Plays a prediction's weights as `steps` states over `duration` seconds.

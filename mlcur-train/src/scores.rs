@@ -7,8 +7,8 @@ use serde::Serialize;
 
 use crate::data::{Demonstration, SampleSet};
 use crate::error::TrainError;
-use crate::model::MixtureModel;
-use crate::predict::Rule;
+use crate::nn::AnyModel;
+use crate::predict::Choice;
 
 /// Scores in weight space.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -85,14 +85,14 @@ pub struct JointScores {
 ///
 /// # Errors
 ///
-/// As [`MixtureModel::predict_trajectory`]; and [`TrainError::Shape`] when the demonstrations do
+/// As [`crate::MixtureModel::predict_trajectory`]; and [`TrainError::Shape`] when the demonstrations do
 /// not match the model.
 pub fn joint_scores(
-    model: &MixtureModel,
+    model: &AnyModel,
     demos: &[Demonstration],
     sample_period: Option<f64>,
 ) -> Result<JointScores, TrainError> {
-    let Some(settings) = &model.promp else {
+    let Some(settings) = model.shape().2 else {
         return Err(TrainError::Infeasible(
             "the model predicts plain vectors, not ProMP weights: joint-space scores need a \
              model fitted on demonstrations"
@@ -113,12 +113,14 @@ pub fn joint_scores(
         if demo.trajectory.ncols() != d {
             return Err(at(format!("{} joints, the model has {d}", demo.trajectory.ncols())));
         }
-        let w = model.predict_with(&demo.context, Rule::Mode).map_err(|e| at(e.to_string()))?;
+        let c = faer::Mat::from_fn(1, demo.context.len(), |_, j| demo.context[j]);
+        let w = model.predict_all(&c, Choice::Mode).map_err(|e| at(e.to_string()))?;
+        let w = crate::predict::row_major(&w.weights);
         let (phases, _) = crate::promp_fit::phases(demo, sample_period);
         let mut last = 0.0;
         for (k, &z) in phases.iter().enumerate() {
             promp
-                .state(z, &w.weights, &mut scratch, &mut q, &mut qd)
+                .state(z, &w, &mut scratch, &mut q, &mut qd)
                 .map_err(|e| at(format!("the predicted weights cannot be played: {e}")))?;
             let mut sq = 0.0;
             for j in 0..d {

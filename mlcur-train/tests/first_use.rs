@@ -205,6 +205,8 @@ fn every_hint_names_flags_of_the_command_that_printed_it() {
     };
     std::fs::write(&demos, data::demos_to_npz_bytes(&[demo(0.0), demo(1.0), demo(2.0)])).unwrap();
     let d = demos.to_str().unwrap();
+    let network = tmp("hints.safetensors");
+    let n = network.to_str().unwrap();
     // Every failure or warning that names a flag, with its subcommand.
     let cases: Vec<(&str, Vec<&str>)> = vec![
         ("fit", vec!["fit", "--samples", s, "--max-memory", "1K", "--out", m]),
@@ -247,6 +249,63 @@ fn every_hint_names_flags_of_the_command_that_printed_it() {
         ("fit", vec!["fit", "--samples", s, "--curricula", m, "--out", c]),
         ("predict", vec!["predict", "--model", f, "--contexts", c, "--trajectory", "--out", c]),
         ("eval", vec!["eval", "--demos", s]),
+        // The network learners' options with a mixture learner, and the mixtures' options
+        // with a network learner.
+        (
+            "fit",
+            vec![
+                "fit",
+                "--samples",
+                s,
+                "--method",
+                "em",
+                "--hidden",
+                "8",
+                "--learning-rate",
+                "0.1",
+                "--epochs",
+                "3",
+                "--batch-size",
+                "4",
+                "--validation",
+                "0.1",
+                "--patience",
+                "3",
+                "--couplings",
+                "2",
+                "--out",
+                m,
+            ],
+        ),
+        (
+            "fit",
+            vec![
+                "fit",
+                "--samples",
+                s,
+                "--method",
+                "mdn",
+                "--ablation",
+                "no-data-weights",
+                "--alpha",
+                "1",
+                "--adjust-n-eff",
+                "--init",
+                "random",
+                "--n-init",
+                "2",
+                "--no-covariance",
+                "--scalar",
+                "f32",
+                "--max-iter",
+                "3",
+                "--couplings",
+                "2",
+                "--out",
+                n,
+            ],
+        ),
+        ("fit", vec!["fit", "--samples", s, "--method", "eim", "--n-eff", "10%", "--out", m]),
     ];
     let subs = ["fit", "predict", "eval", "inspect", "convert", "synth", "demo"];
     let mut named = BTreeSet::new();

@@ -19,7 +19,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 seconds="${FUZZ_SECONDS:-12}"
-targets=(decode_model decode_payload decode_structured read_npy read_npz read_csv check_clearance)
+targets=(decode_model decode_payload decode_structured decode_host_model read_npy read_npz read_csv check_clearance)
 if [ "$#" -gt 0 ]; then targets=("$@"); fi
 runs_flag=()
 if [ -n "${FUZZ_RUNS:-}" ]; then runs_flag=(-runs="$FUZZ_RUNS"); fi

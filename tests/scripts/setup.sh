@@ -17,14 +17,18 @@ for comp in rustfmt clippy llvm-tools; do
   fi
 done
 
-# The oldest Rust the published crates declare (their `rust-version`), with the firmware target.
-msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-core/Cargo.toml)
-if ! rustup toolchain list | grep -q "^${msrv}-"; then
-  log "installing Rust ${msrv} (the crates' minimum supported version)"
-  rustup toolchain install "${msrv}" --profile minimal
-fi
-if ! rustup target list --installed --toolchain "${msrv}" | grep -qx thumbv7em-none-eabihf; then
-  rustup target add --toolchain "${msrv}" thumbv7em-none-eabihf
+# The oldest Rust each published crate declares (its `rust-version`); the core's with the
+# firmware target.
+core_msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-core/Cargo.toml)
+train_msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-train/Cargo.toml)
+for msrv in "$core_msrv" "$train_msrv"; do
+  if ! rustup toolchain list | grep -q "^${msrv}-"; then
+    log "installing Rust ${msrv} (a published crate's minimum supported version)"
+    rustup toolchain install "${msrv}" --profile minimal
+  fi
+done
+if ! rustup target list --installed --toolchain "${core_msrv}" | grep -qx thumbv7em-none-eabihf; then
+  rustup target add --toolchain "${core_msrv}" thumbv7em-none-eabihf
 fi
 
 # QEMU runs the firmware check (machine mps2-an386, semihosting).

@@ -36,20 +36,23 @@ cargo rustc -p mlcur-core --example firmware --target thumbv7em-none-eabihf --re
 # On the host the same loop runs against a simulated board and checks what it commands.
 cargo run -p mlcur-core --example firmware --release --quiet
 
-step "the declared minimum Rust version builds the published crates"
-msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-core/Cargo.toml)
-for manifest in mlcur-core/Cargo.toml mlcur-train/Cargo.toml; do
-  declared=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' "$manifest")
-  [ "$declared" = "$msrv" ] || { echo "$manifest declares rust-version $declared, the check builds $msrv"; exit 1; }
-done
+step "the declared minimum Rust versions build the published crates"
+core_msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-core/Cargo.toml)
+train_msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-train/Cargo.toml)
 # Its own target folder: another compiler's artefacts would evict the main build's.
 msrv_target="$PWD/target/msrv"
-CARGO_TARGET_DIR="$msrv_target" cargo "+$msrv" check -p mlcur-core --target thumbv7em-none-eabihf --features defmt --quiet
-CARGO_TARGET_DIR="$msrv_target" cargo "+$msrv" check -p mlcur-core --features host --quiet
-CARGO_TARGET_DIR="$msrv_target" cargo "+$msrv" check -p mlcur-train --quiet
+CARGO_TARGET_DIR="$msrv_target" cargo "+$core_msrv" check -p mlcur-core --target thumbv7em-none-eabihf --features defmt --quiet
+CARGO_TARGET_DIR="$msrv_target" cargo "+$core_msrv" check -p mlcur-core --features host --quiet
+CARGO_TARGET_DIR="$msrv_target" cargo "+$train_msrv" check -p mlcur-train --quiet
 
 step "the published crates package (cargo package, with verification)"
-cargo package -p mlcur-core -p mlcur-train --allow-dirty --quiet
+# Verifying the trainer builds the packaged core as a registry crate, which Cargo keeps by its
+# version alone (the extracted source and the build): a later run with a changed core but the
+# same version would reuse both. Drop them first; the build has its own folder for that.
+verify_target="$PWD/target/package-verify"
+rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/mlcur-core-*
+if [ -d "$verify_target" ]; then cargo clean -p mlcur-core --target-dir "$verify_target" --quiet; fi
+CARGO_TARGET_DIR="$verify_target" cargo package -p mlcur-core -p mlcur-train --allow-dirty --quiet
 
 step "tests"
 cargo test --workspace --release

@@ -50,6 +50,8 @@ pub struct PandaConfig {
     /// shipped models were trained from one k-means++ start, which the default keeps so that
     /// they, and the firmware checks built on them, stay as shipped.
     pub start: Option<(Init, usize)>,
+    /// Also fit and play the paper's other baselines: EIM, the MDN and the flow.
+    pub baselines: bool,
 }
 
 /// The start the shipped Panda models were trained from.
@@ -67,6 +69,7 @@ impl Default for PandaConfig {
             rate: 50.0,
             execution: Execution::Kinematic,
             start: Some(SHIPPED_START),
+            baselines: false,
         }
     }
 }

@@ -7,7 +7,8 @@ use mlcur_core::panda::SAFETY;
 use mlcur_core::{Rule, ScalarType};
 use mlcur_train::MixtureModel;
 use mlcur_train::knn::Knn;
-use mlcur_train::predict::{Choice, Rule as TrainRule};
+use mlcur_train::nn::AnyModel;
+use mlcur_train::predict::{Choice, play_predictions};
 use serde::Serialize;
 
 use super::demonstrator::{PandaDemo, PandaDemonstrator};
@@ -19,6 +20,7 @@ use super::geometry;
 use super::playback::{core_trajectory, execute, weights32};
 use super::scene::{JOINTS, Scene, SceneError};
 use super::selection::Selection;
+use crate::baselines;
 use crate::evaluate::{Metrics, Outcome, Row};
 
 /// Everything one run produced.
@@ -109,6 +111,27 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
         &o,
         Some(checked_fit.fit_seconds),
     ));
+    if cfg.baselines {
+        // EIM's mixture runs in the core like EM's; the networks' weights play through the
+        // same ProMP as the k-NN rows.
+        let e = baselines::fit_eim(&p.samples, K, cfg.seed)?;
+        let eim_model =
+            MixtureModel { promp: Some(p.settings.clone()), ..e.model }.without_covariance();
+        let eim_core = firmware_model::<K>(&eim_model.to_bytes(ScalarType::F32)?)?;
+        let o = chosen(&eim_core, Selection::Rule(Rule::MostLikely));
+        rows.push(row(&format!("EIM K={K}"), &o, Some(e.fit_seconds)));
+        for (name, fit) in [
+            (format!("MDN K={K}"), baselines::fit_mdn(&p.samples, K, cfg.seed)?),
+            ("NFlow".to_string(), baselines::fit_flow(&p.samples, cfg.seed)?),
+        ] {
+            let model = AnyModel::Host(fit.model);
+            let o = outcomes(&|d| {
+                let w = baselines::predict_one(&model, &d.context, Choice::Mode);
+                Some(core_trajectory(&cur_core, &weights32(&w), cfg.rate))
+            });
+            rows.push(row(&name, &o, Some(fit.fit_seconds)));
+        }
+    }
     Ok(PandaRun {
         train,
         test,
@@ -205,18 +228,18 @@ pub fn evaluate_file(
     scene: &Scene,
     cfg: &PandaConfig,
     name: &str,
-    model: &MixtureModel,
+    model: &AnyModel,
 ) -> anyhow::Result<Vec<Row>> {
-    let joints = model.promp.as_ref().map(|p| p.joints);
-    if model.context_dim != 4 || joints != Some(JOINTS) {
+    let (c, _, promp) = model.shape();
+    let joints = promp.map(|p| p.joints);
+    if c != 4 || joints != Some(JOINTS) {
         anyhow::bail!(
             "the Panda task needs a ProMP model from 4 context values (three obstacles' y and the \
-             goal's y, m) to {JOINTS} joints; this one has {} context values and {}",
-            model.context_dim,
+             goal's y, m) to {JOINTS} joints; this one has {c} context values and {}",
             joints.map_or("no ProMP".to_string(), |j| format!("{j} joints"))
         );
     }
-    let duration = model.promp.as_ref().and_then(|p| p.duration).ok_or_else(|| {
+    let duration = promp.and_then(|p| p.duration).ok_or_else(|| {
         anyhow::anyhow!(
             "the model stores no movement duration, so its trajectories have no timing: fit it \
              from demonstrations with timestamps or --sample-period"
@@ -231,18 +254,29 @@ pub fn evaluate_file(
     let demos: Vec<Outcome> = test.iter().map(|d| play(d, &d.trajectory)).collect();
     let mut rows = vec![row("demonstrations", &demos, None)];
     let mut rules = vec![(name.to_string(), Choice::Mode)];
-    if model.supports(Choice::Peak).is_ok() {
+    let peak = match model {
+        AnyModel::Mixture(m) => m.supports(Choice::Peak).is_ok(),
+        AnyModel::Host(h) => h.kind() == "mdn",
+    };
+    if peak {
         rules.push((format!("{name} peak"), Choice::Peak));
     }
+    let contexts = faer::Mat::from_fn(test.len(), c, |i, j| test[i].context[j]);
     for (label, choice) in rules {
-        let mut outcomes = Vec::with_capacity(test.len());
-        for d in &test {
-            let rule = if choice == Choice::Peak { TrainRule::Peak } else { TrainRule::Mode };
-            let t = model.predict_trajectory(&d.context, steps, None, rule)?;
-            let positions: Vec<[f64; JOINTS]> =
-                t.positions.chunks_exact(JOINTS).map(|q| std::array::from_fn(|j| q[j])).collect();
-            outcomes.push(play(d, &positions));
-        }
+        let predictions = model.predict_all(&contexts, choice)?;
+        let t = play_predictions(promp, predictions, steps, None)?;
+        let per = steps * JOINTS;
+        let outcomes: Vec<Outcome> = test
+            .iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let positions: Vec<[f64; JOINTS]> = t.positions[i * per..(i + 1) * per]
+                    .chunks_exact(JOINTS)
+                    .map(|q| std::array::from_fn(|j| q[j]))
+                    .collect();
+                play(d, &positions)
+            })
+            .collect();
         rows.push(row(&label, &outcomes, None));
     }
     Ok(rows)

@@ -7,10 +7,9 @@ use std::time::Instant;
 use faer::Mat;
 use mlcur_core::ScalarType;
 use mlcur_train::knn::Knn;
-use mlcur_train::predict::Choice;
+use mlcur_train::nn::AnyModel;
 use mlcur_train::{
-    Ablation, Alpha, EffectiveSamples, EmParams, MixtureModel, MlCurParams, Overcommit, SampleSet,
-    em, mlcur,
+    Ablation, Alpha, EffectiveSamples, EmParams, MlCurParams, Overcommit, SampleSet, em, mlcur,
 };
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
@@ -19,6 +18,7 @@ use serde::Serialize;
 
 use super::arm::{LINKS, collides, end_effector};
 use super::demonstrator::{Demonstrations, Demonstrator};
+use crate::baselines::{self, ModelPredictor};
 use crate::core_model::{VectorModel, load_planar};
 use crate::evaluate::{Outcome, Predictor, Row, Spread, evaluate, spread};
 
@@ -39,6 +39,9 @@ pub struct PlanarConfig {
     pub n_eff: f64,
     /// ML-Cur's ablations (the paper's Fig. 6; all off: ML-Cur).
     pub ablation: Ablation,
+    /// Also fit and score the paper's other baselines: EIM, the MDN and the flow (minutes,
+    /// not seconds).
+    pub baselines: bool,
 }
 
 impl Default for PlanarConfig {
@@ -51,6 +54,7 @@ impl Default for PlanarConfig {
             max_iter: 50,
             n_eff: 0.1,
             ablation: Ablation::default(),
+            baselines: false,
         }
     }
 }
@@ -204,7 +208,37 @@ pub fn run(cfg: &PlanarConfig) -> anyhow::Result<PlanarRun> {
         row.fit_seconds = Some(fitted.fit_seconds);
         rows.push(row);
     }
+    if cfg.baselines {
+        rows.extend(baseline_rows(&set, &ctx, k, cfg.seed, eval_seed)?);
+    }
     Ok(PlanarRun { train, test, rows, ml_cur, em: em_fit })
+}
+
+/// EIM (through the core, like EM), the MDN and the flow (through the trainer) on `set`,
+/// scored on the test contexts `ctx`.
+fn baseline_rows(
+    set: &SampleSet,
+    ctx: &[Vec<f64>],
+    k: usize,
+    seed: u64,
+    eval_seed: u64,
+) -> anyhow::Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    let e = baselines::fit_eim(set, k, seed)?;
+    let mut p = CorePredictor(load_planar(&e.model.to_bytes(ScalarType::F64)?)?);
+    let mut row = evaluate(&format!("EIM K={k}"), &mut p, ctx, &score, eval_seed);
+    row.fit_seconds = Some(e.fit_seconds);
+    rows.push(row);
+    for (name, fit) in [
+        (format!("MDN K={k}"), baselines::fit_mdn(set, k, seed)?),
+        ("NFlow".to_string(), baselines::fit_flow(set, seed)?),
+    ] {
+        let mut p = ModelPredictor::new(AnyModel::Host(fit.model));
+        let mut row = evaluate(&name, &mut p, ctx, &score, eval_seed);
+        row.fit_seconds = Some(fit.fit_seconds);
+        rows.push(row);
+    }
+    Ok(rows)
 }
 
 /// One method and component count over many seeds.
@@ -278,50 +312,40 @@ pub fn sweep(
         .collect())
 }
 
-/// A user's model file, answered through the trainer's model (any component count): modes,
-/// and one sample per context when the file has expert covariances.
+/// A user's model file of either kind, answered through the trainer (any component count):
+/// modes, and one sample per context when the model can sample.
 #[derive(Debug)]
-pub struct FilePredictor {
-    model: MixtureModel,
-    /// Whether the file has the expert covariances a sample needs (known once, not per context).
-    samples: bool,
-}
+pub struct FilePredictor(ModelPredictor);
 
 impl FilePredictor {
     /// The model, if it is one for this task: a vector model from the 2-D target to the
     /// [`LINKS`] joint angles.
-    pub fn new(model: MixtureModel) -> anyhow::Result<Self> {
-        if model.promp.is_some() || model.context_dim != 2 || model.output_dim != LINKS {
+    pub fn new(model: AnyModel) -> anyhow::Result<Self> {
+        let (c, w, promp) = model.shape();
+        if promp.is_some() || c != 2 || w != LINKS {
             anyhow::bail!(
                 "the planar reacher needs a model from 2 context values (the target) to {LINKS} \
-                 joint angles, without a ProMP; this one maps {} values to {}{}",
-                model.context_dim,
-                model.output_dim,
-                if model.promp.is_some() { " ProMP weights" } else { "" }
+                 joint angles, without a ProMP; this one maps {c} values to {w}{}",
+                if promp.is_some() { " ProMP weights" } else { "" }
             );
         }
-        let samples = model.supports(Choice::Sample { seed: 0 }).is_ok();
-        Ok(FilePredictor { model, samples })
+        Ok(FilePredictor(ModelPredictor::new(model)))
     }
 }
 
 impl Predictor for FilePredictor {
-    fn mode(&mut self, _: usize, context: &[f64]) -> Vec<f64> {
-        self.model.predict(context).1
+    fn mode(&mut self, index: usize, context: &[f64]) -> Vec<f64> {
+        self.0.mode(index, context)
     }
 
-    fn sample(&mut self, _: usize, context: &[f64], rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
-        self.samples.then(|| self.model.sample(context, rng).1)
+    fn sample(&mut self, index: usize, context: &[f64], rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
+        self.0.sample(index, context, rng)
     }
 }
 
 /// Scores a user's model `name` on the test targets of `cfg`'s seed, beside the
 /// demonstrations and 1-NN on the training data of the same seed.
-pub fn evaluate_file(
-    cfg: &PlanarConfig,
-    name: &str,
-    model: MixtureModel,
-) -> anyhow::Result<Vec<Row>> {
+pub fn evaluate_file(cfg: &PlanarConfig, name: &str, model: AnyModel) -> anyhow::Result<Vec<Row>> {
     let mut predictor = FilePredictor::new(model)?;
     let demonstrator = Demonstrator::default();
     let train = demonstrator.generate(cfg.n_train, cfg.seed);

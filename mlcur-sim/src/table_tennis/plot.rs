@@ -21,6 +21,9 @@ const ORANGE: RGBColor = RGBColor(230, 120, 20);
 const GREEN_: RGBColor = RGBColor(44, 160, 44);
 const GREY: RGBColor = RGBColor(120, 120, 120);
 const PURPLE: RGBColor = RGBColor(148, 103, 189);
+const RED_: RGBColor = RGBColor(214, 39, 40);
+const BROWN: RGBColor = RGBColor(140, 86, 75);
+const TEAL: RGBColor = RGBColor(23, 190, 207);
 
 /// A curve: (x, mean, std) points.
 struct Curve {
@@ -193,15 +196,26 @@ fn against_components(
         }
     };
     let panels = [false, true].map(|distance| {
-        let curves = vec![
+        let mut curves = vec![
             curve(summary, "ML-Cur", BLUE_, in_sweep("ML-Cur"), distance),
             curve(summary, "EM", ORANGE, in_sweep("EM"), distance),
         ];
-        let levels: Vec<_> =
-            [("demonstrator (projected)", GREEN_), ("1-NN", GREY), ("10-NN", PURPLE)]
-                .into_iter()
-                .filter_map(|(f, c)| level(summary, f, c, distance))
-                .collect();
+        // The other baselines, where the run has them.
+        for (family, colour) in [("EIM", RED_), ("MDN", BROWN)] {
+            let c = curve(summary, family, colour, in_sweep(family), distance);
+            if !c.points.is_empty() {
+                curves.push(c);
+            }
+        }
+        let levels: Vec<_> = [
+            ("demonstrator (projected)", GREEN_),
+            ("1-NN", GREY),
+            ("10-NN", PURPLE),
+            ("NFlow", TEAL),
+        ]
+        .into_iter()
+        .filter_map(|(f, c)| level(summary, f, c, distance))
+        .collect();
         let seeds = summary.iter().map(|s| s.seeds).max().unwrap_or(0);
         let what = if distance { "landing error" } else { "valid strikes" };
         Curves {

@@ -7,6 +7,8 @@
 use mlcur_core::table_tennis::{CONTEXT, FRAME_SKIP, Model, WEIGHTS};
 use mlcur_core::{Real, Rule, ScalarType};
 use mlcur_train::knn::Knn;
+use mlcur_train::nn::{AnyModel, HostModel};
+use mlcur_train::predict::Choice;
 use mlcur_train::promp_fit::Projection;
 use mlcur_train::{
     Ablation, Alpha, EffectiveSamples, EmParams, MixtureModel, MlCurParams, Overcommit, em, mlcur,
@@ -15,6 +17,8 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
+
+use crate::baselines;
 
 use super::demonstrator::{
     TableTennisDemo, TableTennisDemonstrator, control_period, random_context,
@@ -57,6 +61,8 @@ pub struct TableTennisConfig {
     pub seed: u64,
     /// Seeds `seed`, `seed + 1`, ...
     pub seeds: usize,
+    /// Also the paper's other baselines: EIM and the MDN at every K, and the flow.
+    pub baselines: bool,
 }
 
 impl Default for TableTennisConfig {
@@ -72,6 +78,7 @@ impl Default for TableTennisConfig {
             max_iter: 50,
             seed: 0,
             seeds: 1,
+            baselines: false,
         }
     }
 }
@@ -100,6 +107,13 @@ impl TableTennisConfig {
         for &k in &self.components {
             out.push(ml_cur(k, share, Ablation::default()));
             out.push(Method::Em { components: k });
+            if self.baselines {
+                out.push(Method::Eim { components: k });
+                out.push(Method::Mdn { components: k });
+            }
+        }
+        if self.baselines {
+            out.push(Method::Flow);
         }
         if index < self.n_eff_seeds {
             for &n in &self.n_eff_sweep {
@@ -182,13 +196,29 @@ pub enum Method {
         /// Components.
         components: usize,
     },
+    /// EIM: a mixture of linear experts by the I-projection (runs in the core).
+    Eim {
+        /// Components.
+        components: usize,
+    },
+    /// The mixture density network (a host model).
+    Mdn {
+        /// Components.
+        components: usize,
+    },
+    /// The conditional normalising flow (a host model; no components).
+    Flow,
 }
 
 impl Method {
     /// Components.
     pub fn components(&self) -> usize {
         match *self {
-            Method::MlCur { components, .. } | Method::Em { components } => components,
+            Method::MlCur { components, .. }
+            | Method::Em { components }
+            | Method::Eim { components }
+            | Method::Mdn { components } => components,
+            Method::Flow => 0,
         }
     }
 
@@ -210,6 +240,9 @@ impl Method {
     pub fn family(&self) -> &'static str {
         match (self, self.ablation()) {
             (Method::Em { .. }, _) => "EM",
+            (Method::Eim { .. }, _) => "EIM",
+            (Method::Mdn { .. }, _) => "MDN",
+            (Method::Flow, _) => "NFlow",
             (_, Some("no data weights")) => "ML-Cur, no data weights",
             (_, Some("locality violation")) => "ML-Cur, locality violation",
             (_, Some(_)) => "ML-Cur, without responsibilities",
@@ -221,7 +254,8 @@ impl Method {
     /// of N and no ablation.
     pub fn in_component_sweep(&self) -> bool {
         match self {
-            Method::Em { .. } => true,
+            Method::Em { .. } | Method::Eim { .. } | Method::Mdn { .. } => true,
+            Method::Flow => false,
             Method::MlCur { n_eff, .. } => {
                 matches!(n_eff, EffectiveSamples::Fraction(_)) && self.ablation().is_none()
             }
@@ -233,6 +267,9 @@ impl Method {
         let k = self.components();
         match (self, self.ablation()) {
             (Method::Em { .. }, _) => format!("EM K={k}"),
+            (Method::Eim { .. }, _) => format!("EIM K={k}"),
+            (Method::Mdn { .. }, _) => format!("MDN K={k}"),
+            (Method::Flow, _) => "NFlow".into(),
             (_, Some(a)) => format!("ML-Cur K={k}, {a}"),
             (Method::MlCur { n_eff: EffectiveSamples::Count(n), .. }, None) => {
                 format!("ML-Cur K={k} n_eff={n}")
@@ -270,7 +307,24 @@ impl Method {
                 let params = EmParams::new(components).max_iter(max_iter).seed(seed).check()?;
                 Ok((firmware(em::fit(&p.samples, &params)?.model)?, None))
             }
+            Method::Eim { components } => {
+                Ok((firmware(baselines::fit_eim(&p.samples, components, seed)?.model)?, None))
+            }
+            Method::Mdn { .. } | Method::Flow => {
+                anyhow::bail!("{} is a host model: it has no model file for the core", self.label())
+            }
         }
+    }
+
+    /// The host model of a network method (MDN, flow), `None` for the mixtures.
+    fn fit_host(&self, p: &Projection, seed: u64) -> anyhow::Result<Option<HostModel>> {
+        Ok(match *self {
+            Method::Mdn { components } => {
+                Some(baselines::fit_mdn(&p.samples, components, seed)?.model)
+            }
+            Method::Flow => Some(baselines::fit_flow(&p.samples, seed)?.model),
+            _ => None,
+        })
     }
 }
 
@@ -509,6 +563,23 @@ pub fn run_seed(
     let mut models = Vec::new();
     for method in cfg.methods(index) {
         let t = std::time::Instant::now();
+        if let Some(host) = method.fit_host(&p, seed)? {
+            let fit_seconds = t.elapsed().as_secs_f64();
+            let model = AnyModel::Host(host);
+            let s: Vec<Strike> = test
+                .par_iter()
+                .map(|c| {
+                    let w = baselines::predict_one(&model, c, Choice::Mode);
+                    play(scene, c, &reference_f64(&p.settings, &w, period))
+                })
+                .collect();
+            let mut row = StrikeRow::new(method.label(), method.family(), &s);
+            row.components = method.components();
+            row.fit_seconds = Some(fit_seconds);
+            rows.push(row);
+            progress(Tick::Row);
+            continue;
+        }
         let (bytes, n_eff) = method.fit(&p, cfg.max_iter, seed)?;
         let fit_seconds = t.elapsed().as_secs_f64();
         let k = method.components();

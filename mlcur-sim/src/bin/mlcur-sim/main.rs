@@ -49,10 +49,14 @@ enum Command {
         #[arg(long)]
         sweep: Option<usize>,
         /// Evaluate this model file (a vector model from the 2-D target to the 10 joint angles,
-        /// e.g. from `mlcur-train fit --samples out/planar/train.npz`) on the test targets
-        /// instead of fitting EM and ML-Cur.
+        /// e.g. from `mlcur-train fit --samples out/planar/train.npz`, any method, host models
+        /// too) on the test targets instead of fitting EM and ML-Cur.
         #[arg(long, value_name = "FILE", conflicts_with = "sweep")]
         model: Option<PathBuf>,
+        /// Also fit and score the paper's other baselines: EIM, MDN (both with K components)
+        /// and the conditional flow (minutes rather than seconds).
+        #[arg(long, conflicts_with_all = ["sweep", "model"])]
+        baselines: bool,
         #[command(flatten)]
         output: Output,
     },
@@ -131,10 +135,15 @@ enum Command {
         #[arg(long)]
         safety_sweep: bool,
         /// Evaluate this model file (a ProMP model from the 4-D context to 7 joints, e.g. from
-        /// `mlcur-train fit --demos out/panda/train-demos.npz --sample-period 0.01`) on the test
-        /// contexts in MuJoCo instead of fitting the methods.
+        /// `mlcur-train fit --demos out/panda/train-demos.npz --sample-period 0.01`, any
+        /// method, host models too) on the test contexts in MuJoCo instead of fitting the
+        /// methods.
         #[arg(long, value_name = "FILE", conflicts_with_all = ["compare", "ship", "ship_checked", "default_start", "safety_sweep"])]
         model: Option<PathBuf>,
+        /// Also fit and play the paper's other baselines: EIM and MDN (12 components) and the
+        /// conditional flow (minutes per seed).
+        #[arg(long, conflicts_with = "model")]
+        baselines: bool,
         #[command(flatten)]
         output: Output,
     },
@@ -285,6 +294,16 @@ fn planar(out: &Path, cfg: &PlanarConfig, sweep: Option<usize>, o: Output) -> an
     o.finish(out, &json)
 }
 
+/// A model file's row name: its path and what it is.
+fn model_name(path: &Path, model: &mlcur_train::nn::AnyModel) -> String {
+    match model {
+        mlcur_train::nn::AnyModel::Mixture(m) => {
+            format!("{} (K={})", path.display(), m.components())
+        }
+        mlcur_train::nn::AnyModel::Host(h) => format!("{} ({})", path.display(), h.kind()),
+    }
+}
+
 fn planar_config(cfg: &PlanarConfig) -> serde_json::Value {
     serde_json::json!({ "n_train": cfg.n_train, "n_test": cfg.n_test, "components": cfg.components,
         "seed": cfg.seed, "max_iter": cfg.max_iter, "n_eff_fraction": cfg.n_eff })
@@ -292,9 +311,9 @@ fn planar_config(cfg: &PlanarConfig) -> serde_json::Value {
 
 /// A user's model file in the planar task.
 fn planar_file(out: &Path, cfg: &PlanarConfig, model: &Path, o: Output) -> anyhow::Result<()> {
-    let loaded = mlcur_train::MixtureModel::load(model)
+    let loaded = mlcur_train::nn::AnyModel::load(model)
         .with_context(|| format!("reading the model {}", model.display()))?;
-    let name = format!("{} (K={})", model.display(), loaded.components());
+    let name = model_name(model, &loaded);
     let rows = experiment::evaluate_file(cfg, &name, loaded)
         .with_context(|| format!("evaluating {}", model.display()))?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -505,10 +524,10 @@ fn panda_config(cfg: &PandaConfig) -> serde_json::Value {
 
 /// A user's model file in the Panda task.
 fn panda_file(out: &Path, cfg: &PandaConfig, model: &Path, o: Output) -> anyhow::Result<()> {
-    let loaded = mlcur_train::MixtureModel::load(model)
+    let loaded = mlcur_train::nn::AnyModel::load(model)
         .with_context(|| format!("reading the model {}", model.display()))?;
     let scene = panda_run::scene()?;
-    let name = format!("{} (K={})", model.display(), loaded.components());
+    let name = model_name(model, &loaded);
     let rows = panda_run::evaluate_file(&scene, cfg, &name, &loaded)
         .with_context(|| format!("evaluating {}", model.display()))?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -527,12 +546,13 @@ fn main() -> std::process::ExitCode {
     mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Planar { out, train, test, components, seed, sweep, model, output } => {
+        Command::Planar { out, train, test, components, seed, sweep, model, baselines, output } => {
             let cfg = PlanarConfig {
                 n_train: train,
                 n_test: test,
                 components,
                 seed,
+                baselines,
                 ..Default::default()
             };
             match model {
@@ -555,11 +575,18 @@ fn main() -> std::process::ExitCode {
             default_start,
             safety_sweep,
             model,
+            baselines,
             output,
         } => {
             let execution = if physics { Execution::Tracked } else { Execution::Kinematic };
-            let mut cfg =
-                PandaConfig { n_train: train, n_test: test, seed, execution, ..Default::default() };
+            let mut cfg = PandaConfig {
+                n_train: train,
+                n_test: test,
+                seed,
+                execution,
+                baselines,
+                ..Default::default()
+            };
             if default_start {
                 cfg.start = None;
             }

@@ -48,6 +48,10 @@ pub struct TableTennisArgs {
     /// ML-Cur with K = 20 and each of its three ablations (the paper's Table I) [--full: on].
     #[arg(long)]
     ablations: bool,
+    /// Also the paper's other baselines: EIM and the MDN at every K, and the conditional
+    /// flow (its landing error is a level in components.png).
+    #[arg(long)]
+    baselines: bool,
     /// Seeds to average [default: 1; --full: 20, with the n_eff sweep on the first 10].
     #[arg(long)]
     seeds: Option<usize>,
@@ -79,6 +83,7 @@ impl TableTennisArgs {
             },
             n_eff_sweep: self.n_eff_sweep.clone().unwrap_or(base.n_eff_sweep),
             ablations: self.ablations || base.ablations,
+            baselines: self.baselines,
             seed: self.seed,
             seeds,
             ..base

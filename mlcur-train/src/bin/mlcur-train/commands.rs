@@ -7,6 +7,7 @@ use anyhow::{Context, Result, bail};
 use faer::Mat;
 use indicatif::{ProgressBar, ProgressStyle};
 use mlcur_core::{ModelSource, ScalarType};
+use mlcur_train::nn::{AnyModel, HostModel};
 use mlcur_train::output::{Outputs, check_target, same_target};
 use mlcur_train::predict::{Choice, predict_all, trajectories};
 use mlcur_train::promp_fit::{ProjectionParams, project_onto};
@@ -135,7 +136,8 @@ fn fit(a: &FitArgs) -> Result<()> {
     if let Some(p) = &a.curricula {
         if a.method != Method::Mlcur {
             bail!(
-                "--curricula writes ML-Cur's curriculum weights; EM has none: drop it for --method em"
+                "--curricula writes ML-Cur's curriculum weights; --method {} has none: drop it",
+                a.method.name()
             );
         }
         if !matches!(p.extension().and_then(|e| e.to_str()), Some("npy" | "csv")) {
@@ -149,8 +151,22 @@ fn fit(a: &FitArgs) -> Result<()> {
     if let Some(p) = &loaded.projection {
         p.settings.check(a.scalar.into())?;
     }
+    if !matches!(a.method, Method::Mlcur | Method::Em) {
+        return crate::networks::fit(a, &loaded, started);
+    }
+    let net = a.net.given();
+    if !net.is_empty() {
+        bail!(
+            "{} {} options of the network learners (--method mdn, flow or eim): drop {} for \
+             --method {}",
+            net.join(", "),
+            if net.len() == 1 { "is one of the" } else { "are" },
+            if net.len() == 1 { "it" } else { "them" },
+            a.method.name()
+        );
+    }
     let set = &loaded.set;
-    let defaults = MlCurParams::new(a.components).common;
+    let defaults = MlCurParams::new(a.k()).common;
     let init = match a.init {
         Some(InitArg::Kmeans) => Init::KMeansPlusPlus,
         Some(InitArg::Random) => Init::Random,
@@ -163,7 +179,7 @@ fn fit(a: &FitArgs) -> Result<()> {
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new(a.max_iter.saturating_mul(n_init) as u64)
+        ProgressBar::new(a.max_iter().saturating_mul(n_init) as u64)
     };
     bar.set_style(
         ProgressStyle::with_template(
@@ -177,8 +193,8 @@ fn fit(a: &FitArgs) -> Result<()> {
         bar.set_message(format!("restart {} objective {:.4}", restart + 1, it.objective));
     };
     let common = CommonParams {
-        n_components: a.components,
-        max_iter: a.max_iter,
+        n_components: a.k(),
+        max_iter: a.max_iter(),
         tol: a.tol,
         n_init,
         init,
@@ -188,7 +204,7 @@ fn fit(a: &FitArgs) -> Result<()> {
     };
     let (mut model, report, curricula) = match a.method {
         Method::Mlcur => {
-            let defaults = MlCurParams::new(a.components);
+            let defaults = MlCurParams::new(a.k());
             let alpha = match (a.alpha, &a.n_eff) {
                 (Some(_), Some(_)) => {
                     bail!("--alpha sets a static alpha and --n-eff tunes it: give one")
@@ -202,7 +218,7 @@ fn fit(a: &FitArgs) -> Result<()> {
                 no_context_components: a.ablation.contains(&AblationArg::NoContextComponents),
                 no_responsibilities: a.ablation.contains(&AblationArg::NoResponsibilities),
             };
-            let params = MlCurParams { common, ..MlCurParams::new(a.components) }
+            let params = MlCurParams { common, ..MlCurParams::new(a.k()) }
                 .alpha(alpha)
                 .overcommit(if a.adjust_n_eff { Overcommit::Adjust } else { Overcommit::Error })
                 .ablation(ablation)
@@ -210,15 +226,15 @@ fn fit(a: &FitArgs) -> Result<()> {
             let fit = mlcur::fit_observed(set, &params, &observe)?;
             (fit.model, fit.report, Some(fit.weights))
         }
-        Method::Em => {
+        // The other methods returned above.
+        Method::Em | Method::Eim | Method::Mdn | Method::Flow => {
             if !a.ablation.is_empty() || a.alpha.is_some() || a.n_eff.is_some() || a.adjust_n_eff {
                 bail!(
                     "--ablation, --alpha, --n-eff and --adjust-n-eff are ML-Cur options; drop them for --method em"
                 );
             }
-            let params = EmParams { common, ..EmParams::new(a.components) }
-                .gating_l2(a.gating_l2)
-                .check()?;
+            let params =
+                EmParams { common, ..EmParams::new(a.k()) }.gating_l2(a.gating_l2).check()?;
             let fit = em::fit_observed(set, &params, &observe)?;
             (fit.model, fit.report, None)
         }
@@ -261,11 +277,8 @@ fn fit(a: &FitArgs) -> Result<()> {
                 reconstruction_max_error: p.max_error,
                 duration: p.settings.duration,
             }),
-            method: match a.method {
-                Method::Mlcur => "mlcur",
-                Method::Em => "em",
-            },
-            components: a.components,
+            method: a.method.name(),
+            components: a.k(),
             report: &report,
             seconds: secs,
             out: a.out.display().to_string(),
@@ -352,7 +365,7 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
     println!(
         "method     {:?}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
         a.method,
-        a.components,
+        a.k(),
         r.seed,
         r.init_objectives.len(),
         kinds.join(", "),
@@ -430,6 +443,9 @@ fn predict(r: &PredictRequest<'_>) -> Result<()> {
     }
     if !matches!(ext, "npy" | "csv" | "npz") {
         bail!("{}: write predictions as .npz, .npy or .csv", r.out.display());
+    }
+    if crate::networks::is_host_file(r.model)? {
+        return crate::networks::predict(r);
     }
     let m = MixtureModel::load(r.model)?;
     // The library's messages name no flags; these name the CLI's.
@@ -511,8 +527,8 @@ fn eval(
     let test = match test {
         Test::Samples(set) => set,
         Test::Demos(demos, path) => {
-            let m = MixtureModel::load(&path)?;
-            let Some(settings) = &m.promp else {
+            let m = AnyModel::load(&path)?;
+            let Some(settings) = m.shape().2 else {
                 bail!(
                     "{}: the model predicts plain vectors, not ProMP weights: score it on \
                      samples with --data",
@@ -532,6 +548,22 @@ fn eval(
         |i: usize| -> Vec<f64> { (0..test.context_dim()).map(|j| test.contexts[(i, j)]).collect() };
     let mut curriculum = false;
     let (label, predictions, log_lik) = match (model, knn, train) {
+        (Some(path), _, _) if crate::networks::is_host_file(path)? => {
+            let m = HostModel::load(path)?;
+            let d = m.domain();
+            if d.context_dim != test.context_dim() || d.output_dim != test.sample_dim() {
+                bail!(
+                    "the model maps {} -> {} dimensions, the test set has {} -> {}",
+                    d.context_dim,
+                    d.output_dim,
+                    test.context_dim(),
+                    test.sample_dim()
+                );
+            }
+            let preds = m.predict_all(&test.contexts, Choice::Mode)?.weights;
+            let ll = m.log_likelihoods(&test)?;
+            (format!("{} ({})", path.display(), m.kind()), preds, Some(ll))
+        }
         (Some(path), _, _) => {
             let m = MixtureModel::load(path)?;
             if m.context_dim != test.context_dim() || m.output_dim != test.sample_dim() {
@@ -709,6 +741,9 @@ fn inspect_report(path: &Path) -> Result<InspectReport> {
 }
 
 fn inspect(path: &Path, json: bool) -> Result<()> {
+    if crate::networks::is_host_file(path)? {
+        return crate::networks::inspect(path, json);
+    }
     let r = inspect_report(path)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&r)?);

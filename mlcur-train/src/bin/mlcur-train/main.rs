@@ -2,6 +2,7 @@
 
 mod commands;
 mod inputs;
+mod networks;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -51,6 +52,82 @@ enum Method {
     Mlcur,
     /// EM for the standard mixture of experts (softmax gating).
     Em,
+    /// Expected Information Maximisation: a mixture of linear experts (softmax gating)
+    /// fitted by the I-projection with a discriminator; a model file like EM's.
+    Eim,
+    /// Mixture density network: an MLP from the context to K diagonal Gaussians; a host
+    /// model (safetensors), not for firmware.
+    Mdn,
+    /// Conditional normalising flow (monotone coupling layers); a host model
+    /// (safetensors), not for firmware.
+    Flow,
+}
+
+impl Method {
+    /// The name the CLI and the summaries use.
+    fn name(self) -> &'static str {
+        match self {
+            Method::Mlcur => "mlcur",
+            Method::Em => "em",
+            Method::Eim => "eim",
+            Method::Mdn => "mdn",
+            Method::Flow => "flow",
+        }
+    }
+
+    /// Whether it writes a host model (safetensors) rather than a model file.
+    fn host(self) -> bool {
+        matches!(self, Method::Mdn | Method::Flow)
+    }
+}
+
+/// The network learners' settings (and EIM's discriminator's).
+#[derive(clap::Args, Debug, Default)]
+#[command(next_help_heading = "Network learners (--method mdn, flow, eim)")]
+struct NetArgs {
+    /// Hidden layer widths, comma separated. Default: 64,64.
+    #[arg(long, value_delimiter = ',', value_name = "WIDTHS")]
+    hidden: Option<Vec<usize>>,
+    /// Adam's step size. Default: 1e-3.
+    #[arg(long)]
+    learning_rate: Option<f64>,
+    /// Epoch limit (mdn, flow). Default: 3000.
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Samples per gradient step. Default: 64.
+    #[arg(long)]
+    batch_size: Option<usize>,
+    /// Share of the data held out to stop early, in [0, 0.5] (mdn, flow); 0 trains every
+    /// epoch. Default: 0.1.
+    #[arg(long)]
+    validation: Option<f64>,
+    /// Epochs without a better validation loss before stopping (mdn, flow). Default: 300.
+    #[arg(long)]
+    patience: Option<usize>,
+    /// Coupling layers of the flow. Default: 4.
+    #[arg(long)]
+    couplings: Option<usize>,
+}
+
+impl NetArgs {
+    fn given(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        let flags = [
+            ("--hidden", self.hidden.is_some()),
+            ("--learning-rate", self.learning_rate.is_some()),
+            ("--epochs", self.epochs.is_some()),
+            ("--batch-size", self.batch_size.is_some()),
+            ("--validation", self.validation.is_some()),
+            ("--patience", self.patience.is_some()),
+            ("--couplings", self.couplings.is_some()),
+        ];
+        for (flag, on) in flags {
+            if on {
+                v.push(flag);
+            }
+        }
+        v
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum, Debug, PartialEq)]
@@ -88,9 +165,9 @@ struct FitArgs {
     /// Learner.
     #[arg(long, value_enum, default_value = "mlcur")]
     method: Method,
-    /// Number of components K.
-    #[arg(short = 'k', long, default_value_t = 2)]
-    components: usize,
+    /// Number of components K (not for --method flow, which has none). Default: 2.
+    #[arg(short = 'k', long)]
+    components: Option<usize>,
     /// Minimum effective samples per component: a count (e.g. 100), a fraction of N (0.1) or a
     /// percentage (10%). ML-Cur with autotuned alpha. Default: 10%, and with -k 1 all of the
     /// data (one plain fit, every sample weighted equally).
@@ -102,9 +179,9 @@ struct FitArgs {
     /// When K x n_eff exceeds N, lower n_eff to 0.9 N / K (reported) instead of failing.
     #[arg(long)]
     adjust_n_eff: bool,
-    /// Iteration limit.
-    #[arg(long, default_value_t = 50)]
-    max_iter: usize,
+    /// Iteration limit. Default: 50 (EIM: 100).
+    #[arg(long)]
+    max_iter: Option<usize>,
     /// Convergence tolerance on the objective's relative change.
     #[arg(long, default_value_t = 1e-6)]
     tol: f64,
@@ -150,6 +227,20 @@ struct FitArgs {
     /// Print nothing but warnings (to stderr) and errors: no progress bar, no summary.
     #[arg(long, short)]
     quiet: bool,
+    #[command(flatten)]
+    net: NetArgs,
+}
+
+impl FitArgs {
+    /// K, or its default.
+    fn k(&self) -> usize {
+        self.components.unwrap_or(2)
+    }
+
+    /// The iteration limit, or its default.
+    fn max_iter(&self) -> usize {
+        self.max_iter.unwrap_or(50)
+    }
 }
 
 #[derive(clap::Args, Debug)]
