@@ -303,16 +303,10 @@ pub fn fit(data: &SampleSet, params: &EimValidParams) -> Result<EimFit, TrainErr
         let mut model_in = Vec::with_capacity(ns * (c + w));
         for r in 0..ns {
             let i = rep[r];
-            let u: f64 = rng.random();
-            let mut acc = 0.0;
-            let mut o = k - 1;
-            for q in 0..k {
-                acc += log_g[i * k + q].exp();
-                if u < acc {
-                    o = q;
-                    break;
-                }
-            }
+            let row = &log_g[i * k..(i + 1) * k];
+            let gating: Vec<f64> = row.iter().map(|l| l.exp()).collect();
+            let o =
+                mlcur_core::inference::pick(&gating, rng.random::<f64>(), mlcur_core::argmax(row));
             let eps = normal(&mut rng, w);
             model_in.extend((0..c).map(|j| cstd[i * c + j]));
             for j in 0..w {

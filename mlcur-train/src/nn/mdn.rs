@@ -9,6 +9,7 @@
 
 use candle_core::{D, Tensor};
 use faer::Mat;
+use mlcur_core::inference;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
@@ -128,7 +129,10 @@ impl Mdn {
                     let peaks: Vec<f64> = (0..k).map(|o| lp[o] - sd_sum(o)).collect();
                     mlcur_core::argmax(&peaks)
                 }
-                Choice::Sample { .. } => pick(lp, rng.random::<f64>()),
+                Choice::Sample { .. } => {
+                    let pi: Vec<f64> = lp.iter().map(|l| l.exp()).collect();
+                    inference::pick(&pi, rng.random::<f64>(), mlcur_core::argmax(lp))
+                }
             };
             let at = (i * k + o) * w;
             row.copy_from_slice(&mean[at..at + w]);
@@ -180,18 +184,6 @@ impl Mdn {
         })?;
         last.b.set(&super::net::tensor(bias, 1, k * (1 + 2 * w))?).nn()
     }
-}
-
-/// The component a uniform draw `u` lands on, by the cumulative p(o|c).
-fn pick(log_pi: &[f64], u: f64) -> usize {
-    let mut acc = 0.0;
-    for (o, l) in log_pi.iter().enumerate() {
-        acc += l.exp();
-        if u < acc {
-            return o;
-        }
-    }
-    log_pi.len() - 1
 }
 
 /// Fits an MDN to `data`.

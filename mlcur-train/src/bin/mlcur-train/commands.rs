@@ -328,13 +328,7 @@ struct ProMpSummary {
 
 fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Result<()> {
     let set = &loaded.set;
-    println!(
-        "data       {} ({} samples, context {}, output {})",
-        loaded.source,
-        set.len(),
-        set.context_dim(),
-        set.sample_dim()
-    );
+    println!("{}", loaded.data_line());
     if let Some(pairing) = &loaded.pairing {
         println!("pairing    {pairing}");
     }

@@ -83,6 +83,19 @@ pub struct Loaded {
     pub pairing: Option<String>,
 }
 
+impl Loaded {
+    /// The summary's data line: the source and the shapes.
+    pub fn data_line(&self) -> String {
+        format!(
+            "data       {} ({} samples, context {}, output {})",
+            self.source,
+            self.set.len(),
+            self.set.context_dim(),
+            self.set.sample_dim()
+        )
+    }
+}
+
 impl DataArgs {
     pub fn load(&self, promp: &ProMpArgs) -> Result<Loaded> {
         let mut loaded = self.load_conditional(promp)?;

@@ -212,13 +212,7 @@ pub fn fit(a: &FitArgs, loaded: &inputs::Loaded, started: Instant) -> Result<()>
     if a.quiet {
         return Ok(());
     }
-    println!(
-        "data       {} ({} samples, context {}, output {})",
-        loaded.source,
-        set.len(),
-        set.context_dim(),
-        set.sample_dim()
-    );
+    println!("{}", loaded.data_line());
     let shape = match a.method {
         Method::Flow => format!(
             "{} couplings, conditioners {:?}",
