@@ -7,6 +7,12 @@ cd "$(dirname "$0")/../.."
 bash tests/scripts/setup.sh
 
 step() { printf '\n== %s\n' "$*"; }
+# Free space on the build's disk: a full disk fails a build far from its cause, so say it up front.
+free_space() { printf '[disk] %s free on the build disk\n' "$(df -h --output=avail . | tail -1 | tr -d ' ')"; }
+# A throwaway CI machine keeps no cache between runs: a folder no later step reads is dropped.
+ci_drop() { if [ -n "${CI:-}" ]; then rm -rf "$@"; fi; }
+
+free_space
 
 step "format"
 cargo fmt --all -- --check
@@ -44,6 +50,7 @@ msrv_target="$PWD/target/msrv"
 CARGO_TARGET_DIR="$msrv_target" cargo "+$core_msrv" check -p mlcur-core --target thumbv7em-none-eabihf --features defmt --quiet
 CARGO_TARGET_DIR="$msrv_target" cargo "+$core_msrv" check -p mlcur-core --features host --quiet
 CARGO_TARGET_DIR="$msrv_target" cargo "+$train_msrv" check -p mlcur-train --quiet
+ci_drop "$msrv_target"
 
 step "the published crates package (cargo package, with verification)"
 # Verifying the trainer builds the packaged core as a registry crate, which Cargo keeps by its
@@ -52,7 +59,10 @@ step "the published crates package (cargo package, with verification)"
 verify_target="$PWD/target/package-verify"
 rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/mlcur-core-*
 if [ -d "$verify_target" ]; then cargo clean -p mlcur-core --target-dir "$verify_target" --quiet; fi
-CARGO_TARGET_DIR="$verify_target" cargo package -p mlcur-core -p mlcur-train --allow-dirty --quiet
+# Verification builds in the dev profile; nothing reads its debug info, which takes much disk.
+CARGO_PROFILE_DEV_DEBUG=false CARGO_TARGET_DIR="$verify_target" \
+  cargo package -p mlcur-core -p mlcur-train --allow-dirty --quiet
+ci_drop "$verify_target"
 
 step "tests"
 cargo test --workspace --release
@@ -66,5 +76,7 @@ bash tests/scripts/python.sh
 step "firmware figures (BENCHMARKS.md)"
 cargo run --release --quiet -p mlcur-tests --bin firmware-report
 
+free_space
 step "fuzzing (bounded: FUZZ_SECONDS per target, default 10)"
 FUZZ_SECONDS="${FUZZ_SECONDS:-10}" bash tests/scripts/fuzz.sh
+free_space
