@@ -43,8 +43,6 @@ struct Curves {
     curves: Vec<Curve>,
     levels: Vec<(String, RGBColor, f64)>,
     marker: Option<(String, f64)>,
-    /// Landing errors rather than rates.
-    distance: bool,
 }
 
 impl Panel for Curves {
@@ -56,8 +54,18 @@ impl Panel for Curves {
         let n = self.x_values.len();
         let (x0, x1) = (-0.5, n as f64 - 0.5);
         let (y0, y1) = self.y_range;
+        // The legend gets a column of its own right of the chart: with a level per reference
+        // row and a curve per learner it would cover some of them anywhere inside.
+        let mut entries: Vec<(&str, RGBColor, bool)> =
+            self.levels.iter().map(|(name, colour, _)| (name.as_str(), *colour, true)).collect();
+        entries.extend(self.marker.iter().map(|(name, _)| (name.as_str(), GREY, true)));
+        entries.extend(self.curves.iter().map(|c| (c.name.as_str(), c.colour, false)));
+        let longest = entries.iter().map(|e| e.0.chars().count()).max().unwrap_or(0);
+        let width = i32::try_from(area.dim_in_pixel().0).unwrap_or(i32::MAX);
+        let legend_px = (7 * i32::try_from(longest).unwrap_or(40) + 40).min(width / 2);
+        let (plot, side) = area.split_horizontally(width - legend_px);
         let mut chart = plotting(
-            ChartBuilder::on(area)
+            ChartBuilder::on(&plot)
                 .margin(12)
                 .caption(self.title.as_str(), ("sans-serif", 16))
                 .x_label_area_size(42)
@@ -83,26 +91,20 @@ impl Panel for Curves {
                 .light_line_style(WHITE)
                 .draw(),
         )?;
-        for (name, colour, y) in &self.levels {
+        for (_, colour, y) in &self.levels {
             let style = colour.stroke_width(2);
-            plotting(chart.draw_series(DashedLineSeries::new([(x0, *y), (x1, *y)], 6, 4, style)))?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+            plotting(chart.draw_series(DashedLineSeries::new([(x0, *y), (x1, *y)], 6, 4, style)))?;
         }
-        if let Some((name, value)) = &self.marker {
-            let x = &self.position(*value);
-            let style = BLACK.mix(0.5).stroke_width(1);
-            plotting(chart.draw_series(DashedLineSeries::new([(*x, y0), (*x, y1)], 3, 3, style)))?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+        if let Some((_, value)) = &self.marker {
+            let x = self.position(*value);
+            let style = GREY.stroke_width(1);
+            plotting(chart.draw_series(DashedLineSeries::new([(x, y0), (x, y1)], 3, 3, style)))?;
         }
         for c in &self.curves {
             let style = c.colour.stroke_width(2);
             let line: Vec<(f64, f64)> =
                 c.points.iter().map(|&(x, m, _)| (self.position(x), m)).collect();
-            plotting(chart.draw_series(LineSeries::new(line.clone(), style)))?
-                .label(c.name.as_str())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+            plotting(chart.draw_series(LineSeries::new(line.clone(), style)))?;
             plotting(
                 chart.draw_series(line.iter().map(|&p| Circle::new(p, 4, c.colour.filled()))),
             )?;
@@ -114,13 +116,20 @@ impl Panel for Curves {
                 },
             )))?;
         }
-        // Rates leave the upper left free, errors (room made above them) the upper right.
-        let at = if self.distance {
-            SeriesLabelPosition::UpperRight
-        } else {
-            SeriesLabelPosition::UpperLeft
-        };
-        legend(&mut chart, at)?;
+        // Level lines dashed, curves solid with their point marker; top aligned with the chart.
+        for (i, (name, colour, dashed)) in entries.iter().enumerate() {
+            let y = 48 + 18 * i32::try_from(i).unwrap_or(0);
+            let style = colour.stroke_width(2);
+            if *dashed {
+                plotting(side.draw(&PathElement::new([(4, y), (11, y)], style)))?;
+                plotting(side.draw(&PathElement::new([(16, y), (24, y)], style)))?;
+            } else {
+                plotting(side.draw(&PathElement::new([(4, y), (24, y)], style)))?;
+                plotting(side.draw(&Circle::new((14, y), 4, colour.filled())))?;
+            }
+            let font = ("sans-serif", 12).into_font().color(&BLACK);
+            plotting(side.draw(&Text::new(name.to_string(), (30, y - 7), font)))?;
+        }
         Ok(())
     }
 }
@@ -168,7 +177,7 @@ fn level(
     v.is_finite().then(|| (family.to_string(), colour, v))
 }
 
-/// The y range: the data, and room above it for the legend.
+/// The y range: rates from 0 to 1, errors from 0 to a little above the data.
 fn y_range(curves: &[Curve], levels: &[(String, RGBColor, f64)], distance: bool) -> (f64, f64) {
     if !distance {
         return (0.0, 1.05);
@@ -178,7 +187,12 @@ fn y_range(curves: &[Curve], levels: &[(String, RGBColor, f64)], distance: bool)
         .flat_map(|c| c.points.iter().map(|p| p.1 + p.2))
         .chain(levels.iter().map(|l| l.2))
         .fold(0.1f64, f64::max);
-    (0.0, 1.6 * top)
+    (0.0, 1.1 * top)
+}
+
+/// "1 seed", "5 seeds".
+fn seeds_text(seeds: usize) -> String {
+    if seeds == 1 { "1 seed".into() } else { format!("{seeds} seeds") }
 }
 
 /// Fig. 3: valid strike rate and landing error of ML-Cur and EM against K, with the reference
@@ -219,7 +233,7 @@ fn against_components(
         let seeds = summary.iter().map(|s| s.seeds).max().unwrap_or(0);
         let what = if distance { "landing error" } else { "valid strikes" };
         Curves {
-            title: format!("{what} against K (mean +- std, {seeds} seeds)"),
+            title: format!("{what} against K (mean +- std, {})", seeds_text(seeds)),
             x_label: "components K".into(),
             y_label: if distance {
                 "landing error of valid strikes (m)"
@@ -232,10 +246,9 @@ fn against_components(
             curves,
             levels,
             marker: None,
-            distance,
         }
     });
-    write(dir, "components", (520, 400), &panels[..])
+    write(dir, "components", (700, 400), &panels[..])
 }
 
 /// Fig. 4: ML-Cur with [`N_EFF_SWEEP_COMPONENTS`] components against n_eff, with N / K marked.
@@ -257,7 +270,8 @@ fn against_n_eff(dir: &Path, cfg: &TableTennisConfig, summary: &[Summary]) -> an
         let what = if distance { "landing error" } else { "valid strikes" };
         Curves {
             title: format!(
-                "{what} against n_eff, ML-Cur K = {N_EFF_SWEEP_COMPONENTS} ({seeds} seeds)"
+                "{what} against n_eff, ML-Cur K = {N_EFF_SWEEP_COMPONENTS} ({})",
+                seeds_text(seeds)
             ),
             x_label: "minimum effective samples n_eff".into(),
             y_label: if distance {
@@ -271,10 +285,9 @@ fn against_n_eff(dir: &Path, cfg: &TableTennisConfig, summary: &[Summary]) -> an
             curves,
             levels: Vec::new(),
             marker: Some((format!("K x n_eff = N ({line:.0})"), line)),
-            distance,
         }
     });
-    write(dir, "n-eff", (520, 400), &panels[..])
+    write(dir, "n-eff", (640, 400), &panels[..])
 }
 
 /// One top view: the strikes of one model at the test contexts.
