@@ -7,4 +7,5 @@ pub mod playback;
 pub mod plot;
 pub mod run;
 pub mod scene;
+pub mod seeds;
 pub mod selection;

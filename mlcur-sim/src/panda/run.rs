@@ -9,7 +9,6 @@ use mlcur_train::MixtureModel;
 use mlcur_train::knn::Knn;
 use mlcur_train::nn::AnyModel;
 use mlcur_train::predict::{Choice, play_predictions};
-use serde::Serialize;
 
 use super::demonstrator::{PandaDemo, PandaDemonstrator};
 use super::fits::{
@@ -146,78 +145,6 @@ pub fn run(scene: &Scene, cfg: &PandaConfig) -> anyhow::Result<PandaRun> {
 /// Loads the scene, with the setup hint if MuJoCo or the model is missing.
 pub fn scene() -> Result<Scene, SceneError> {
     Scene::load()
-}
-
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-/// One method over many seeds: mean and std of the collision rate and of the mean distance of
-/// the collision-free trajectories.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SeedSummary {
-    /// Method.
-    pub method: String,
-    /// Seeds.
-    pub seeds: usize,
-    /// Collision rate, mean and std over seeds.
-    pub collision_rate: [f64; 2],
-    /// Share of contexts where the controller declined to move, mean and std over seeds.
-    pub refusal_rate: [f64; 2],
-    /// Mean distance of collision-free trajectories (m), mean and std over seeds.
-    pub distance_collision_free: [f64; 2],
-}
-
-/// [`run`] for `seeds` seeds, summarised per method.
-/// `done` is called after every seed.
-pub fn compare(
-    scene: &Scene,
-    base: &PandaConfig,
-    seeds: usize,
-    done: &dyn Fn(),
-) -> anyhow::Result<Vec<SeedSummary>> {
-    /// One method's figures, one per seed.
-    #[derive(Default)]
-    struct PerSeed {
-        method: String,
-        collision: Vec<f64>,
-        refusal: Vec<f64>,
-        distance: Vec<f64>,
-    }
-    let mut per: Vec<PerSeed> = Vec::new();
-    for s in 0..seeds as u64 {
-        let r = run(scene, &PandaConfig { seed: base.seed.wrapping_add(s), ..base.clone() })?;
-        done();
-        for row in r.rows {
-            let i = match per.iter().position(|e| e.method == row.method) {
-                Some(i) => i,
-                None => {
-                    per.push(PerSeed { method: row.method.clone(), ..PerSeed::default() });
-                    per.len() - 1
-                }
-            };
-            let entry = &mut per[i];
-            entry.collision.push(row.mode.collision_rate);
-            entry.refusal.push(row.mode.refusal_rate);
-            if row.mode.mean_distance_collision_free.is_finite() {
-                entry.distance.push(row.mode.mean_distance_collision_free);
-            }
-        }
-    }
-    let stats = |v: &[f64]| {
-        let m = mean(v);
-        [m, (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()]
-    };
-    Ok(per
-        .into_iter()
-        .map(|e| SeedSummary {
-            method: e.method,
-            seeds,
-            collision_rate: stats(&e.collision),
-            refusal_rate: stats(&e.refusal),
-            distance_collision_free: stats(&e.distance),
-        })
-        .collect())
 }
 
 /// A user's model file in the task: the trainer's model (any component count and basis) picks

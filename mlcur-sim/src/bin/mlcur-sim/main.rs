@@ -10,6 +10,7 @@ use mlcur_sim::panda::fits::{self as panda_fits, PandaConfig};
 use mlcur_sim::panda::playback::Execution;
 use mlcur_sim::panda::plot as panda_plot;
 use mlcur_sim::panda::run as panda_run;
+use mlcur_sim::panda::seeds::{self as panda_seeds, SeedRow, SeedStore};
 use mlcur_sim::planar::experiment::{self, PlanarConfig};
 use mlcur_sim::planar::plot;
 use mlcur_train::{Ablation, write_atomically};
@@ -120,7 +121,9 @@ enum Command {
         /// models/panda-obstacles-k24.mlcur).
         #[arg(long)]
         ship_checked: Option<PathBuf>,
-        /// Also run this many seeds and summarise them (mean +- std) into results.json.
+        /// Also run this many seeds from --seed on and summarise them (mean +- std) into
+        /// results.json. Each finished seed is kept in OUT/seeds, so an interrupted comparison
+        /// resumes where it stopped (the same program and options reuse a kept seed).
         #[arg(long)]
         compare: Option<usize>,
         /// Execute trajectories in the physics (PD tracking) instead of kinematic playback.
@@ -481,18 +484,34 @@ fn panda(
         json["safety"] = serde_json::to_value(&rows)?;
     }
     if let Some(seeds) = extra.compare {
+        // The run above is the first seed of the comparison: kept, it is not run twice.
+        let store = SeedStore::new(&out.join("seeds"))?;
+        store.save(cfg, &run.rows.iter().map(SeedRow::of).collect::<Vec<_>>())?;
         let bar = progress::bar(o.quiet, seeds as u64, "seeds");
-        let rows = panda_run::compare(&scene, cfg, seeds, &|| bar.inc(1))?;
+        let reused = std::cell::Cell::new(0);
+        let rows = panda_seeds::compare(&scene, cfg, seeds, Some(&store), &|kept| {
+            reused.set(reused.get() + usize::from(kept));
+            bar.inc(1);
+        })?;
         bar.finish_and_clear();
-        o.say(&format!("\nover {seeds} seeds (mean +- std):\n"));
+        o.say(&format!(
+            "\nover {seeds} seeds (mean +- std; {} kept in {} from an earlier run of this \
+             program and configuration):\n",
+            reused.get(),
+            out.join("seeds").display()
+        ));
         let w = rows.iter().map(|r| r.method.len()).fold(16, usize::max);
         o.say(&format!(
-            "{:<w$} {:>20} {:>20} {:>34}\n",
-            "method", "collision rate", "refused", "distance, collision-free (m)"
+            "{:<w$} {:>20} {:>20} {:>34} {:>20}\n",
+            "method", "collision rate", "refused", "distance, collision-free (m)", "fit (s)"
         ));
         for r in &rows {
+            let fit = match r.fit_seconds {
+                Some([m, s]) => format!("{m:>9.1} +- {s:<7.1}"),
+                None => format!("{:>20}", "-"),
+            };
             o.say(&format!(
-                "{:<w$} {:>9.3} +- {:<7.3} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4}\n",
+                "{:<w$} {:>9.3} +- {:<7.3} {:>9.3} +- {:<7.3} {:>20.4} +- {:<7.4} {fit}\n",
                 r.method,
                 r.collision_rate[0],
                 r.collision_rate[1],
