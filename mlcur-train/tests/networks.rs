@@ -5,7 +5,9 @@
 mod data;
 use data::{linear_data, major_mode, minor_offset, two_mode_data};
 use faer::Mat;
-use mlcur_train::nn::{EimParams, FlowParams, HostFileError, HostModel, MdnParams, eim, flow, mdn};
+use mlcur_train::nn::{
+    EimParams, FlowParams, HostFileError, HostModel, MdnParams, Progress, eim, flow, mdn,
+};
 use mlcur_train::predict::{Choice, Predictions};
 use mlcur_train::{Fit, SampleSet, TrainError};
 
@@ -93,21 +95,46 @@ fn mdn_and_flow_put_mass_on_both_modes() {
 
 #[test]
 fn the_same_seed_gives_the_same_bytes() {
+    // The second fit of each pair is observed: telling the progress changes nothing.
+    let seen = std::cell::RefCell::new(Vec::new());
+    let observe = |p: Progress| seen.borrow_mut().push(p);
     let (data, _) = linear_data(300, 0.1, 3);
     let p = || MdnParams::new(2).epochs(50).seed(7).check().unwrap();
     let a = HostModel::Mdn(mdn::fit(&data, &p()).unwrap().model).to_bytes().unwrap();
-    let b = HostModel::Mdn(mdn::fit(&data, &p()).unwrap().model).to_bytes().unwrap();
+    let observed = mdn::fit_observed(&data, &p(), &observe).unwrap();
+    let epochs: Vec<usize> = seen
+        .take()
+        .iter()
+        .map(|p| match p {
+            Progress::Epoch { epoch, epochs: 50, validation_loss: Some(_), .. } => *epoch,
+            other => panic!("an MDN told {other:?}"),
+        })
+        .collect();
+    assert_eq!(epochs, (1..=observed.report.epochs).collect::<Vec<_>>());
+    let b = HostModel::Mdn(observed.model).to_bytes().unwrap();
     assert!(a == b, "MDN: same seed, different bytes");
     let other = MdnParams::new(2).epochs(50).seed(8).check().unwrap();
     let c = HostModel::Mdn(mdn::fit(&data, &other).unwrap().model).to_bytes().unwrap();
     assert!(a != c, "MDN: another seed, the same bytes");
     let f = || FlowParams::new().epochs(50).seed(7).check().unwrap();
     let fa = HostModel::Flow(flow::fit(&data, &f()).unwrap().model).to_bytes().unwrap();
-    let fb = HostModel::Flow(flow::fit(&data, &f()).unwrap().model).to_bytes().unwrap();
+    let observed = flow::fit_observed(&data, &f(), &observe).unwrap();
+    assert_eq!(seen.take().len(), observed.report.epochs);
+    let fb = HostModel::Flow(observed.model).to_bytes().unwrap();
     assert!(fa == fb, "flow: same seed, different bytes");
     let e = || EimParams::new(2).iterations(3).seed(7).check().unwrap();
     let ea = eim::fit(&data, &e()).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap();
-    let eb = eim::fit(&data, &e()).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap();
+    let observed = eim::fit_observed(&data, &e(), &observe).unwrap();
+    let iterations: Vec<usize> = seen
+        .take()
+        .iter()
+        .map(|p| match p {
+            Progress::Iteration { iteration, iterations: 3, .. } => *iteration,
+            other => panic!("EIM told {other:?}"),
+        })
+        .collect();
+    assert_eq!(iterations, [1, 2, 3]);
+    let eb = observed.model.to_bytes(mlcur_core::ScalarType::F64).unwrap();
     assert!(ea == eb, "EIM: same seed, different bytes");
 }
 

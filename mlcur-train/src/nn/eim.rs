@@ -36,7 +36,9 @@ use rand::rngs::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::Serialize;
 
-use super::net::{Mlp, Nn, NnResult, Standardiser, flat, index, rng, sizes, tensor};
+use super::net::{
+    Mlp, Nn, NnResult, Observer, Progress, Standardiser, flat, index, rng, sizes, tensor,
+};
 use super::params::EimValidParams;
 use crate::data::SampleSet;
 use crate::em;
@@ -239,6 +241,19 @@ fn softplus_mean(d: &Tensor, positive: bool) -> NnResult<Tensor> {
 /// [`TrainError::Infeasible`] when the data cannot support the start's K components, or a
 /// step diverges.
 pub fn fit(data: &SampleSet, params: &EimValidParams) -> Result<EimFit, TrainError> {
+    fit_observed(data, params, &|_| {})
+}
+
+/// [`fit`], telling `observe` after every iteration.
+///
+/// # Errors
+///
+/// As [`fit`].
+pub fn fit_observed(
+    data: &SampleSet,
+    params: &EimValidParams,
+    observe: Observer<'_>,
+) -> Result<EimFit, TrainError> {
     let started = std::time::Instant::now();
     let p = params.get();
     super::require_samples(data, 0.0)?;
@@ -297,7 +312,7 @@ pub fn fit(data: &SampleSet, params: &EimValidParams) -> Result<EimFit, TrainErr
     let normal = |rng: &mut ChaCha8Rng, len: usize| -> Vec<f64> {
         (0..len).map(|_| rng.sample::<f64, _>(StandardNormal)).collect()
     };
-    for _ in 0..p.iterations {
+    for iteration in 1..=p.iterations {
         let log_g = log_gating(&mix.gating, &x);
         // 1. Model samples at the training contexts, then the discriminator.
         let mut model_in = Vec::with_capacity(ns * (c + w));
@@ -517,6 +532,7 @@ pub fn fit(data: &SampleSet, params: &EimValidParams) -> Result<EimFit, TrainErr
         let g = em::fit_gating(&x, &targets, p.gating_l2, start_g);
         mix.gating = Mat::from_fn(k, c + 1, |o, j| g[o * (c + 1) + j]);
         trace.push(EimIteration { discriminator_loss: disc_loss, model_phi, data_phi });
+        observe(Progress::Iteration { iteration, iterations: p.iterations, model_phi });
     }
     let model = to_data_units(&mix, &cs, &ws, &template, true);
     Ok(EimFit { model, trace, seconds: started.elapsed().as_secs_f64() })

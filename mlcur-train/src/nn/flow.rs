@@ -23,7 +23,7 @@ use rand::rngs::ChaCha8Rng;
 
 use super::domain::Domain;
 use super::net::{
-    Mlp, Nn, NnResult, TrainingReport, flat, index, rng, sizes, split, tensor, train,
+    Mlp, Nn, NnResult, Observer, TrainingReport, flat, index, rng, sizes, split, tensor, train,
 };
 use super::params::FlowValidParams;
 use crate::data::SampleSet;
@@ -264,6 +264,19 @@ impl Flow {
 /// [`TrainError::Infeasible`] when the data has too few samples to hold some out, or training
 /// diverges.
 pub fn fit(data: &SampleSet, params: &FlowValidParams) -> NnResult<FlowFit> {
+    fit_observed(data, params, &|_| {})
+}
+
+/// [`fit`], telling `observe` after every epoch.
+///
+/// # Errors
+///
+/// As [`fit`].
+pub fn fit_observed(
+    data: &SampleSet,
+    params: &FlowValidParams,
+    observe: Observer<'_>,
+) -> NnResult<FlowFit> {
     let p = params.get();
     super::require_samples(data, p.net.validation)?;
     let domain = Domain::of(data);
@@ -277,9 +290,17 @@ pub fn fit(data: &SampleSet, params: &FlowValidParams) -> NnResult<FlowFit> {
     let (contexts, x) = model.domain.tensors(data)?;
     let (train_rows, valid) = split(data.len(), p.net.validation, &mut rng);
     let vars: Vec<_> = model.couplings.iter().flat_map(Mlp::vars).collect();
-    let report = train(&p.net, &vars, &train_rows, &valid, &mut rng, |rows| {
-        let idx = index(rows)?;
-        model.loss(&x.index_select(&idx, 0).nn()?, &contexts.index_select(&idx, 0).nn()?)
-    })?;
+    let report = train(
+        &p.net,
+        &vars,
+        &train_rows,
+        &valid,
+        &mut rng,
+        |rows| {
+            let idx = index(rows)?;
+            model.loss(&x.index_select(&idx, 0).nn()?, &contexts.index_select(&idx, 0).nn()?)
+        },
+        observe,
+    )?;
     Ok(FlowFit { model, report })
 }

@@ -15,7 +15,9 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
 use super::domain::Domain;
-use super::net::{Mlp, Nn, NnResult, TrainingReport, flat, index, rng, sizes, split, train};
+use super::net::{
+    Mlp, Nn, NnResult, Observer, TrainingReport, flat, index, rng, sizes, split, train,
+};
 use super::params::MdnValidParams;
 use crate::data::SampleSet;
 use crate::predict::{Choice, Predictions};
@@ -193,6 +195,19 @@ impl Mdn {
 /// [`crate::TrainError::Infeasible`] when the data has too few samples to hold some out, or
 /// training diverges.
 pub fn fit(data: &SampleSet, params: &MdnValidParams) -> NnResult<MdnFit> {
+    fit_observed(data, params, &|_| {})
+}
+
+/// [`fit`], telling `observe` after every epoch.
+///
+/// # Errors
+///
+/// As [`fit`].
+pub fn fit_observed(
+    data: &SampleSet,
+    params: &MdnValidParams,
+    observe: Observer<'_>,
+) -> NnResult<MdnFit> {
     let p = params.get();
     super::require_samples(data, p.net.validation)?;
     let domain = Domain::of(data);
@@ -203,9 +218,17 @@ pub fn fit(data: &SampleSet, params: &MdnValidParams) -> NnResult<MdnFit> {
     let (x, y) = model.domain.tensors(data)?;
     model.spread_start(&model.domain.samples.apply(&data.samples), &mut rng)?;
     let (train_rows, valid) = split(data.len(), p.net.validation, &mut rng);
-    let report = train(&p.net, &model.net.vars(), &train_rows, &valid, &mut rng, |rows| {
-        let idx = index(rows)?;
-        model.loss(&x.index_select(&idx, 0).nn()?, &y.index_select(&idx, 0).nn()?)
-    })?;
+    let report = train(
+        &p.net,
+        &model.net.vars(),
+        &train_rows,
+        &valid,
+        &mut rng,
+        |rows| {
+            let idx = index(rows)?;
+            model.loss(&x.index_select(&idx, 0).nn()?, &y.index_select(&idx, 0).nn()?)
+        },
+        observe,
+    )?;
     Ok(MdnFit { model, report })
 }

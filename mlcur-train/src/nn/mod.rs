@@ -18,7 +18,7 @@ mod params;
 
 pub use domain::Domain;
 pub use host_file::{AnyModel, HostFileError, HostModel, is_host_model};
-pub use net::{Standardiser, TrainingReport};
+pub use net::{Observer, Progress, Standardiser, TrainingReport};
 pub use params::{
     EimParams, EimValidParams, FlowParams, FlowValidParams, MAX_COUPLINGS, MAX_EPOCHS, MAX_LAYERS,
     MAX_WIDTH, MdnParams, MdnValidParams, NetParams,

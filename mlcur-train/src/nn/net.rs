@@ -203,6 +203,34 @@ pub struct TrainingReport {
     pub seconds: f64,
 }
 
+/// How far a fit is, told to an observer as it goes (for a progress bar).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Progress {
+    /// A network finished an epoch.
+    Epoch {
+        /// The epoch (1-based).
+        epoch: usize,
+        /// The epoch limit (training may stop early).
+        epochs: usize,
+        /// Its mean training loss.
+        train_loss: f64,
+        /// The held-out loss after it, with a validation split.
+        validation_loss: Option<f64>,
+    },
+    /// EIM finished an iteration.
+    Iteration {
+        /// The iteration (1-based).
+        iteration: usize,
+        /// Iterations in all.
+        iterations: usize,
+        /// Mean discriminator logit over model samples (about -KL(q || p)).
+        model_phi: f64,
+    },
+}
+
+/// An observer of a fit's [`Progress`].
+pub type Observer<'a> = &'a dyn Fn(Progress);
+
 /// Training and validation rows, shuffled by `rng`.
 pub(crate) fn split(n: usize, share: f64, rng: &mut ChaCha8Rng) -> (Vec<usize>, Vec<usize>) {
     let mut order: Vec<usize> = (0..n).collect();
@@ -228,6 +256,7 @@ pub(crate) fn train(
     valid: &[usize],
     rng: &mut ChaCha8Rng,
     loss: impl Fn(&[usize]) -> NnResult<Tensor>,
+    observe: Observer<'_>,
 ) -> NnResult<TrainingReport> {
     let started = Instant::now();
     let params = ParamsAdamW {
@@ -264,14 +293,20 @@ pub(crate) fn train(
             total += v * rows.len() as f64;
             opt.backward_step(&l).nn()?;
         }
-        report.train_loss.push(total / order.len().max(1) as f64);
+        let train_loss = total / order.len().max(1) as f64;
+        report.train_loss.push(train_loss);
         report.epochs = epoch;
+        let tell = |validation_loss| {
+            observe(Progress::Epoch { epoch, epochs: net.epochs, train_loss, validation_loss });
+        };
         if valid.is_empty() {
             report.best_epoch = epoch;
+            tell(None);
             continue;
         }
         let v = loss(valid)?.to_scalar::<f64>().nn()?;
         report.validation_loss.push(v);
+        tell(Some(v));
         let improved = v.is_finite() && best.as_ref().is_none_or(|(b, _)| v < *b);
         if improved {
             let snapshot = vars.iter().map(|x| x.as_tensor().copy()).collect::<Result<_, _>>();

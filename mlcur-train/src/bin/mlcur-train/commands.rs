@@ -5,7 +5,6 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use faer::Mat;
-use indicatif::{ProgressBar, ProgressStyle};
 use mlcur_core::{ModelSource, ScalarType};
 use mlcur_train::nn::{AnyModel, HostModel};
 use mlcur_train::output::{Outputs, check_target, same_target};
@@ -176,17 +175,8 @@ fn fit(a: &FitArgs) -> Result<()> {
         None => defaults.init,
     };
     let n_init = a.n_init.unwrap_or(defaults.n_init);
-    let bar = if a.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(a.max_iter().saturating_mul(n_init) as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {msg} [{bar:30}] {pos}/{len} iterations ({elapsed})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar =
+        crate::progress::bar(a.quiet, a.max_iter().saturating_mul(n_init) as u64, "iterations");
     // Restarts run in parallel, so the bar counts iterations done over all of them.
     let observe = |restart: usize, it: &mlcur_train::Iteration| {
         bar.inc(1);

@@ -3,6 +3,7 @@
 mod commands;
 mod inputs;
 mod networks;
+mod progress;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

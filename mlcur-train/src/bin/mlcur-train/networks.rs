@@ -8,7 +8,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use mlcur_core::ScalarType;
 use mlcur_train::nn::{
-    EimParams, FlowParams, HostModel, MdnParams, NetParams, TrainingReport, eim, flow, mdn,
+    EimParams, FlowParams, HostModel, MdnParams, NetParams, Progress, TrainingReport, eim, flow,
+    mdn,
 };
 use mlcur_train::output::Outputs;
 use serde::Serialize;
@@ -109,12 +110,33 @@ pub fn fit(a: &FitArgs, loaded: &inputs::Loaded, started: Instant) -> Result<()>
     }
     let set = &loaded.set;
     let settings = loaded.projection.as_ref().map(|p| p.settings.clone());
+    // Networks count epochs (they may stop early), EIM its iterations.
+    let (len, unit) = match a.method {
+        Method::Mdn | Method::Flow => {
+            (a.net.epochs.unwrap_or(NetParams::default().epochs), "epochs")
+        }
+        _ => (a.max_iter.unwrap_or(EimParams::new(a.k()).iterations), "iterations"),
+    };
+    let bar = crate::progress::bar(a.quiet, len as u64, unit);
+    let observe = |p: Progress| match p {
+        Progress::Epoch { epoch, train_loss, validation_loss, .. } => {
+            bar.set_position(epoch as u64);
+            bar.set_message(match validation_loss {
+                Some(v) => format!("loss {train_loss:.4}, held out {v:.4}"),
+                None => format!("loss {train_loss:.4}"),
+            });
+        }
+        Progress::Iteration { iteration, model_phi, .. } => {
+            bar.set_position(iteration as u64);
+            bar.set_message(format!("E_q[phi] {model_phi:.4}"));
+        }
+    };
     let mut trained = match a.method {
         Method::Mdn => {
             let params =
                 MdnParams { n_components: a.k(), net: net_params(a, NetParams::default()) }
                     .check()?;
-            let f = mdn::fit(set, &params)?;
+            let f = mdn::fit_observed(set, &params, &observe)?;
             Trained::Host(HostModel::Mdn(f.model), f.report)
         }
         Method::Flow => {
@@ -124,7 +146,7 @@ pub fn fit(a: &FitArgs, loaded: &inputs::Loaded, started: Instant) -> Result<()>
                 net: net_params(a, defaults.net),
             }
             .check()?;
-            let f = flow::fit(set, &params)?;
+            let f = flow::fit_observed(set, &params, &observe)?;
             Trained::Host(HostModel::Flow(f.model), f.report)
         }
         _ => {
@@ -137,9 +159,10 @@ pub fn fit(a: &FitArgs, loaded: &inputs::Loaded, started: Instant) -> Result<()>
                 ..defaults
             }
             .check()?;
-            Trained::Eim(eim::fit(set, &params)?)
+            Trained::Eim(eim::fit_observed(set, &params, &observe)?)
         }
     };
+    bar.finish_and_clear();
     let (bytes, trace, ll, file) = match &mut trained {
         Trained::Host(model, report) => {
             model.domain_mut().promp = settings;
