@@ -8,6 +8,8 @@
 // PyO3's macros expand to unsafe FFI glue; the module's own code has none.
 #![allow(unsafe_code)]
 
+mod networks;
+
 use std::path::Path;
 
 use faer::Mat;
@@ -289,14 +291,22 @@ impl Model {
     /// The ProMP as a dict (joints, centres, width, duration), or None for a vector model.
     #[getter]
     fn promp<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, pyo3::types::PyDict>>> {
-        let Some(p) = &self.inner.promp else { return Ok(None) };
-        let d = pyo3::types::PyDict::new(py);
-        d.set_item("joints", p.joints)?;
-        d.set_item("centres", p.centres.clone())?;
-        d.set_item("width", p.width)?;
-        d.set_item("duration", p.duration)?;
-        Ok(Some(d))
+        promp_dict(py, self.inner.promp.as_ref())
     }
+}
+
+/// A model's ProMP as the dict both model classes give.
+fn promp_dict<'py>(
+    py: Python<'py>,
+    promp: Option<&crate::ProMpSettings>,
+) -> PyResult<Option<Bound<'py, pyo3::types::PyDict>>> {
+    let Some(p) = promp else { return Ok(None) };
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("joints", p.joints)?;
+    d.set_item("centres", p.centres.clone())?;
+    d.set_item("width", p.width)?;
+    d.set_item("duration", p.duration)?;
+    Ok(Some(d))
 }
 
 /// Demonstrations from numpy: `trajectories` N x T x D, or stacked (sum T_i) x D with
@@ -559,6 +569,10 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(project_demos, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(knn_predict, m)?)?;
+    m.add_class::<networks::NetworkModel>()?;
+    m.add_function(wrap_pyfunction!(networks::fit_eim, m)?)?;
+    m.add_function(wrap_pyfunction!(networks::fit_network, m)?)?;
+    m.add_function(wrap_pyfunction!(networks::is_host_model, m)?)?;
     m.add("DEFAULT_N_INIT", crate::DEFAULT_N_INIT)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

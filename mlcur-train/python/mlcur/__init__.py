@@ -1,5 +1,6 @@
 """ML-Cur from Python: fit mixtures of linear experts on demonstrations, predict trajectories,
-save model files for firmware.
+save model files for firmware; the paper's baselines (EM, EIM, an MDN, a conditional flow,
+k-NN) beside it.
 
 The estimators follow scikit-learn's conventions (constructor parameters only, ``fit`` returns
 ``self``, fitted attributes end in ``_``, ``get_params``/``set_params``), and every number is
@@ -14,7 +15,18 @@ Example::
     model.save("skill.mlcur", scalar="f32", covariance=False)
 """
 
-from ._estimators import EM, KNN, MlCur, Trajectory, load
+from ._estimators import EIM, EM, KNN, MDN, Flow, MlCur, Trajectory, load
 from ._native import DEFAULT_N_INIT, __version__
 
-__all__ = ["MlCur", "EM", "KNN", "Trajectory", "load", "DEFAULT_N_INIT", "__version__"]
+__all__ = [
+    "MlCur",
+    "EM",
+    "EIM",
+    "MDN",
+    "Flow",
+    "KNN",
+    "Trajectory",
+    "load",
+    "DEFAULT_N_INIT",
+    "__version__",
+]

@@ -96,8 +96,128 @@ class _Params:
         return f"{type(self).__name__}({args})"
 
 
-class _Mixture(_Params):
-    """What ML-Cur and EM share: fitting, predicting, sampling, scoring, saving."""
+def _project(trajectories, contexts, lengths, basis, timestamps, sample_period, basis_margin,
+             bandwidth_factor, ridge):
+    """The ProMP projection every estimator's ``fit_demos`` uses: (contexts, weights, the
+    projection's handle, reconstruction RMSE)."""
+    stamps = None if timestamps is None else _floats(timestamps, "timestamps").reshape(-1)
+    if lengths is not None:
+        lengths = [int(v) for v in np.asarray(lengths).reshape(-1)]
+    w, c, promp, rmse = _native.project_demos(
+        _floats(trajectories, "trajectories"),
+        _contexts(contexts),
+        lengths=lengths,
+        timestamps=stamps,
+        basis=int(basis),
+        basis_margin=float(basis_margin),
+        bandwidth_factor=float(bandwidth_factor),
+        ridge=float(ridge),
+        sample_period=None if sample_period is None else float(sample_period),
+    )
+    return c, w, promp, rmse
+
+
+class _Estimator(_Params):
+    """What every learner shares: fitting on weights or demonstrations, predicting, sampling,
+    trajectories, scoring. Subclasses fit in ``_fit`` and keep the native model in ``model_``."""
+
+    def _fit(self, contexts, weights, promp=None):
+        raise NotImplementedError
+
+    def _set_fitted(self, model):
+        self.model_ = model
+        self.n_components_ = model.n_components
+        self.promp_ = model.promp
+
+    def fit(self, contexts, weights):
+        """Fits to contexts (N x C) and weights (N x W); returns self."""
+        return self._fit(contexts, weights)
+
+    def fit_demos(
+        self,
+        trajectories,
+        contexts,
+        lengths=None,
+        basis: int = 20,
+        *,
+        timestamps=None,
+        sample_period: Optional[float] = None,
+        basis_margin: float = 0.05,
+        bandwidth_factor: float = 2.0,
+        ridge: float = 1e-6,
+    ):
+        """Projects demonstrations onto a ProMP basis of ``basis`` functions per joint and fits
+        to the weights; returns self.
+
+        ``trajectories`` is N x T x D (equal lengths), or the demonstrations stacked,
+        (sum T_i) x D, with ``lengths``. ``timestamps`` (seconds, the same rows) or
+        ``sample_period`` give the movement's duration, which velocities need.
+        """
+        c, w, promp, rmse = _project(trajectories, contexts, lengths, basis, timestamps,
+                                     sample_period, basis_margin, bandwidth_factor, ridge)
+        self._fit(c, w, promp=promp)
+        self.projection_rmse_ = rmse
+        return self
+
+    def _model(self):
+        model = getattr(self, "model_", None)
+        if model is None:
+            raise ValueError(f"this {type(self).__name__} is not fitted: call fit or fit_demos first")
+        return model
+
+    def predict(self, contexts) -> np.ndarray:
+        """The most likely prediction for every context (a mixture's most likely component's
+        mean, a flow's image of the base mean): weights, N x W."""
+        return self._model().predict(_contexts(contexts), "mode", 0)[0]
+
+    def predict_component(self, contexts) -> np.ndarray:
+        """The most likely component of every context, N."""
+        return self._model().predict(_contexts(contexts), "mode", 0)[1]
+
+    def predict_proba(self, contexts) -> np.ndarray:
+        """The gating p(o|c), N x K."""
+        return self._model().predict(_contexts(contexts), "mode", 0)[2]
+
+    def predict_trajectory(
+        self,
+        contexts,
+        steps: int = 100,
+        rule: str = "mode",
+        duration: Optional[float] = None,
+        random_state=None,
+    ) -> Trajectory:
+        """Trajectories of ``steps`` states for every context, played by the core's ProMP.
+
+        ``rule`` is "mode", "peak" (mixtures) or "sample" (then seeded by ``random_state``);
+        ``duration`` (seconds) defaults to the model's.
+        """
+        q, qd, times, (w, comp, gating) = self._model().trajectories(
+            _contexts(contexts),
+            int(steps),
+            None if duration is None else float(duration),
+            rule,
+            _seed(random_state),
+        )
+        return Trajectory(q, qd, times, w, comp, gating)
+
+    def sample(self, contexts, random_state=None):
+        """One draw per context (a mixture: a component from the gating, then weights from its
+        Gaussian). Returns (weights N x W, component N)."""
+        w, comp, _ = self._model().predict(_contexts(contexts), "sample", _seed(random_state))
+        return w, comp
+
+    def score_samples(self, contexts, weights) -> np.ndarray:
+        """ln p(w|c) of every pair."""
+        return self._model().log_likelihood(_contexts(contexts), _floats(weights, "weights"))
+
+    def score(self, contexts, weights) -> float:
+        """The mean log-likelihood of the pairs. ML-Cur ignores data on purpose, so pairs
+        outside every curriculum score very low: judge it by prediction error or the task."""
+        return self._model().score(_contexts(contexts), _floats(weights, "weights"))
+
+
+class _Mixture(_Estimator):
+    """What ML-Cur, EM and EIM share: a mixture of linear experts, saved as a model file."""
 
     _method = ""
 
@@ -140,111 +260,9 @@ class _Mixture(_Params):
             self.n_eff_ = r["n_eff"]
         return self
 
-    def _set_fitted(self, model):
-        self.model_ = model
-        self.n_components_ = model.n_components
-        self.promp_ = model.promp
-
-    def fit(self, contexts, weights):
-        """Fits the mixture to contexts (N x C) and weights (N x W); returns self."""
-        return self._fit(contexts, weights)
-
-    def fit_demos(
-        self,
-        trajectories,
-        contexts,
-        lengths=None,
-        basis: int = 20,
-        *,
-        timestamps=None,
-        sample_period: Optional[float] = None,
-        basis_margin: float = 0.05,
-        bandwidth_factor: float = 2.0,
-        ridge: float = 1e-6,
-    ):
-        """Projects demonstrations onto a ProMP basis of ``basis`` functions per joint and fits
-        the mixture to the weights; returns self.
-
-        ``trajectories`` is N x T x D (equal lengths), or the demonstrations stacked,
-        (sum T_i) x D, with ``lengths``. ``timestamps`` (seconds, the same rows) or
-        ``sample_period`` give the movement's duration, which velocities need.
-        """
-        stamps = None if timestamps is None else _floats(timestamps, "timestamps").reshape(-1)
-        if lengths is not None:
-            lengths = [int(v) for v in np.asarray(lengths).reshape(-1)]
-        w, c, promp, rmse = _native.project_demos(
-            _floats(trajectories, "trajectories"),
-            _contexts(contexts),
-            lengths=lengths,
-            timestamps=stamps,
-            basis=int(basis),
-            basis_margin=float(basis_margin),
-            bandwidth_factor=float(bandwidth_factor),
-            ridge=float(ridge),
-            sample_period=None if sample_period is None else float(sample_period),
-        )
-        self._fit(c, w, promp=promp)
-        self.projection_rmse_ = rmse
-        return self
-
-    def _model(self):
-        model = getattr(self, "model_", None)
-        if model is None:
-            raise ValueError(f"this {type(self).__name__} is not fitted: call fit or fit_demos first")
-        return model
-
-    def predict(self, contexts) -> np.ndarray:
-        """The mean of the most likely component for every context: weights, N x W."""
-        return self._model().predict(_contexts(contexts), "mode", 0)[0]
-
-    def predict_component(self, contexts) -> np.ndarray:
-        """The most likely component of every context, N."""
-        return self._model().predict(_contexts(contexts), "mode", 0)[1]
-
-    def predict_proba(self, contexts) -> np.ndarray:
-        """The gating p(o|c), N x K."""
-        return self._model().predict(_contexts(contexts), "mode", 0)[2]
-
     def predict_peak(self, contexts) -> np.ndarray:
         """The mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|."""
         return self._model().predict(_contexts(contexts), "peak", 0)[0]
-
-    def predict_trajectory(
-        self,
-        contexts,
-        steps: int = 100,
-        rule: str = "mode",
-        duration: Optional[float] = None,
-        random_state=None,
-    ) -> Trajectory:
-        """Trajectories of ``steps`` states for every context, played by the core's ProMP.
-
-        ``rule`` is "mode", "peak" or "sample" (then seeded by ``random_state``); ``duration``
-        (seconds) defaults to the model's.
-        """
-        q, qd, times, (w, comp, gating) = self._model().trajectories(
-            _contexts(contexts),
-            int(steps),
-            None if duration is None else float(duration),
-            rule,
-            _seed(random_state),
-        )
-        return Trajectory(q, qd, times, w, comp, gating)
-
-    def sample(self, contexts, random_state=None):
-        """One draw per context: a component from the gating, then weights from its Gaussian.
-        Returns (weights N x W, component N)."""
-        w, comp, _ = self._model().predict(_contexts(contexts), "sample", _seed(random_state))
-        return w, comp
-
-    def score_samples(self, contexts, weights) -> np.ndarray:
-        """ln p(w|c) of every pair."""
-        return self._model().log_likelihood(_contexts(contexts), _floats(weights, "weights"))
-
-    def score(self, contexts, weights) -> float:
-        """The mean log-likelihood of the pairs. ML-Cur ignores data on purpose, so pairs
-        outside every curriculum score very low: judge it by prediction error or the task."""
-        return self._model().score(_contexts(contexts), _floats(weights, "weights"))
 
     def to_bytes(self, scalar: str = "f64", covariance: bool = True) -> bytes:
         """The model file's bytes (``scalar`` "f32" for firmware)."""
@@ -368,6 +386,220 @@ class EM(_Mixture):
         return {"gating_l2": float(self.gating_l2)}
 
 
+class EIM(_Mixture):
+    """Expected Information Maximisation (Becker et al., ICLR 2020): a mixture of linear
+    experts with softmax gating fitted by the I-projection, with a density-ratio discriminator,
+    from EM's start. Its model is a model file like EM's, so it runs in firmware.
+
+    ``max_iter`` EIM iterations; ``hidden``, ``learning_rate`` and ``batch_size`` are the
+    discriminator network's. EIM runs all its iterations, so ``converged_`` is None; its trace
+    holds, per iteration, ``model_phi`` (about -KL(q || p); 0 is a perfect I-projection),
+    ``data_phi`` and ``discriminator_loss``.
+    """
+
+    _method = "eim"
+    _param_names = (
+        "n_components",
+        "max_iter",
+        "hidden",
+        "learning_rate",
+        "batch_size",
+        "random_state",
+        "reg_covar",
+        "gating_l2",
+        "covariance",
+    )
+
+    def __init__(
+        self,
+        n_components: int = 2,
+        max_iter: int = 100,
+        hidden: Sequence[int] = (64, 64),
+        learning_rate: float = 1e-3,
+        batch_size: int = 64,
+        random_state: Optional[int] = None,
+        reg_covar: float = 1e-6,
+        gating_l2: float = 1e-3,
+        covariance: bool = True,
+    ):
+        self.n_components = n_components
+        self.max_iter = max_iter
+        self.hidden = hidden
+        self.learning_rate = learning_rate
+        self.batch_size = batch_size
+        self.random_state = random_state
+        self.reg_covar = reg_covar
+        self.gating_l2 = gating_l2
+        self.covariance = covariance
+
+    def _fit(self, contexts, weights, promp=None):
+        model, report = _native.fit_eim(
+            _contexts(contexts),
+            _floats(weights, "weights"),
+            int(self.n_components),
+            max_iter=int(self.max_iter),
+            hidden=_widths(self.hidden),
+            learning_rate=float(self.learning_rate),
+            batch_size=int(self.batch_size),
+            seed=_seed(self.random_state),
+            reg_covar=float(self.reg_covar),
+            gating_l2=float(self.gating_l2),
+            covariance=bool(self.covariance),
+            promp=promp,
+        )
+        self._set_fitted(model)
+        self.report_ = json.loads(report)
+        trace = self.report_["trace"]
+        self.n_iter_ = len(trace)
+        self.converged_ = None
+        self.trace_ = {key: np.array([t[key] for t in trace])
+                       for key in ("model_phi", "data_phi", "discriminator_loss")}
+        self.warnings_ = []
+        return self
+
+
+def _widths(hidden) -> list:
+    """Hidden layer widths as a list of ints (a single int is one layer)."""
+    if isinstance(hidden, (int, np.integer)) and not isinstance(hidden, (bool, np.bool_)):
+        return [int(hidden)]
+    try:
+        return [int(h) for h in hidden]
+    except (TypeError, ValueError):
+        raise ValueError(f"hidden {hidden!r}: give the hidden layers' widths, e.g. (64, 64)") from None
+
+
+class _Network(_Estimator):
+    """What the MDN and the flow share: a network trained by maximum likelihood with Adam,
+    stopped early on a held-out share, saved as a host model (safetensors; not for firmware).
+
+    ``n_iter_`` is the epochs run, ``best_epoch_`` the one whose parameters were kept,
+    ``converged_`` whether the held-out loss stopped improving before ``epochs``; ``trace_``
+    holds ``train_loss`` and ``validation_loss`` per epoch."""
+
+    _method = ""
+    _net_names = (
+        "hidden",
+        "learning_rate",
+        "weight_decay",
+        "epochs",
+        "batch_size",
+        "validation",
+        "patience",
+        "random_state",
+    )
+
+    def _own_args(self) -> dict:
+        raise NotImplementedError
+
+    def _fit(self, contexts, weights, promp=None):
+        model, report = _native.fit_network(
+            self._method,
+            _contexts(contexts),
+            _floats(weights, "weights"),
+            hidden=_widths(self.hidden),
+            learning_rate=float(self.learning_rate),
+            weight_decay=float(self.weight_decay),
+            epochs=int(self.epochs),
+            batch_size=int(self.batch_size),
+            validation=float(self.validation),
+            patience=int(self.patience),
+            seed=_seed(self.random_state),
+            promp=promp,
+            **self._own_args(),
+        )
+        self._set_fitted(model)
+        self.report_ = json.loads(report)
+        r = self.report_
+        self.n_iter_ = int(r["epochs"])
+        self.best_epoch_ = int(r["best_epoch"])
+        self.converged_ = bool(r["stopped_early"])
+        self.trace_ = {
+            "train_loss": np.array(r["train_loss"]),
+            "validation_loss": np.array(r["validation_loss"]),
+        }
+        return self
+
+    def to_bytes(self) -> bytes:
+        """The host model's file bytes (the same model always gives the same bytes)."""
+        return bytes(self._model().to_bytes())
+
+    def save(self, path) -> None:
+        """Writes the host model's safetensors file atomically."""
+        self._model().save(str(path))
+
+
+def _set_net(self, hidden, learning_rate, weight_decay, epochs, batch_size, validation, patience,
+             random_state):
+    self.hidden = hidden
+    self.learning_rate = learning_rate
+    self.weight_decay = weight_decay
+    self.epochs = epochs
+    self.batch_size = batch_size
+    self.validation = validation
+    self.patience = patience
+    self.random_state = random_state
+
+
+class MDN(_Network):
+    """A mixture density network: an MLP from the context to K Gaussians (diagonal
+    covariances) over the weights. ``predict`` is the most likely component's mean,
+    ``predict_peak`` the mean of the component whose density is highest at its own mean."""
+
+    _method = "mdn"
+    _param_names = ("n_components",) + _Network._net_names
+
+    def __init__(
+        self,
+        n_components: int = 2,
+        hidden: Sequence[int] = (64, 64),
+        learning_rate: float = 1e-3,
+        weight_decay: float = 0.0,
+        epochs: int = 3000,
+        batch_size: int = 64,
+        validation: float = 0.1,
+        patience: int = 300,
+        random_state: Optional[int] = None,
+    ):
+        self.n_components = n_components
+        _set_net(self, hidden, learning_rate, weight_decay, epochs, batch_size, validation,
+                 patience, random_state)
+
+    def _own_args(self) -> dict:
+        return {"n_components": int(self.n_components)}
+
+    def predict_peak(self, contexts) -> np.ndarray:
+        """The mean of the component with the highest peak, ln p(o|c) - 1/2 ln |S_o|."""
+        return self._model().predict(_contexts(contexts), "peak", 0)[0]
+
+
+class Flow(_Network):
+    """A conditional normalising flow over the weights: ``couplings`` coupling layers with
+    monotone couplings, the context an input of every conditioner. ``predict`` is the flow's
+    image of the base mean; ``sample`` is exact."""
+
+    _method = "flow"
+    _param_names = ("couplings",) + _Network._net_names
+
+    def __init__(
+        self,
+        couplings: int = 4,
+        hidden: Sequence[int] = (64, 64),
+        learning_rate: float = 1e-3,
+        weight_decay: float = 0.0,
+        epochs: int = 3000,
+        batch_size: int = 64,
+        validation: float = 0.1,
+        patience: int = 300,
+        random_state: Optional[int] = None,
+    ):
+        self.couplings = couplings
+        _set_net(self, hidden, learning_rate, weight_decay, epochs, batch_size, validation,
+                 patience, random_state)
+
+    def _own_args(self) -> dict:
+        return {"couplings": int(self.couplings)}
+
+
 class KNN(_Params):
     """k-nearest neighbours: the mean of the k training samples with the nearest contexts."""
 
@@ -389,9 +621,20 @@ class KNN(_Params):
         return _native.knn_predict(self.contexts_, self.weights_, int(self.k), _contexts(contexts))
 
 
-def load(path) -> _Mixture:
-    """Reads a model file: an :class:`MlCur` (context gating) or an :class:`EM` (softmax
-    gating), fitted, with default parameters."""
+def load(path) -> _Estimator:
+    """Reads a model file, fitted, with default parameters: an :class:`MlCur` (context
+    gating) or an :class:`EM` (softmax gating; EIM's files too), or a host model's
+    safetensors file as an :class:`MDN` or a :class:`Flow`."""
+    with open(path, "rb") as f:
+        head = f.read(64)
+    if _native.is_host_model(head):
+        model = _native.NetworkModel.load(str(path))
+        if model.kind == "mdn":
+            estimator = MDN(n_components=model.n_components)
+        else:
+            estimator = Flow()
+        estimator._set_fitted(model)
+        return estimator
     model = _native.Model.load(str(path))
     estimator = MlCur(n_components=model.n_components) if model.gating == "context" else EM(
         n_components=model.n_components

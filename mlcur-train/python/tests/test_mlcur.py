@@ -81,6 +81,68 @@ def test_a_model_saved_from_python_has_the_cli_bytes_and_the_reverse(sample_file
         assert back.to_bytes() == cli_model.read_bytes()
 
 
+def test_eim_mdn_and_flow_have_the_cli_bytes_and_predict(sample_files, tmp_path):
+    c, w, path = sample_files
+    cases = [
+        ("eim", mlcur.EIM(n_components=2, max_iter=3, random_state=3), ["-k", 2, "--max-iter", 3], "mlcur"),
+        ("mdn", mlcur.MDN(n_components=2, epochs=30, random_state=3), ["-k", 2, "--epochs", 30], "safetensors"),
+        ("flow", mlcur.Flow(epochs=30, random_state=3), ["--epochs", 30], "safetensors"),
+    ]
+    for method, est, flags, ext in cases:
+        est.fit(c, w)
+        cli_model = tmp_path / f"cli-{method}.{ext}"
+        cli("fit", "--samples", path, "--method", method, *flags, "--seed", 3, "--out", cli_model, "-q")
+        assert est.to_bytes() == cli_model.read_bytes(), method
+        py_model = tmp_path / f"py-{method}.{ext}"
+        est.save(py_model)
+        # EIM's file is a softmax-gated mixture like EM's, and loads as one.
+        back = mlcur.load(py_model)
+        assert type(back) is (mlcur.EM if method == "eim" else type(est)), method
+        assert back.to_bytes() == cli_model.read_bytes(), method
+        # The CLI's predictions of its file are the package's, bit for bit.
+        test_c = tmp_path / f"test-{method}.npy"
+        np.save(test_c, c[:20])
+        out = tmp_path / f"pred-{method}.npy"
+        cli("predict", "--model", cli_model, "--contexts", test_c, "--out", out)
+        assert same_bits(est.predict(c[:20]), np.load(out)), method
+        draws, comp = est.sample(c[:20], random_state=1)
+        assert draws.shape == (20, 3) and comp.shape == (20,)
+        assert np.isfinite(est.score(c, w)), method
+        assert est.n_iter_ >= 1 and len(next(iter(est.trace_.values()))) == est.n_iter_
+    # What the fits tell: EIM runs all its iterations; a network may stop early.
+    eim, mdn, flow = (e for _, e, _, _ in cases)
+    assert eim.converged_ is None and eim.n_iter_ == 3
+    assert isinstance(mdn.converged_, bool) and 1 <= mdn.best_epoch_ <= mdn.n_iter_ <= 30
+    assert mdn.predict_peak(c[:5]).shape == (5, 3)
+    assert flow.n_components_ == 1 and flow.predict_proba(c[:5]).shape == (5, 1)
+
+
+def test_a_flow_fitted_on_demonstrations_plays_trajectories():
+    traj, c = demos()
+    flow = mlcur.Flow(epochs=40, random_state=0).fit_demos(traj, c, basis=6, sample_period=0.01)
+    paths = flow.predict_trajectory(c[:4], steps=25)
+    assert paths.positions.shape == (4, 25, 2) and paths.velocities.shape == (4, 25, 2)
+    assert np.all(np.isfinite(paths.positions)) and flow.promp_["joints"] == 2
+    with pytest.raises(ValueError, match="highest-peak rule"):
+        flow.predict_trajectory(c[:4], rule="peak")
+
+
+def test_bad_network_parameters_are_refused_by_name(sample_files):
+    from sklearn.base import clone
+
+    c, w, _ = sample_files
+    with pytest.raises(ValueError, match="hidden"):
+        mlcur.MDN(hidden=()).fit(c, w)
+    with pytest.raises(ValueError, match="hidden"):
+        mlcur.MDN(hidden="wide").fit(c, w)
+    with pytest.raises(ValueError, match="couplings"):
+        mlcur.Flow(couplings=1).fit(c, w)
+    with pytest.raises(ValueError, match="invalid parameter 'couplings' for MDN"):
+        mlcur.MDN().set_params(couplings=3)
+    twin = clone(mlcur.Flow(couplings=6, hidden=(32,), random_state=2))
+    assert twin.get_params()["couplings"] == 6 and twin.get_params()["hidden"] == (32,)
+
+
 def test_demonstrations_fit_the_cli_model_in_both_layouts(tmp_path):
     traj, c = demos()
     path = tmp_path / "demos.npz"
