@@ -494,12 +494,14 @@ fn panda(
             bar.inc(1);
         })?;
         bar.finish_and_clear();
-        o.say(&format!(
-            "\nover {seeds} seeds (mean +- std; {} kept in {} from an earlier run of this \
-             program and configuration):\n",
-            reused.get(),
-            out.join("seeds").display()
-        ));
+        // The first seed is the run above, saved just now.
+        let earlier = reused.get().saturating_sub(1);
+        let kept = if earlier > 0 {
+            format!("; {earlier} kept in {} by an earlier run", out.join("seeds").display())
+        } else {
+            String::new()
+        };
+        o.say(&format!("\nover {seeds} seeds (mean +- std{kept}):\n"));
         let w = rows.iter().map(|r| r.method.len()).fold(16, usize::max);
         o.say(&format!(
             "{:<w$} {:>20} {:>20} {:>34} {:>20}\n",
