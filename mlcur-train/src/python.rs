@@ -117,6 +117,27 @@ fn prediction_arrays<'py>(py: Python<'py>, p: &Predictions) -> PredictionArrays<
     (mat2(py, &p.weights), Array1::from_vec(component).into_pyarray(py), mat2(py, &p.gating))
 }
 
+type TrajectoryArrays<'py> = (
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    PredictionArrays<'py>,
+);
+
+/// (positions N x T x D, velocities N x T x D, times T, the predictions played).
+fn trajectory_arrays<'py>(
+    py: Python<'py>,
+    t: crate::predict::Trajectories,
+) -> TrajectoryArrays<'py> {
+    let shape = (t.predictions.component.len(), t.steps, t.joints);
+    // The shape is the trajectories' own.
+    let cube =
+        |v: Vec<f64>| Array3::from_shape_vec(shape, v).unwrap_or_else(|_| Array3::zeros((0, 0, 0)));
+    let times = Array1::from_vec(t.times()).into_pyarray(py);
+    let predictions = prediction_arrays(py, &t.predictions);
+    (cube(t.positions).into_pyarray(py), cube(t.velocities).into_pyarray(py), times, predictions)
+}
+
 /// A model: a mixture of linear experts as a model file holds it.
 #[derive(Debug)]
 #[pyclass(module = "mlcur._native", frozen)]
@@ -210,28 +231,12 @@ impl Model {
         duration: Option<f64>,
         rule: &str,
         seed: u64,
-    ) -> PyResult<(
-        Bound<'py, PyArray3<f64>>,
-        Bound<'py, PyArray3<f64>>,
-        Bound<'py, PyArray1<f64>>,
-        PredictionArrays<'py>,
-    )> {
+    ) -> PyResult<TrajectoryArrays<'py>> {
         let c = matrix(&contexts, "contexts")?;
         let choice = choice(rule, seed)?;
         let t =
             py.detach(|| trajectories(&self.inner, &c, steps, duration, choice)).map_err(err)?;
-        let shape = (t.predictions.component.len(), t.steps, t.joints);
-        let cube = |v: Vec<f64>| {
-            Array3::from_shape_vec(shape, v).unwrap_or_else(|_| Array3::zeros((0, 0, 0)))
-        };
-        let times = Array1::from_vec(t.times()).into_pyarray(py);
-        let predictions = prediction_arrays(py, &t.predictions);
-        Ok((
-            cube(t.positions).into_pyarray(py),
-            cube(t.velocities).into_pyarray(py),
-            times,
-            predictions,
-        ))
+        Ok(trajectory_arrays(py, t))
     }
 
     /// ln p(w|c) of every row (needs the expert covariances).

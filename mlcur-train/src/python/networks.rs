@@ -1,13 +1,13 @@
 //! The network learners and EIM in the native module: `fit_eim` gives a mixture (a
 //! [`Model`]), `fit_network` a host model ([`NetworkModel`]: an MDN or a flow).
 
-use numpy::ndarray::{Array1, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArrayDyn};
+use numpy::ndarray::Array1;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
 use super::{
-    Model, PredictionArrays, ProMpHandle, choice, err, matrix, prediction_arrays, sample_set,
-    value_error,
+    Model, PredictionArrays, ProMpHandle, TrajectoryArrays, choice, err, matrix, prediction_arrays,
+    sample_set, trajectory_arrays, value_error,
 };
 use crate::nn::{EimParams, FlowParams, HostModel, MdnParams, NetParams, eim, flow, mdn};
 use crate::predict::play_predictions;
@@ -217,12 +217,7 @@ impl NetworkModel {
         duration: Option<f64>,
         rule: &str,
         seed: u64,
-    ) -> PyResult<(
-        Bound<'py, PyArray3<f64>>,
-        Bound<'py, PyArray3<f64>>,
-        Bound<'py, PyArray1<f64>>,
-        PredictionArrays<'py>,
-    )> {
+    ) -> PyResult<TrajectoryArrays<'py>> {
         let c = matrix(&contexts, "contexts")?;
         let choice = choice(rule, seed)?;
         let promp = self.inner.domain().promp.as_ref();
@@ -232,18 +227,7 @@ impl NetworkModel {
                 play_predictions(promp, p, steps, duration)
             })
             .map_err(err)?;
-        let shape = (t.predictions.component.len(), t.steps, t.joints);
-        let cube = |v: Vec<f64>| {
-            Array3::from_shape_vec(shape, v).unwrap_or_else(|_| Array3::zeros((0, 0, 0)))
-        };
-        let times = Array1::from_vec(t.times()).into_pyarray(py);
-        let predictions = prediction_arrays(py, &t.predictions);
-        Ok((
-            cube(t.positions).into_pyarray(py),
-            cube(t.velocities).into_pyarray(py),
-            times,
-            predictions,
-        ))
+        Ok(trajectory_arrays(py, t))
     }
 
     /// ln p(w|c) of every row.
