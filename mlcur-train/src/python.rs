@@ -222,7 +222,6 @@ impl Model {
 
     /// (positions N x T x D, velocities N x T x D, times T, weights, component, gating).
     #[pyo3(signature = (contexts, steps, duration = None, rule = "mode", seed = 0))]
-    #[allow(clippy::type_complexity)]
     fn trajectories<'py>(
         &self,
         py: Python<'py>,
