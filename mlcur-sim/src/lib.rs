@@ -10,6 +10,7 @@ pub mod core_model;
 pub mod demonstration;
 pub mod evaluate;
 pub mod ik;
+pub mod kept;
 pub mod panda;
 pub mod planar;
 pub mod table_tennis;

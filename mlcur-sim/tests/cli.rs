@@ -1,5 +1,5 @@
-//! `mlcur-sim` as a user runs it: `--json` results, `--model` with a file of their own, and the
-//! refusal of a model made for another task.
+//! `mlcur-sim` as a user runs it: `--json` results, `--model` with a file of their own, the
+//! refusal of a model made for another task, and a rerun that reuses the kept baselines.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -97,4 +97,27 @@ fn panda_evaluates_a_users_model_file_in_mujoco() {
         assert!(distance < 0.05, "{method}: mean distance {distance} m");
     }
     assert_eq!(results["config"]["model"], shipped.display().to_string());
+}
+
+#[test]
+fn table_tennis_keeps_the_baselines_rows_and_a_rerun_reuses_them() {
+    let dir = tmp("table-tennis");
+    let d = dir.to_str().unwrap();
+    let args = ["table-tennis", "--train", "12", "--test", "4", "-k", "1", "--baselines"];
+    let run = || sim(&[&args[..], &["--out", d, "--json"]].concat());
+    let first = run();
+    let again = run();
+    assert!(!String::from_utf8_lossy(&first.stderr).contains("kept in"));
+    let said = String::from_utf8_lossy(&again.stderr);
+    assert!(said.contains("3 baseline rows kept in"), "{said}");
+    let (fresh, reused) = (json(&first), json(&again));
+    for method in ["EIM K=1", "MDN K=1", "NFlow"] {
+        let find = |results: &serde_json::Value| {
+            results["rows"][0].as_array().unwrap().iter().find(|r| r["method"] == method).cloned()
+        };
+        assert!(find(&fresh).is_some(), "no row {method}");
+        assert_eq!(find(&fresh), find(&reused), "{method}");
+        let name = format!("seed-0-{}.json", mlcur_sim::kept::file_name(method));
+        assert!(dir.join("seeds").join(&name).exists(), "{name} is not kept");
+    }
 }

@@ -1,5 +1,6 @@
 //! `mlcur-train` with the network learners and EIM: fit, predict, eval, inspect, their files
-//! byte for byte under any thread count, and the options each refuses.
+//! byte for byte under any thread count (the default one included), and the options each
+//! refuses.
 
 use std::path::Path;
 
@@ -48,7 +49,10 @@ fn each_method_fits_predicts_evaluates_and_inspects() {
         let one = fit_with_threads("1", &args);
         let two = fit_with_threads("2", &args);
         assert!(one == two, "{method}: the file depends on the thread count");
-        let summary = ok(&args);
+        let out = bin().env_remove("RAYON_NUM_THREADS").args(&args).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(std::fs::read(m).unwrap() == one, "{method}: the default thread count differs");
+        let summary = String::from_utf8(out.stdout).unwrap();
         assert!(summary.contains(&format!("method     {method}")), "{summary}");
         let out = tmp(&format!("{method}-pred.npz"));
         ok(&["predict", "--model", m, "--contexts", c, "--out", out.to_str().unwrap()]);

@@ -1,17 +1,15 @@
 //! The Panda task over many seeds, summarised per method. With the baselines a seed takes
-//! minutes, so every finished seed is kept in a file of its own and a rerun resumes: a seed's
-//! file is reused only by the same program (the checksum of its executable) with the same
-//! configuration, and is otherwise run again and replaced.
+//! minutes, so every finished seed is kept ([`crate::kept`]) and a rerun resumes.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use super::fits::PandaConfig;
 use super::run::run;
 use super::scene::Scene;
 use crate::evaluate::Row;
+use crate::kept::Kept;
 
 /// One method's figures on one seed, as kept between runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,19 +58,11 @@ pub struct SeedSummary {
     pub fit_seconds: Option<[f64; 2]>,
 }
 
-/// A seed's file.
-#[derive(Debug, Serialize, Deserialize)]
-struct SeedFile {
-    /// What produced it: the program's checksum and the configuration.
-    key: String,
-    rows: Vec<SeedRow>,
-}
-
-/// The folder of finished seeds.
+/// Where a comparison keeps its seeds: `kept`'s files `seed-S.json`, each under its
+/// configuration.
 #[derive(Debug, Clone)]
 pub struct SeedStore {
-    dir: PathBuf,
-    program: String,
+    kept: Kept,
 }
 
 impl SeedStore {
@@ -80,28 +70,22 @@ impl SeedStore {
     ///
     /// # Errors
     ///
-    /// When the running executable cannot be read (its checksum keys the files).
+    /// As [`Kept::new`].
     pub fn new(dir: &Path) -> anyhow::Result<SeedStore> {
-        let exe = std::env::current_exe().context("locating the running program")?;
-        let bytes = std::fs::read(&exe)
-            .with_context(|| format!("reading {} for its checksum", exe.display()))?;
-        let program = format!("{:08x}", mlcur_core::format::checksum(&bytes));
-        Ok(SeedStore { dir: dir.to_path_buf(), program })
+        Ok(SeedStore { kept: Kept::new(dir)? })
     }
 
-    fn path(&self, cfg: &PandaConfig) -> PathBuf {
-        self.dir.join(format!("seed-{}.json", cfg.seed))
+    fn name(cfg: &PandaConfig) -> String {
+        format!("seed-{}", cfg.seed)
     }
 
-    fn key(&self, cfg: &PandaConfig) -> String {
-        format!("program {} config {cfg:?}", self.program)
+    fn key(cfg: &PandaConfig) -> String {
+        format!("config {cfg:?}")
     }
 
     /// The rows of `cfg`'s seed, if this program saved them with this configuration.
     pub fn load(&self, cfg: &PandaConfig) -> Option<Vec<SeedRow>> {
-        let text = std::fs::read_to_string(self.path(cfg)).ok()?;
-        let file: SeedFile = serde_json::from_str(&text).ok()?;
-        (file.key == self.key(cfg)).then_some(file.rows)
+        self.kept.load(&Self::name(cfg), &Self::key(cfg))
     }
 
     /// Keeps the rows of `cfg`'s seed; written whole or not at all.
@@ -110,14 +94,7 @@ impl SeedStore {
     ///
     /// When the folder or the file cannot be written.
     pub fn save(&self, cfg: &PandaConfig, rows: &[SeedRow]) -> anyhow::Result<()> {
-        std::fs::create_dir_all(&self.dir)
-            .with_context(|| format!("creating {}", self.dir.display()))?;
-        let file = SeedFile { key: self.key(cfg), rows: rows.to_vec() };
-        let path = self.path(cfg);
-        let part = path.with_extension("json.part");
-        std::fs::write(&part, serde_json::to_string_pretty(&file)?)
-            .with_context(|| format!("writing {}", part.display()))?;
-        std::fs::rename(&part, &path).with_context(|| format!("writing {}", path.display()))
+        self.kept.save(&Self::name(cfg), &Self::key(cfg), &rows)
     }
 }
 
@@ -230,13 +207,9 @@ mod tests {
         assert_eq!(store.load(&cfg), None);
         store.save(&cfg, &rows).unwrap();
         assert_eq!(store.load(&cfg), Some(rows.clone()));
-        assert!(!dir.path().join("seed-7.json.part").exists());
-        // Another configuration of the same seed, or another program, runs it again.
+        assert!(dir.path().join("seed-7.json").exists());
+        // Another configuration of the same seed runs it again.
         assert_eq!(store.load(&PandaConfig { baselines: true, ..cfg.clone() }), None);
-        let other = SeedStore { program: "00000000".into(), ..store.clone() };
-        assert_eq!(other.load(&cfg), None);
-        // A damaged file counts as not kept.
-        std::fs::write(dir.path().join("seed-7.json"), b"{ not json").unwrap();
-        assert_eq!(store.load(&cfg), None);
+        assert_eq!(store.load(&PandaConfig { seed: 8, ..cfg.clone() }), None);
     }
 }

@@ -380,7 +380,8 @@ fn landings(
     let mut views = Vec::new();
     for k in ks {
         for (method, bytes) in &first.models {
-            if method.components() != k || !method.in_component_sweep() {
+            let mixture = matches!(method.family(), "EM" | "ML-Cur");
+            if method.components() != k || !method.in_component_sweep() || !mixture {
                 continue;
             }
             let played = strikes_with_paths(scene, k, bytes, &first.test, PATHS)?;

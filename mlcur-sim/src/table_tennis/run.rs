@@ -16,9 +16,10 @@ use mlcur_train::{
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::baselines;
+use crate::kept::{self, Kept};
 
 use super::demonstrator::{
     TableTennisDemo, TableTennisDemonstrator, control_period, random_context,
@@ -250,6 +251,11 @@ impl Method {
         }
     }
 
+    /// Whether this is one of the paper's other baselines (EIM, the MDN, the flow).
+    pub fn is_baseline(&self) -> bool {
+        matches!(self, Method::Eim { .. } | Method::Mdn { .. } | Method::Flow)
+    }
+
     /// Whether this is a point of the K sweep (Fig. 3): EM, or ML-Cur with n_eff as a share
     /// of N and no ablation.
     pub fn in_component_sweep(&self) -> bool {
@@ -373,6 +379,8 @@ pub enum Tick {
     Demonstrations(usize),
     /// A reference row or a method was evaluated.
     Row,
+    /// A method's row was found kept by an earlier run.
+    Reused,
 }
 
 /// Everything one seed produced.
@@ -517,15 +525,17 @@ pub fn test_contexts(seed: u64, n: usize) -> Vec<[f64; CONTEXT]> {
 
 /// [`run_seed`] at the configuration's first seed, without progress.
 pub fn run(scene: &Scene, cfg: &TableTennisConfig) -> anyhow::Result<SeedRun> {
-    run_seed(scene, cfg, 0, &|_| {})
+    run_seed(scene, cfg, 0, None, &|_| {})
 }
 
 /// Seed number `index` of the run: generates its data, fits every method, plays every
-/// prediction back in the physics.
+/// prediction back in the physics. The baselines' rows found in `kept` are reused (their
+/// model files are then not in [`SeedRun::models`]), and the new ones are kept there.
 pub fn run_seed(
     scene: &Scene,
     cfg: &TableTennisConfig,
     index: usize,
+    kept: Option<&Kept>,
     progress: &(dyn Fn(Tick) + Sync),
 ) -> anyhow::Result<SeedRun> {
     cfg.check()?;
@@ -562,37 +572,97 @@ pub fn run_seed(
     }
     let mut models = Vec::new();
     for method in cfg.methods(index) {
-        let t = std::time::Instant::now();
-        if let Some(host) = method.fit_host(&p, seed)? {
-            let fit_seconds = t.elapsed().as_secs_f64();
-            let model = AnyModel::Host(host);
-            let s: Vec<Strike> = test
-                .par_iter()
-                .map(|c| {
-                    let w = baselines::predict_one(&model, c, Choice::Mode);
-                    play(scene, c, &reference_f64(&p.settings, &w, period))
-                })
-                .collect();
-            let mut row = StrikeRow::new(method.label(), method.family(), &s);
-            row.components = method.components();
-            row.fit_seconds = Some(fit_seconds);
-            rows.push(row);
-            progress(Tick::Row);
+        // The baselines' rows are kept between runs: their fits take minutes.
+        let part = kept.filter(|_| method.is_baseline()).map(|k| {
+            let name = format!("seed-{seed}-{}", kept::file_name(&method.label()));
+            let key = format!("train {} test {} seed {seed} {method:?}", cfg.n_train, cfg.n_test);
+            (k, name, key)
+        });
+        if let Some(row) = part.as_ref().and_then(|(k, name, key)| k.load::<KeptRow>(name, key)) {
+            rows.push(row.row(&method));
+            progress(Tick::Reused);
             continue;
         }
-        let (bytes, n_eff) = method.fit(&p, cfg.max_iter, seed)?;
-        let fit_seconds = t.elapsed().as_secs_f64();
-        let k = method.components();
-        let mut row =
-            StrikeRow::new(method.label(), method.family(), &strikes(scene, k, &bytes, &test)?);
-        row.components = k;
-        row.n_eff = n_eff;
-        row.fit_seconds = Some(fit_seconds);
+        let (row, bytes) = method_row(scene, &p, &test, cfg.max_iter, seed, &method)?;
+        if let Some((k, name, key)) = &part {
+            k.save(name, key, &KeptRow::of(&row))?;
+        }
         rows.push(row);
-        models.push((method, bytes));
+        if let Some(bytes) = bytes {
+            models.push((method, bytes));
+        }
         progress(Tick::Row);
     }
     Ok(SeedRun { seed, train, tried, demo_seconds, test, rows, models })
+}
+
+/// Fits `method` on the projection, plays its predictions at the test contexts, and returns
+/// its row with its model file (the mixtures; the host models have none).
+fn method_row(
+    scene: &Scene,
+    p: &Projection,
+    test: &[[f64; CONTEXT]],
+    max_iter: usize,
+    seed: u64,
+    method: &Method,
+) -> anyhow::Result<(StrikeRow, Option<Vec<u8>>)> {
+    let period = control_period(scene);
+    let t = std::time::Instant::now();
+    if let Some(host) = method.fit_host(p, seed)? {
+        let fit_seconds = t.elapsed().as_secs_f64();
+        let model = AnyModel::Host(host);
+        let s: Vec<Strike> = test
+            .par_iter()
+            .map(|c| {
+                let w = baselines::predict_one(&model, c, Choice::Mode);
+                play(scene, c, &reference_f64(&p.settings, &w, period))
+            })
+            .collect();
+        let mut row = StrikeRow::new(method.label(), method.family(), &s);
+        row.components = method.components();
+        row.fit_seconds = Some(fit_seconds);
+        return Ok((row, None));
+    }
+    let (bytes, n_eff) = method.fit(p, max_iter, seed)?;
+    let fit_seconds = t.elapsed().as_secs_f64();
+    let k = method.components();
+    let mut row =
+        StrikeRow::new(method.label(), method.family(), &strikes(scene, k, &bytes, test)?);
+    row.components = k;
+    row.n_eff = n_eff;
+    row.fit_seconds = Some(fit_seconds);
+    Ok((row, Some(bytes)))
+}
+
+/// What is kept of a baseline's row between runs (the rest follows from its method).
+#[derive(Debug, Serialize, Deserialize)]
+struct KeptRow {
+    valid_rate: f64,
+    /// `None` where no strike was valid (JSON has no NaN).
+    distance: Option<f64>,
+    fit_seconds: Option<f64>,
+}
+
+impl KeptRow {
+    fn of(row: &StrikeRow) -> KeptRow {
+        KeptRow {
+            valid_rate: row.valid_rate,
+            distance: row.distance.is_finite().then_some(row.distance),
+            fit_seconds: row.fit_seconds,
+        }
+    }
+
+    fn row(&self, method: &Method) -> StrikeRow {
+        StrikeRow {
+            method: method.label(),
+            family: method.family().into(),
+            components: method.components(),
+            n_eff: None,
+            valid_rate: self.valid_rate,
+            distance: self.distance.unwrap_or(f64::NAN),
+            fit_seconds: self.fit_seconds,
+        }
+    }
 }
 
 /// One row over the seeds that ran it.

@@ -1,10 +1,12 @@
 //! `mlcur-sim table-tennis`: the run over seeds with a progress bar, its files and pictures.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::Context;
 use clap::Args;
 use mlcur_sim::evaluate::Spread;
+use mlcur_sim::kept::Kept;
 use mlcur_sim::table_tennis::demonstrator::Stroke;
 use mlcur_sim::table_tennis::playback::to_demonstrations;
 use mlcur_sim::table_tennis::plot;
@@ -49,7 +51,9 @@ pub struct TableTennisArgs {
     #[arg(long)]
     ablations: bool,
     /// Also the paper's other baselines: EIM and the MDN at every K, and the conditional
-    /// flow (its landing error is a level in components.png).
+    /// flow (its landing error is a level in components.png). Their fits take minutes, so
+    /// every finished row is kept in OUT/seeds and reused by a rerun of the same program with
+    /// the same sizes and seed.
     #[arg(long)]
     baselines: bool,
     /// Seeds to average [default: 1; --full: 20, with the n_eff sweep on the first 10].
@@ -103,11 +107,17 @@ pub fn table_tennis(args: &TableTennisArgs) -> anyhow::Result<()> {
     let mut rows: Vec<Vec<StrikeRow>> = Vec::new();
     let mut demos = Vec::new();
     let mut first: Option<SeedRun> = None;
+    let kept = Kept::new(&out.join("seeds"))?;
+    let reused = AtomicUsize::new(0);
     for index in 0..cfg.seeds {
         bar.set_message(format!("seed {}/{}", index + 1, cfg.seeds));
-        let run = run_seed(&scene, &cfg, index, &|t| match t {
+        let run = run_seed(&scene, &cfg, index, cfg.baselines.then_some(&kept), &|t| match t {
             Tick::Demonstrations(n) => bar.inc(n as u64),
             Tick::Row => bar.inc(1),
+            Tick::Reused => {
+                reused.fetch_add(1, Ordering::Relaxed);
+                bar.inc(1);
+            }
         })?;
         // A seed that kept fewer demonstrations than asked leaves its share of the bar.
         bar.inc(cfg.n_train.saturating_sub(run.train.len()) as u64);
@@ -129,7 +139,14 @@ pub fn table_tennis(args: &TableTennisArgs) -> anyhow::Result<()> {
     let summary = summarise(&rows);
     let text = summary_text(&cfg, &first, &summary, started.elapsed().as_secs_f64());
     plot::all(out, &scene, &cfg, &first, &summary)?;
-    let text = format!("{text}wrote {}\n", out.display());
+    let text = match reused.into_inner() {
+        0 => format!("{text}wrote {}\n", out.display()),
+        n => format!(
+            "{text}{n} baseline rows kept in {} by an earlier run; wrote {}\n",
+            kept.dir().display(),
+            out.display()
+        ),
+    };
     if args.json {
         eprint!("{text}");
         let results = out.join("results.json");

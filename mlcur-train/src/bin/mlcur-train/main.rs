@@ -80,6 +80,11 @@ impl Method {
     fn host(self) -> bool {
         matches!(self, Method::Mdn | Method::Flow)
     }
+
+    /// Whether it trains a network (EIM's discriminator included).
+    fn is_network(self) -> bool {
+        matches!(self, Method::Eim | Method::Mdn | Method::Flow)
+    }
 }
 
 /// The network learners' settings (and EIM's discriminator's).
@@ -163,7 +168,8 @@ struct FitArgs {
     data: inputs::DataArgs,
     #[command(flatten)]
     promp: inputs::ProMpArgs,
-    /// Learner.
+    /// Learner. The network learners (eim, mdn, flow) run on one thread unless
+    /// RAYON_NUM_THREADS is set: their tensors are too small for more threads to pay.
     #[arg(long, value_enum, default_value = "mlcur")]
     method: Method,
     /// Number of components K (not for --method flow, which has none). Default: 2.
@@ -393,9 +399,27 @@ enum Command {
     },
 }
 
+/// Makes a network fit run on one thread unless the user chose a thread count. Its tensors
+/// (a batch of 64 rows) are too small for candle's workers, which spin while they wait: one
+/// thread is faster and gives the same bytes (BENCHMARKS.md, "Network crate").
+fn one_thread_for_networks(command: &Command) {
+    let network = matches!(command, Command::Fit(a) if a.method.is_network());
+    let chosen =
+        ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"].iter().any(|v| std::env::var_os(v).is_some());
+    if network && !chosen {
+        // SAFETY: called first in `main`, before any thread exists that could read the
+        // environment at the same time.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::env::set_var("RAYON_NUM_THREADS", "1");
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let cli = Cli::parse();
+    one_thread_for_networks(&cli.command);
+    mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let limit = cli.max_memory.as_deref().map(mlcur_train::memory::parse_size).transpose();
     match limit
         .and_then(mlcur_train::memory::set_limit)
