@@ -18,6 +18,12 @@ use mlcur_train::{Ablation, write_atomically};
 mod progress;
 mod table_tennis;
 
+/// The trainer's allocator: the baselines allocate their tensors anew at every step, which
+/// glibc's malloc serves from fresh, zeroed pages; the results are the same (BENCHMARKS.md,
+/// "Network crate").
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use table_tennis::TableTennisArgs;
 
 #[derive(Parser)]
