@@ -12,5 +12,6 @@ pub mod evaluate;
 pub mod ik;
 pub mod kept;
 pub mod panda;
+pub mod physics;
 pub mod planar;
 pub mod table_tennis;

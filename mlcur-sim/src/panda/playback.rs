@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use super::scene::{GOAL_X, HEIGHT, JOINTS, Scene, VELOCITY_LIMIT};
 use crate::evaluate::Outcome;
+use crate::physics;
 use mlcur_core::panda::Model as PandaModel;
 
 /// A played-back trajectory's verdict.
@@ -22,6 +23,9 @@ pub struct Playback {
     /// Largest distance of a joint from the reference in the physics (rad); 0 when the joint
     /// positions are set directly.
     pub lag: f64,
+    /// The physics refused a control or went unstable ([`physics::failed`]): the motion was
+    /// not executed.
+    pub physics_failed: bool,
 }
 
 impl Playback {
@@ -32,13 +36,15 @@ impl Playback {
         out_of_range: false,
         peak_speed: 0.0,
         lag: 0.0,
+        physics_failed: false,
     };
 
-    /// The task's outcome: a collision is an obstacle contact or a joint-limit violation.
+    /// The task's outcome: a collision is an obstacle contact or a joint-limit violation; a
+    /// motion the physics could not execute counts as one.
     pub fn outcome(&self) -> Outcome {
         Outcome {
             distance: self.distance,
-            collided: self.obstacle_contact || self.out_of_range,
+            collided: self.obstacle_contact || self.out_of_range || self.physics_failed,
             refused: false,
         }
     }
@@ -146,6 +152,10 @@ pub fn track(
                 ctrl[JOINTS] = 255.0; // gripper open
             }
             data.step();
+            if physics::failed(&data) {
+                out.physics_failed = true;
+                return out;
+            }
             out.obstacle_contact |= scene.obstacle_contact(&data);
             let qpos = data.qpos();
             let q: [f64; JOINTS] = std::array::from_fn(|j| qpos[scene.qpos[j]]);
@@ -258,4 +268,25 @@ pub fn weights32(w: &[f64]) -> [f32; WEIGHTS] {
         *o = *v as f32;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::panda::scene::HOME;
+
+    #[test]
+    fn a_held_pose_runs_and_a_non_finite_trajectory_is_refused_before_the_physics() {
+        let scene = Scene::load().expect("run bash tests/scripts/setup.sh");
+        let context = [0.1, -0.1, 0.1, 0.0];
+        let still = vec![HOME; 20];
+        let held = track(&scene, &context, &still, 100.0);
+        assert!(!held.physics_failed && !held.outcome().collided, "{held:?}");
+        assert!(held.distance.is_finite());
+        let mut bad = still;
+        bad[10][1] = f64::NAN;
+        let refused = track(&scene, &context, &bad, 100.0);
+        assert!(refused.out_of_range && !refused.physics_failed, "{refused:?}");
+        assert!(refused.outcome().collided);
+    }
 }

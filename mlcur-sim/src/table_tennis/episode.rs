@@ -16,6 +16,7 @@ use mujoco_rs::prelude::*;
 use serde::Serialize;
 
 use super::scene::Scene;
+use crate::physics;
 
 /// One control step of a joint reference: positions and velocities.
 pub type Sample = ([f64; JOINTS], [f64; JOINTS]);
@@ -36,6 +37,9 @@ pub struct Strike {
     /// Distance in the table's plane from the landing point to the target (m); infinite
     /// without a landing after a hit.
     pub distance: f64,
+    /// The physics refused a control or went unstable ([`physics::failed`]): the episode
+    /// stopped there, without a strike.
+    pub physics_failed: bool,
     /// Control steps run.
     pub steps: usize,
 }
@@ -47,6 +51,7 @@ impl Strike {
         landing: None,
         valid: false,
         distance: f64::INFINITY,
+        physics_failed: false,
         steps: 0,
     };
 }
@@ -82,6 +87,11 @@ pub fn play_watched(
         strike.steps = step + 1;
         for _ in 0..FRAME_SKIP {
             data.step();
+            if physics::failed(&data) {
+                // Whatever the ball does next is not the reference's doing.
+                strike.physics_failed = true;
+                return strike;
+            }
             watch(&data);
             let ball = scene.ball_geom;
             if !strike.hit {

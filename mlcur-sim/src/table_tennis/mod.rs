@@ -47,7 +47,7 @@ mod tests {
     }
 
     #[test]
-    fn an_arm_that_does_not_move_misses_and_an_invalid_reference_is_refused() {
+    fn an_arm_that_does_not_move_misses_and_an_invalid_reference_is_refused_or_stopped() {
         let scene = Scene::load().expect("run bash tests/scripts/setup.sh");
         let context = [-0.6, 0.3, -0.6, 0.0];
         let s = play(&scene, &context, &still(10));
@@ -56,6 +56,11 @@ mod tests {
         bad[5].0[3] = 3.2;
         assert!(!play(&scene, &context, &bad).within_bounds);
         assert!(matches!(play(&scene, &context, &[]), Strike { within_bounds: false, .. }));
+        assert!(!s.physics_failed);
+        let mut broken = still(10);
+        broken[5].1[0] = f64::NAN;
+        let s = play(&scene, &context, &broken);
+        assert!(s.physics_failed && !s.valid && s.steps == 6, "{s:?}");
     }
 
     #[test]

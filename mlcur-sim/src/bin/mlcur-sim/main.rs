@@ -569,7 +569,33 @@ fn panda_file(out: &Path, cfg: &PandaConfig, model: &Path, o: Output) -> anyhow:
     o.finish(out, &serde_json::json!({ "config": config, "rows": rows }))
 }
 
+/// Sends MuJoCo's messages (an unstable simulation, a full contact buffer) to stderr. Its own
+/// handler prints them on stdout, where `--json` writes the results, and appends them to
+/// MUJOCO_LOG.TXT in the working directory.
+fn mujoco_messages_to_stderr() {
+    fn to_stderr(message: &mujoco_rs::prelude::MjLogMessage) {
+        use mujoco_rs::mujoco_c::mjtLogLevel::*;
+        let level = match message.level() {
+            mjLOG_DEBUG => return,
+            mjLOG_INFO => "info",
+            mjLOG_WARNING => "warning",
+            mjLOG_ERROR => "error",
+        };
+        eprintln!("mlcur-sim: MuJoCo {level}: {}", message.subject());
+    }
+    // SAFETY: called first in `main`, before any thread exists that could use MuJoCo.
+    #[allow(unsafe_code)]
+    unsafe {
+        // Installing the handler turns on every topic of MuJoCo's timing messages: the
+        // configuration before it (MUJOCO_LOG_TOPICS, none by default) is put back.
+        let config = mujoco_rs::prelude::log_config();
+        mujoco_rs::logging::set_log_handler(to_stderr);
+        mujoco_rs::prelude::set_log_config(config);
+    }
+}
+
 fn main() -> std::process::ExitCode {
+    mujoco_messages_to_stderr();
     mlcur_train::pipe::exit_quietly_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {

@@ -51,9 +51,9 @@ pub struct TableTennisArgs {
     #[arg(long)]
     ablations: bool,
     /// Also the paper's other baselines: EIM and the MDN at every K, and the conditional
-    /// flow (its landing error is a level in components.png). Their fits take minutes, so
-    /// every finished row is kept in OUT/seeds and reused by a rerun of the same program with
-    /// the same sizes and seed.
+    /// flow (drawn in components.png as a level across K, having no components). Their fits
+    /// take minutes, so every finished row is kept in OUT/seeds and reused by a rerun of the
+    /// same program with the same sizes and seed.
     #[arg(long)]
     baselines: bool,
     /// Seeds to average [default: 1; --full: 20, with the n_eff sweep on the first 10].
