@@ -21,6 +21,10 @@ pub struct StartPolicy {
     pub init: Option<InitName>,
     /// Restarts.
     pub n_init: Option<usize>,
+    /// Keep the restart with the fewest test collisions (ties: the shorter mean distance)
+    /// instead of the best objective. No learner can do this, since it looks at the test
+    /// targets: it bounds what any rule for choosing among the same restarts could reach.
+    pub oracle: bool,
 }
 
 /// [`Init`] by name, for the tables.
@@ -39,6 +43,16 @@ pub enum InitName {
 }
 
 impl InitName {
+    fn of(init: Init) -> InitName {
+        match init {
+            Init::KMeansPlusPlus => InitName::KMeansPlusPlus,
+            Init::Random => InitName::Random,
+            Init::Mixed => InitName::Mixed,
+            Init::Local => InitName::Local,
+            Init::KMeansSamples => InitName::KMeansSamples,
+        }
+    }
+
     fn init(self) -> Init {
         match self {
             InitName::KMeansPlusPlus => Init::KMeansPlusPlus,
@@ -52,15 +66,26 @@ impl InitName {
 
 impl StartPolicy {
     /// The learners' default.
-    pub const DEFAULT: StartPolicy = StartPolicy { init: None, n_init: None };
+    pub const DEFAULT: StartPolicy = StartPolicy { init: None, n_init: None, oracle: false };
 
     /// A policy other than the default.
     pub const fn of(init: InitName, n_init: usize) -> StartPolicy {
-        StartPolicy { init: Some(init), n_init: Some(n_init) }
+        StartPolicy { init: Some(init), n_init: Some(n_init), oracle: false }
     }
 
-    /// A label such as "k-means++ x1" or "default".
+    /// `n_init` restarts of `init` (seeded as a fit's restarts are), the one with the fewest
+    /// test collisions kept (see [`StartPolicy::oracle`]).
+    pub const fn oracle(init: InitName, n_init: usize) -> StartPolicy {
+        StartPolicy { init: Some(init), n_init: Some(n_init), oracle: true }
+    }
+
+    /// A label such as "k-means++ x1", "random x10 (oracle)" or "default".
     pub fn label(&self) -> String {
+        let label = self.start_label();
+        if self.oracle { format!("{label} (oracle)") } else { label }
+    }
+
+    fn start_label(&self) -> String {
         match (self.init, self.n_init) {
             (None, None) => "default".into(),
             (init, n) => format!(
@@ -183,6 +208,9 @@ impl Default for StartsConfig {
                 StartPolicy::of(KMeansSamples, 1),
                 StartPolicy::of(KMeansSamples, 10),
                 StartPolicy::of(KMeansSamples, 20),
+                StartPolicy::oracle(KMeansPlusPlus, 10),
+                StartPolicy::oracle(Random, 10),
+                StartPolicy::oracle(KMeansPlusPlus, 30),
             ],
             methods: vec!["ML-Cur".into(), "EM".into()],
         }
@@ -190,8 +218,38 @@ impl Default for StartsConfig {
 }
 
 /// Fits one method with one policy and scores its mode predictions: (collision rate, mean
-/// distance, fit seconds, objective).
+/// distance, fit seconds, objective). An oracle policy's fit seconds are those of all its
+/// restarts.
 fn score_fit(
+    method: &str,
+    policy: &StartPolicy,
+    set: &SampleSet,
+    ctx: &[Vec<f64>],
+    seed: u64,
+) -> anyhow::Result<[f64; 4]> {
+    if !policy.oracle {
+        return score_one(method, policy, set, ctx, seed);
+    }
+    let init = policy.init.map_or(MlCurParams::new(2).common.init, InitName::init);
+    let mut best: Option<[f64; 4]> = None;
+    let mut seconds = 0.0;
+    for r in 0..policy.n_init.unwrap_or(1) {
+        // Restart r of a fit: seed + r, and the kind of start that restart makes.
+        let name = InitName::of(init.for_restart(r));
+        let single = StartPolicy::of(name, 1);
+        let scored = score_one(method, &single, set, ctx, seed.wrapping_add(r as u64))?;
+        seconds += scored[2];
+        let better = best.is_none_or(|b| (scored[0], scored[1]) < (b[0], b[1]));
+        if better {
+            best = Some(scored);
+        }
+    }
+    let [c, d, _, o] = best.unwrap_or([f64::NAN; 4]);
+    Ok([c, d, seconds, o])
+}
+
+/// [`score_fit`] of a policy that keeps the best objective.
+fn score_one(
     method: &str,
     policy: &StartPolicy,
     set: &SampleSet,
@@ -276,4 +334,44 @@ pub fn markdown(rows: &[StartsRow]) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_label_is_unique_and_passes_through_the_comma_separated_only() {
+        let labels: Vec<String> =
+            StartsConfig::default().policies.iter().map(|p| p.label()).collect();
+        assert!(labels.iter().all(|l| !l.contains(',')), "{labels:?}");
+        let mut unique = labels.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), labels.len(), "{labels:?}");
+        assert_eq!(StartPolicy::oracle(InitName::Random, 10).label(), "random x10 (oracle)");
+    }
+
+    #[test]
+    fn the_oracle_keeps_the_restart_with_the_fewest_collisions() {
+        let demonstrator = Demonstrator { shares: [0.34, 0.33, 0.33], ..Demonstrator::default() };
+        let train = demonstrator.generate(300, 4);
+        let test = demonstrator.generate(100, 99);
+        let (set, ctx) = (sample_set(&train), contexts(&test));
+        let seed = 4;
+        let singles: Vec<[f64; 4]> = (0..4)
+            .map(|r| {
+                let one = StartPolicy::of(InitName::Random, 1);
+                score_one("ML-Cur", &one, &set, &ctx, seed + r).unwrap()
+            })
+            .collect();
+        let oracle =
+            score_fit("ML-Cur", &StartPolicy::oracle(InitName::Random, 4), &set, &ctx, seed)
+                .unwrap();
+        let best =
+            singles.iter().min_by(|a, b| (a[0], a[1]).partial_cmp(&(b[0], b[1])).unwrap()).unwrap();
+        assert_eq!([oracle[0], oracle[1], oracle[3]], [best[0], best[1], best[3]], "{singles:?}");
+        // The restarts differ, so the choice is a real one.
+        assert!(singles.iter().any(|s| s[3] != singles[0][3]), "{singles:?}");
+    }
 }
