@@ -4,7 +4,9 @@
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 cd "$root"
-cargo build --release --quiet -p mlcur-train -p mlcur-sim
+# The test step's build (the binaries come with the integration tests): one set of features, so
+# after `cargo test --workspace --release` nothing is compiled again.
+cargo test --workspace --release --no-run --quiet
 block=$(awk '/^<!-- The block below is run by tests\/scripts\/readme.sh/ {on=1; next}
              on && /^```sh$/ {inside=1; next}
              inside && /^```$/ {exit}

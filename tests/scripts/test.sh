@@ -6,7 +6,8 @@ cd "$(dirname "$0")/../.."
 
 bash tests/scripts/setup.sh
 
-step() { printf '\n== %s\n' "$*"; }
+# Each step says when it starts (seconds since the command began), for finding slow steps.
+step() { printf '\n== [%s s] %s\n' "$SECONDS" "$*"; }
 # Free space on the build's disk: a full disk fails a build far from its cause, so say it up front.
 free_space() { printf '[disk] %s free on the build disk\n' "$(df -h --output=avail . | tail -1 | tr -d ' ')"; }
 # A throwaway CI machine keeps no cache between runs: a folder no later step reads is dropped.
