@@ -75,7 +75,10 @@ step "the Python package (maturin, pytest)"
 bash tests/scripts/python.sh
 
 step "firmware figures (BENCHMARKS.md)"
-cargo run --release --quiet -p mlcur-tests --bin firmware-report
+# The binary of the test step's build (`cargo run -p mlcur-tests` would resolve other features
+# and compile mlcur-train again).
+cargo test --workspace --release --no-run --quiet
+target/release/firmware-report
 
 free_space
 step "fuzzing (bounded: FUZZ_SECONDS per target, default 10)"
