@@ -1,5 +1,6 @@
 //! `mlcur-sim` as a user runs it: `--json` results, `--model` with a file of their own, the
-//! refusal of a model made for another task, and a rerun that reuses the kept baselines.
+//! refusal of a model made for another task, a rerun that reuses the kept baselines, and the
+//! start study's n_eff rows.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -120,4 +121,53 @@ fn table_tennis_keeps_the_baselines_rows_and_a_rerun_reuses_them() {
         let name = format!("seed-0-{}.json", mlcur_sim::kept::file_name(method));
         assert!(dir.join("seeds").join(&name).exists(), "{name} is not kept");
     }
+}
+
+#[test]
+fn planar_starts_runs_ml_cur_at_each_n_eff_and_em_once() {
+    let rows = |dir: &Path| -> Vec<serde_json::Value> {
+        let text = std::fs::read(dir.join("starts.json")).expect("starts.json written");
+        serde_json::from_slice::<serde_json::Value>(&text).unwrap().as_array().unwrap().clone()
+    };
+    let run = |name: &str, extra: &[&str]| {
+        let dir = tmp(name);
+        let d = dir.to_str().unwrap();
+        let args = ["planar-starts", "--seeds", "1", "--sizes", "300", "--only", "default"];
+        let out = sim(&[&args[..], &["--out", d], extra].concat());
+        assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+        rows(&dir)
+    };
+    let default = run("starts-default", &[]);
+    let swept = run("starts-n-eff", &["--n-eff", "10%,30"]);
+    let pick = |rows: &[serde_json::Value], method: &str, n_eff: &str| -> Vec<serde_json::Value> {
+        rows.iter().filter(|r| r["method"] == method && r["n_eff"] == n_eff).cloned().collect()
+    };
+    // Four shares of the ways, one size: EM once per cell, ML-Cur once per n_eff.
+    assert_eq!(swept.len(), 4 * 3, "{swept:?}");
+    assert_eq!(pick(&swept, "EM", "default").len(), 4);
+    let (ten, thirty) = (pick(&swept, "ML-Cur", "10%"), pick(&swept, "ML-Cur", "30"));
+    assert_eq!((ten.len(), thirty.len()), (4, 4));
+    // 10 % is the default n_eff, so it fits what a run without --n-eff fits; 30 samples
+    // (10 % of 300 is 30, so the same n_eff written as a count) fits it too.
+    for (given, reference) in
+        ten.iter().chain(&thirty).zip(pick(&default, "ML-Cur", "default").iter().cycle())
+    {
+        assert_eq!(given["objective"], reference["objective"], "{given} {reference}");
+        assert_eq!(given["collision_rate"], reference["collision_rate"]);
+    }
+    let other = run("starts-n-eff-other", &["--n-eff", "25%"]);
+    let changed = pick(&other, "ML-Cur", "25%");
+    assert!(
+        changed.iter().zip(&ten).any(|(a, b)| a["objective"] != b["objective"]),
+        "another n_eff fits another model: {changed:?}"
+    );
+
+    // A value the learner refuses is refused before any fit, naming the flag; nothing written.
+    let dir = tmp("starts-bad-n-eff");
+    let d = dir.to_str().unwrap();
+    let out = sim(&["planar-starts", "--seeds", "1", "--n-eff", "150%", "--out", d]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("--n-eff '150%'") && stderr.contains("(0, 1]"), "{stderr}");
+    assert!(!dir.join("starts.json").exists());
 }

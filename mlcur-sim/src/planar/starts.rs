@@ -5,7 +5,9 @@
 use std::time::Instant;
 
 use mlcur_core::ScalarType;
-use mlcur_train::{CommonParams, EmParams, Init, MlCurParams, SampleSet, em, mlcur};
+use mlcur_train::{
+    Alpha, CommonParams, EffectiveSamples, EmParams, Init, MlCurParams, SampleSet, em, mlcur,
+};
 use serde::Serialize;
 
 use super::demonstrator::Demonstrator;
@@ -111,9 +113,11 @@ impl StartPolicy {
         common
     }
 
-    fn ml_cur(&self, seed: u64) -> MlCurParams {
+    /// ML-Cur's settings: this start, and n_eff when one is given (the default otherwise).
+    fn ml_cur(&self, seed: u64, n_eff: Option<EffectiveSamples>) -> MlCurParams {
         let p = MlCurParams::new(2);
-        MlCurParams { common: self.apply(p.common.clone(), seed), ..p }
+        let alpha = n_eff.map_or(p.alpha, Alpha::Auto);
+        MlCurParams { common: self.apply(p.common.clone(), seed), alpha, ..p }
     }
 
     fn em(&self, seed: u64) -> EmParams {
@@ -135,6 +139,9 @@ pub struct StartsRow {
     pub policy: String,
     /// The start policy.
     pub start: StartPolicy,
+    /// ML-Cur's n_eff as given ("10%", "0.2", "30"); "default" for the learner's default, and
+    /// for EM, which has none.
+    pub n_eff: String,
     /// Collision rate of the mode predictions, per seed.
     pub collision_rate: Vec<f64>,
     /// Mean end-effector distance of the mode predictions (links), per seed.
@@ -143,6 +150,10 @@ pub struct StartsRow {
     pub fit_seconds: Vec<f64>,
     /// Final objective of the kept restart, per seed.
     pub objective: Vec<f64>,
+    /// Share of the test targets at which every component's mean collides, per seed: the
+    /// collision rate of a gating that always picked the best of the fitted experts, so the
+    /// least any gating could reach with them.
+    pub all_experts_collide: Vec<f64>,
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -161,6 +172,10 @@ impl StartsRow {
     /// Mean distance over the seeds.
     pub fn distance_mean(&self) -> f64 {
         mean(&self.mean_distance)
+    }
+    /// Worst seed's share of targets at which every expert collides.
+    pub fn all_experts_collide_worst(&self) -> f64 {
+        self.all_experts_collide.iter().copied().fold(0.0, f64::max)
     }
     /// Median fit time over the seeds (s).
     pub fn fit_median(&self) -> f64 {
@@ -185,6 +200,9 @@ pub struct StartsConfig {
     pub policies: Vec<StartPolicy>,
     /// The methods: "ML-Cur", "EM" or both.
     pub methods: Vec<String>,
+    /// ML-Cur's n_eff values, each with its text; `None` is the learner's default. Every ML-Cur
+    /// policy runs with each; EM runs once.
+    pub n_eff: Vec<Option<(String, EffectiveSamples)>>,
 }
 
 impl Default for StartsConfig {
@@ -213,61 +231,83 @@ impl Default for StartsConfig {
                 StartPolicy::oracle(KMeansPlusPlus, 30),
             ],
             methods: vec!["ML-Cur".into(), "EM".into()],
+            n_eff: vec![None],
         }
     }
 }
 
-/// Fits one method with one policy and scores its mode predictions: (collision rate, mean
-/// distance, fit seconds, objective). An oracle policy's fit seconds are those of all its
-/// restarts.
+/// What [`score_fit`] measures of one fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Scored {
+    collision_rate: f64,
+    mean_distance: f64,
+    fit_seconds: f64,
+    objective: f64,
+    all_experts_collide: f64,
+}
+
+/// Fits one method with one policy and scores its mode predictions. An oracle policy's fit
+/// seconds are those of all its restarts.
 fn score_fit(
     method: &str,
     policy: &StartPolicy,
+    n_eff: Option<EffectiveSamples>,
     set: &SampleSet,
     ctx: &[Vec<f64>],
     seed: u64,
-) -> anyhow::Result<[f64; 4]> {
+) -> anyhow::Result<Scored> {
     if !policy.oracle {
-        return score_one(method, policy, set, ctx, seed);
+        return score_one(method, policy, n_eff, set, ctx, seed);
     }
     let init = policy.init.map_or(MlCurParams::new(2).common.init, InitName::init);
-    let mut best: Option<[f64; 4]> = None;
+    let mut best: Option<Scored> = None;
     let mut seconds = 0.0;
     for r in 0..policy.n_init.unwrap_or(1) {
         // Restart r of a fit: seed + r, and the kind of start that restart makes.
         let name = InitName::of(init.for_restart(r));
         let single = StartPolicy::of(name, 1);
-        let scored = score_one(method, &single, set, ctx, seed.wrapping_add(r as u64))?;
-        seconds += scored[2];
-        let better = best.is_none_or(|b| (scored[0], scored[1]) < (b[0], b[1]));
-        if better {
+        let scored = score_one(method, &single, n_eff, set, ctx, seed.wrapping_add(r as u64))?;
+        seconds += scored.fit_seconds;
+        let key = |s: &Scored| (s.collision_rate, s.mean_distance);
+        if best.as_ref().is_none_or(|b| key(&scored) < key(b)) {
             best = Some(scored);
         }
     }
-    let [c, d, _, o] = best.unwrap_or([f64::NAN; 4]);
-    Ok([c, d, seconds, o])
+    let best = best.ok_or_else(|| anyhow::anyhow!("an oracle policy needs a restart"))?;
+    Ok(Scored { fit_seconds: seconds, ..best })
 }
 
 /// [`score_fit`] of a policy that keeps the best objective.
 fn score_one(
     method: &str,
     policy: &StartPolicy,
+    n_eff: Option<EffectiveSamples>,
     set: &SampleSet,
     ctx: &[Vec<f64>],
     seed: u64,
-) -> anyhow::Result<[f64; 4]> {
+) -> anyhow::Result<Scored> {
     let t = Instant::now();
     let (model, objective) = if method == "EM" {
         let fit = em::fit(set, &policy.em(seed).check()?)?;
         (fit.model, fit.report.objective())
     } else {
-        let fit = mlcur::fit(set, &policy.ml_cur(seed).check()?)?;
+        let fit = mlcur::fit(set, &policy.ml_cur(seed, n_eff).check()?)?;
         (fit.model, fit.report.objective())
     };
     let seconds = t.elapsed().as_secs_f64();
     let mut p = CorePredictor(load_planar(&model.to_bytes(ScalarType::F64)?)?);
     let row = evaluate(method, &mut p, ctx, &score, seed.wrapping_add(1));
-    Ok([row.mode.collision_rate, row.mode.mean_distance, seconds, objective])
+    let collide_everywhere =
+        |c: &Vec<f64>| (0..model.components()).all(|o| score(c, &model.expert_mean(o, c)).collided);
+    let all_experts_collide =
+        ctx.iter().filter(|c| collide_everywhere(c)).count() as f64 / ctx.len().max(1) as f64;
+    Ok(Scored {
+        collision_rate: row.mode.collision_rate,
+        mean_distance: row.mode.mean_distance,
+        fit_seconds: seconds,
+        objective,
+        all_experts_collide,
+    })
 }
 
 /// Runs the study; `progress` hears of every finished (shares, size, seed).
@@ -280,31 +320,40 @@ pub fn study(
         let demonstrator = Demonstrator { shares: *shares, ..Demonstrator::default() };
         for &n in &cfg.sizes {
             let first = rows.len();
+            let mut settings = Vec::new();
             for method in &cfg.methods {
-                for policy in &cfg.policies {
-                    rows.push(StartsRow {
-                        shares: *shares,
-                        n_train: n,
-                        method: method.clone(),
-                        policy: policy.label(),
-                        start: *policy,
-                        collision_rate: Vec::new(),
-                        mean_distance: Vec::new(),
-                        fit_seconds: Vec::new(),
-                        objective: Vec::new(),
-                    });
+                // EM has no n_eff: it runs once.
+                let n_effs = if method == "EM" { &[None][..] } else { &cfg.n_eff[..] };
+                for n_eff in n_effs {
+                    for policy in &cfg.policies {
+                        settings.push(n_eff.as_ref().map(|e| e.1));
+                        rows.push(StartsRow {
+                            shares: *shares,
+                            n_train: n,
+                            method: method.clone(),
+                            policy: policy.label(),
+                            start: *policy,
+                            n_eff: n_eff.as_ref().map_or("default".into(), |e| e.0.clone()),
+                            collision_rate: Vec::new(),
+                            mean_distance: Vec::new(),
+                            fit_seconds: Vec::new(),
+                            objective: Vec::new(),
+                            all_experts_collide: Vec::new(),
+                        });
+                    }
                 }
             }
             for seed in 0..cfg.seeds {
                 let train = demonstrator.generate(n, seed);
                 let test = demonstrator.generate(cfg.n_test, seed.wrapping_add(0x5EED_0000));
                 let (set, ctx) = (sample_set(&train), contexts(&test));
-                for row in &mut rows[first..] {
-                    let [c, d, t, o] = score_fit(&row.method, &row.start, &set, &ctx, seed)?;
-                    row.collision_rate.push(c);
-                    row.mean_distance.push(d);
-                    row.fit_seconds.push(t);
-                    row.objective.push(o);
+                for (row, n_eff) in rows[first..].iter_mut().zip(&settings) {
+                    let s = score_fit(&row.method, &row.start, *n_eff, &set, &ctx, seed)?;
+                    row.collision_rate.push(s.collision_rate);
+                    row.mean_distance.push(s.mean_distance);
+                    row.fit_seconds.push(s.fit_seconds);
+                    row.objective.push(s.objective);
+                    row.all_experts_collide.push(s.all_experts_collide);
                 }
                 progress(shares, n, seed);
             }
@@ -316,20 +365,22 @@ pub fn study(
 /// The rows as a Markdown table.
 pub fn markdown(rows: &[StartsRow]) -> String {
     let mut out = String::from(
-        "| shares | N | method | start | collisions, mean | worst seed | mean distance (links) | fit (ms, median) |\n|---|---|---|---|---|---|---|---|\n",
+        "| shares | N | method | start | n_eff | collisions, mean | worst seed | mean distance (links) | every expert collides, worst seed | fit (ms, median) |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out.push_str(&format!(
-            "| {:.0}/{:.0}/{:.0} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.1} |\n",
+            "| {:.0}/{:.0}/{:.0} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |\n",
             100.0 * r.shares[0],
             100.0 * r.shares[1],
             100.0 * r.shares[2],
             r.n_train,
             r.method,
             r.policy,
+            r.n_eff,
             r.collisions_mean(),
             r.collisions_worst(),
             r.distance_mean(),
+            r.all_experts_collide_worst(),
             1e3 * r.fit_median()
         ));
     }
@@ -359,19 +410,37 @@ mod tests {
         let test = demonstrator.generate(100, 99);
         let (set, ctx) = (sample_set(&train), contexts(&test));
         let seed = 4;
-        let singles: Vec<[f64; 4]> = (0..4)
+        let singles: Vec<Scored> = (0..4)
             .map(|r| {
                 let one = StartPolicy::of(InitName::Random, 1);
-                score_one("ML-Cur", &one, &set, &ctx, seed + r).unwrap()
+                score_one("ML-Cur", &one, None, &set, &ctx, seed + r).unwrap()
             })
             .collect();
         let oracle =
-            score_fit("ML-Cur", &StartPolicy::oracle(InitName::Random, 4), &set, &ctx, seed)
+            score_fit("ML-Cur", &StartPolicy::oracle(InitName::Random, 4), None, &set, &ctx, seed)
                 .unwrap();
-        let best =
-            singles.iter().min_by(|a, b| (a[0], a[1]).partial_cmp(&(b[0], b[1])).unwrap()).unwrap();
-        assert_eq!([oracle[0], oracle[1], oracle[3]], [best[0], best[1], best[3]], "{singles:?}");
+        let key = |s: &Scored| (s.collision_rate, s.mean_distance);
+        let best = singles.iter().min_by(|a, b| key(a).partial_cmp(&key(b)).unwrap()).unwrap();
+        assert_eq!(Scored { fit_seconds: 0.0, ..oracle }, Scored { fit_seconds: 0.0, ..*best });
         // The restarts differ, so the choice is a real one.
-        assert!(singles.iter().any(|s| s[3] != singles[0][3]), "{singles:?}");
+        assert!(singles.iter().any(|s| s.objective != singles[0].objective), "{singles:?}");
+    }
+
+    #[test]
+    fn the_expert_bound_counts_only_targets_that_every_component_misses() {
+        // The study's worst cell for the default (34/33/33, N = 300, seed 4): the gating sends
+        // the lowest targets to the component over the upper box, whose mean collides, while
+        // the other component's mean reaches them.
+        let demonstrator = Demonstrator { shares: [0.34, 0.33, 0.33], ..Demonstrator::default() };
+        let seed = 4;
+        let train = demonstrator.generate(300, seed);
+        let test = demonstrator.generate(200, seed.wrapping_add(0x5EED_0000));
+        let (set, ctx) = (sample_set(&train), contexts(&test));
+        for method in ["ML-Cur", "EM"] {
+            let s = score_one(method, &StartPolicy::DEFAULT, None, &set, &ctx, seed).unwrap();
+            assert!(s.all_experts_collide <= s.collision_rate, "{method}: {s:?}");
+        }
+        let s = score_one("ML-Cur", &StartPolicy::DEFAULT, None, &set, &ctx, seed).unwrap();
+        assert!(s.collision_rate > 0.02 && s.all_experts_collide == 0.0, "{s:?}");
     }
 }

@@ -86,6 +86,10 @@ enum Command {
         /// Only this method (ML-Cur or EM).
         #[arg(long)]
         method: Option<String>,
+        /// ML-Cur's n_eff instead of the default 10 % of N, comma separated to compare several
+        /// (a count "30", a fraction "0.2" or a percentage "20%"); EM runs once.
+        #[arg(long, value_delimiter = ',')]
+        n_eff: Vec<String>,
     },
     /// Fit time of EM and ML-Cur (default settings) against the data size and the component
     /// count, on planar-reacher data: fit-times.png and results.json.
@@ -387,8 +391,10 @@ fn planar_starts(
     sizes: Vec<usize>,
     only: &[String],
     method: Option<String>,
+    n_eff: &[String],
 ) -> anyhow::Result<()> {
     use mlcur_sim::planar::starts::{self, StartsConfig};
+    use mlcur_train::{Alpha, EffectiveSamples, MlCurParams};
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut cfg = StartsConfig { seeds, sizes, ..Default::default() };
     if !only.is_empty() {
@@ -406,6 +412,16 @@ fn planar_starts(
             anyhow::bail!("--method: '{m}' is not one of {}", cfg.methods.join(", "));
         }
         cfg.methods = vec![m];
+    }
+    if !n_eff.is_empty() {
+        cfg.n_eff = Vec::new();
+        for text in n_eff {
+            let e: EffectiveSamples = text.parse().with_context(|| format!("--n-eff '{text}'"))?;
+            // The learner's own validation, before minutes of fits.
+            let p = MlCurParams { alpha: Alpha::Auto(e), ..MlCurParams::new(2) };
+            p.check().with_context(|| format!("--n-eff '{text}'"))?;
+            cfg.n_eff.push(Some((text.clone(), e)));
+        }
     }
     let t = std::time::Instant::now();
     let rows = starts::study(&cfg, &mut |shares, n, seed| {
@@ -654,8 +670,8 @@ fn main() -> std::process::ExitCode {
         Command::FitTimes { out, sizes, components, seeds, output } => {
             fit_times(&out, &sizes, &components, seeds, output)
         }
-        Command::PlanarStarts { out, seeds, sizes, only, method } => {
-            planar_starts(&out, seeds, sizes, &only, method)
+        Command::PlanarStarts { out, seeds, sizes, only, method, n_eff } => {
+            planar_starts(&out, seeds, sizes, &only, method, &n_eff)
         }
         Command::PandaFirmware { rust } => panda_run::scene()
             .map_err(anyhow::Error::from)
