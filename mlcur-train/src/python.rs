@@ -61,7 +61,11 @@ fn array(
     if shape.len() != ndim {
         return Err(value_error(format!(
             "{name} has shape {shape:?}, expected {ndim}-D{}",
-            if ndim == 2 { " (rows x columns)" } else { "" }
+            match (ndim, shape.len()) {
+                (2, 1) => format!(" (rows x columns; one column: {name}.reshape(-1, 1))"),
+                (2, _) => " (rows x columns)".into(),
+                _ => String::new(),
+            }
         )));
     }
     Ok((shape, a.as_array().iter().copied().collect()))
@@ -186,6 +190,16 @@ impl Model {
         MixtureModel::from_bytes(bytes)
             .map(|inner| Model { inner })
             .map_err(|e| value_error(format!("model bytes: {e}")))
+    }
+
+    /// Pickling (`pickle`, `joblib`, `copy.deepcopy`, process pools): the f64 model file,
+    /// which holds the whole model, so the copy predicts bit for bit as the original.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        let bytes = slf.get().inner.to_bytes(mlcur_core::ScalarType::F64).map_err(err)?;
+        let from_bytes = slf.get_type().getattr("from_bytes")?;
+        Ok((from_bytes, (pyo3::types::PyBytes::new(slf.py(), &bytes),)))
     }
 
     /// The model file's bytes.

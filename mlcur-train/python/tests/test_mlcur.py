@@ -225,6 +225,37 @@ def test_clone_round_trips_and_refits_to_the_same_bytes(sample_files):
     assert est.curricula_.shape == (len(c), 3)
 
 
+def test_fitted_estimators_pickle_and_predict_bit_for_bit(sample_files):
+    import copy
+    import pickle
+
+    c, w, _ = sample_files
+    fitted = [
+        mlcur.MlCur(n_components=2, random_state=0).fit(c, w),
+        mlcur.EM(n_components=2, random_state=0).fit(c, w),
+        mlcur.MDN(n_components=2, epochs=10, random_state=0).fit(c, w),
+        mlcur.Flow(epochs=10, random_state=0).fit(c, w),
+        mlcur.KNN(k=3).fit(c, w),
+    ]
+    traj, dc = demos()
+    fitted.append(mlcur.MlCur(n_components=2, random_state=0).fit_demos(traj, dc, basis=6, sample_period=0.01))
+    for est in fitted:
+        name = type(est).__name__
+        for twin in (pickle.loads(pickle.dumps(est)), copy.deepcopy(est)):
+            assert type(twin) is type(est) and twin.get_params() == est.get_params(), name
+            x = dc[:7] if hasattr(est, "projection_rmse_") else c[:7]
+            assert same_bits(twin.predict(x), est.predict(x)), name
+            if hasattr(est, "to_bytes"):
+                assert twin.to_bytes() == est.to_bytes(), name
+            if hasattr(est, "trace_"):
+                assert twin.n_iter_ == est.n_iter_ and twin.converged_ == est.converged_, name
+            if hasattr(est, "projection_rmse_"):
+                a, b = twin.predict_trajectory(x, steps=9), est.predict_trajectory(x, steps=9)
+                assert same_bits(a.positions, b.positions) and twin.promp_ == est.promp_, name
+    # An unfitted estimator pickles too, and stays unfitted.
+    assert not hasattr(pickle.loads(pickle.dumps(mlcur.MlCur())), "model_")
+
+
 def test_bad_inputs_raise_value_error_with_the_cli_message_and_leave_no_file(tmp_path):
     c, w = samples(n=100)
     cases = []
@@ -253,7 +284,7 @@ def test_bad_inputs_raise_value_error_with_the_cli_message_and_leave_no_file(tmp
             est.save(out)
         assert not out.exists()
     # Wrong shapes name the argument.
-    with pytest.raises(ValueError, match=r"weights has shape \[100\], expected 2-D"):
+    with pytest.raises(ValueError, match=r"weights has shape \[100\], expected 2-D .*weights.reshape\(-1, 1\)"):
         mlcur.MlCur().fit(c, w[:, 0])
     with pytest.raises(ValueError, match="trajectories is 2-D: give lengths"):
         mlcur.MlCur().fit_demos(np.zeros((40, 2)), np.zeros((4, 1)))

@@ -179,6 +179,15 @@ impl NetworkModel {
             .map_err(|e| value_error(format!("host model bytes: {e}")))
     }
 
+    /// Pickling: the host-model file, which holds the whole model.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        let bytes = slf.get().inner.to_bytes().map_err(err)?;
+        let from_bytes = slf.get_type().getattr("from_bytes")?;
+        Ok((from_bytes, (pyo3::types::PyBytes::new(slf.py(), &bytes),)))
+    }
+
     /// The file's bytes (the same model always gives the same bytes).
     fn to_bytes(&self) -> PyResult<Vec<u8>> {
         self.inner.to_bytes().map_err(err)
