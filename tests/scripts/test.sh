@@ -50,10 +50,10 @@ train_msrv=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' mlcur-train/Cargo.toml)
 msrv_target="$PWD/target/msrv"
 CARGO_TARGET_DIR="$msrv_target" cargo "+$core_msrv" check -p mlcur-core --target thumbv7em-none-eabihf --features defmt --quiet
 CARGO_TARGET_DIR="$msrv_target" cargo "+$core_msrv" check -p mlcur-core --features host --quiet
-CARGO_TARGET_DIR="$msrv_target" cargo "+$train_msrv" check -p mlcur-train --quiet
 ci_drop "$msrv_target"
+# The trainer's minimum version builds it in the next step: the package verification runs on it.
 
-step "the published crates package (cargo package, with verification)"
+step "the published crates package (cargo package, with verification, on the trainer's minimum Rust)"
 # Verifying the trainer builds the packaged core as a registry crate, which Cargo keeps by its
 # version alone (the extracted source and the build): a later run with a changed core but the
 # same version would reuse both. Drop them first; the build has its own folder for that.
@@ -62,7 +62,7 @@ rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/mlcur-core-*
 if [ -d "$verify_target" ]; then cargo clean -p mlcur-core --target-dir "$verify_target" --quiet; fi
 # Verification builds in the dev profile; nothing reads its debug info, which takes much disk.
 CARGO_PROFILE_DEV_DEBUG=false CARGO_TARGET_DIR="$verify_target" \
-  cargo package -p mlcur-core -p mlcur-train --allow-dirty --quiet
+  cargo "+$train_msrv" package -p mlcur-core -p mlcur-train --allow-dirty --quiet
 ci_drop "$verify_target"
 
 step "tests"

@@ -96,10 +96,43 @@ class _Params:
         return f"{type(self).__name__}({args})"
 
 
+def _stack(trajectories, lengths, timestamps):
+    """A list of demonstrations (each T_i x D, or T_i for one joint; the T_i may differ) as the
+    stacked layout, (sum T_i) x D with its lengths; timestamps may be a list beside it. Arrays
+    pass through unchanged, and so does a list with ``lengths`` (the stacked rows as a list)."""
+    if not isinstance(trajectories, (list, tuple)) or lengths is not None:
+        return trajectories, lengths, timestamps
+    if not trajectories:
+        raise ValueError("trajectories: the list is empty")
+    demos = []
+    for i, t in enumerate(trajectories):
+        a = _floats(t, f"trajectories[{i}]")
+        a = a.reshape(-1, 1) if a.ndim == 1 else a
+        if a.ndim != 2:
+            raise ValueError(f"trajectories[{i}] has shape {list(a.shape)}, expected (T, D)")
+        if demos and a.shape[1] != demos[0].shape[1]:
+            raise ValueError(
+                f"trajectories[{i}] has {a.shape[1]} joints, trajectories[0] has {demos[0].shape[1]}"
+            )
+        demos.append(a)
+    if isinstance(timestamps, (list, tuple)):
+        if len(timestamps) != len(demos):
+            raise ValueError(
+                f"timestamps: {len(timestamps)} entries for {len(demos)} demonstrations"
+            )
+        stamps = [_floats(s, f"timestamps[{i}]").reshape(-1) for i, s in enumerate(timestamps)]
+        for i, (s, a) in enumerate(zip(stamps, demos)):
+            if len(s) != len(a):
+                raise ValueError(f"timestamps[{i}] has {len(s)} entries, trajectories[{i}] {len(a)} rows")
+        timestamps = np.concatenate(stamps)
+    return np.concatenate(demos), [len(a) for a in demos], timestamps
+
+
 def _project(trajectories, contexts, lengths, basis, timestamps, sample_period, basis_margin,
              bandwidth_factor, ridge):
     """The ProMP projection every estimator's ``fit_demos`` uses: (contexts, weights, the
     projection's handle, reconstruction RMSE)."""
+    trajectories, lengths, timestamps = _stack(trajectories, lengths, timestamps)
     stamps = None if timestamps is None else _floats(timestamps, "timestamps").reshape(-1)
     if lengths is not None:
         lengths = [int(v) for v in np.asarray(lengths).reshape(-1)]
@@ -149,9 +182,10 @@ class _Estimator(_Params):
         """Projects demonstrations onto a ProMP basis of ``basis`` functions per joint and fits
         to the weights; returns self.
 
-        ``trajectories`` is N x T x D (equal lengths), or the demonstrations stacked,
-        (sum T_i) x D, with ``lengths``. ``timestamps`` (seconds, the same rows) or
-        ``sample_period`` give the movement's duration, which velocities need.
+        ``trajectories`` is a list of N arrays T_i x D (lengths may differ), an N x T x D
+        array (equal lengths), or the demonstrations stacked, (sum T_i) x D, with ``lengths``.
+        ``timestamps`` (seconds, the same rows; a list beside a list) or ``sample_period``
+        give the movement's duration, which velocities need.
         """
         c, w, promp, rmse = _project(trajectories, contexts, lengths, basis, timestamps,
                                      sample_period, basis_margin, bandwidth_factor, ridge)

@@ -157,10 +157,43 @@ def test_demonstrations_fit_the_cli_model_in_both_layouts(tmp_path):
         stacked, c, lengths=[traj.shape[1]] * len(c), basis=8, sample_period=0.01
     )
     assert est2.to_bytes() == model.read_bytes()
+    # A list of demonstrations: the same model.
+    est3 = mlcur.MlCur(n_components=2, n_eff=15).fit_demos(list(traj), c, basis=8, sample_period=0.01)
+    assert est3.to_bytes() == model.read_bytes()
     assert est.curricula_.shape == (len(c), 2)
     assert np.allclose(est.curricula_.sum(axis=0), 1.0)
     assert est.promp_["joints"] == 2 and len(est.promp_["centres"]) == 8
     assert est.projection_rmse_ < 1e-2
+
+
+def test_a_list_of_demonstrations_of_different_lengths_fits_as_the_cli_folder(tmp_path):
+    traj, c = demos(n=30)
+    # Cut every demonstration to its own length, with timestamps of a 10 ms period.
+    cut = [traj[i, : 25 + i % 11] for i in range(len(c))]
+    stamps = [0.01 * np.arange(len(t)) for t in cut]
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    rows = ["file,c"]
+    for i, (t, s) in enumerate(zip(cut, stamps)):
+        np.savetxt(folder / f"d{i}.csv", np.column_stack([s, t]), delimiter=",", header="t,q0,q1", comments="")
+        rows.append(f"d{i}.csv,{float(c[i, 0])!r}")
+    (folder / "contexts.csv").write_text("\n".join(rows) + "\n")
+    model = tmp_path / "cli.mlcur"
+    cli("fit", "--demos", folder, "-k", 2, "--n-eff", 10, "--basis", 8, "--out", model, "-q")
+    est = mlcur.MlCur(n_components=2, n_eff=10).fit_demos(cut, c, basis=8, timestamps=stamps)
+    assert est.to_bytes() == model.read_bytes()
+    # The same stacked by hand, with lengths.
+    stacked = mlcur.MlCur(n_components=2, n_eff=10).fit_demos(
+        np.concatenate(cut), c, lengths=[len(t) for t in cut], basis=8, timestamps=np.concatenate(stamps)
+    )
+    assert stacked.to_bytes() == est.to_bytes()
+    # What does not fit together is named.
+    with pytest.raises(ValueError, match=r"trajectories\[2\] has 1 joints, trajectories\[0\] has 2"):
+        mlcur.MlCur().fit_demos([cut[0], cut[1], cut[2][:, :1]], c[:3], basis=8, sample_period=0.01)
+    with pytest.raises(ValueError, match=r"timestamps\[1\] has 3 entries, trajectories\[1\] \d+ rows"):
+        mlcur.MlCur().fit_demos(cut[:2], c[:2], basis=8, timestamps=[stamps[0], stamps[1][:3]])
+    with pytest.raises(ValueError, match="the list is empty"):
+        mlcur.MlCur().fit_demos([], c[:0], basis=8, sample_period=0.01)
 
 
 def test_predictions_equal_the_cli_bit_for_bit(tmp_path):
