@@ -95,6 +95,19 @@ class _Params:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"{type(self).__name__}({args})"
 
+    def __sklearn_tags__(self):
+        """What scikit-learn (1.6 and later) asks of an estimator before cross_val_score,
+        GridSearchCV and the like use it: fit needs the weights (2-D, any number of columns)
+        beside the contexts (1-D or 2-D); not a classifier, so folds are plain k-fold. Imported
+        here, so the package itself does not need scikit-learn."""
+        from sklearn.utils import InputTags, Tags, TargetTags
+
+        return Tags(
+            estimator_type=None,
+            target_tags=TargetTags(required=True, two_d_labels=True, multi_output=True),
+            input_tags=InputTags(one_d_array=True, two_d_array=True),
+        )
+
 
 def _stack(trajectories, lengths, timestamps):
     """A list of demonstrations (each T_i x D, or T_i for one joint; the T_i may differ) as the

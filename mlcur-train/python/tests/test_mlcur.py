@@ -289,6 +289,26 @@ def test_fitted_estimators_pickle_and_predict_bit_for_bit(sample_files):
     assert not hasattr(pickle.loads(pickle.dumps(mlcur.MlCur())), "model_")
 
 
+def test_scikit_learn_model_selection_runs_the_estimators(sample_files):
+    from sklearn.model_selection import GridSearchCV, KFold, cross_val_score
+
+    c, w, _ = sample_files
+    est = mlcur.EM(n_components=2, random_state=0)
+    scores = cross_val_score(est, c, w, cv=3)
+    # Plain 3-fold: each score is a fit on two folds scored on the third.
+    by_hand = [
+        mlcur.EM(n_components=2, random_state=0).fit(c[tr], w[tr]).score(c[te], w[te])
+        for tr, te in KFold(3).split(c)
+    ]
+    assert np.array_equal(scores, by_hand)
+    # Worker processes get pickled estimators and give the same scores.
+    ml = mlcur.MlCur(n_components=2, random_state=0)
+    assert np.array_equal(cross_val_score(ml, c, w, cv=3, n_jobs=2), cross_val_score(ml, c, w, cv=3))
+    search = GridSearchCV(mlcur.EM(random_state=0), {"n_components": [1, 2]}, cv=3).fit(c, w)
+    assert search.best_params_["n_components"] in (1, 2)
+    assert search.best_estimator_.n_components_ == search.best_params_["n_components"]
+
+
 def test_bad_inputs_raise_value_error_with_the_cli_message_and_leave_no_file(tmp_path):
     c, w = samples(n=100)
     cases = []
