@@ -15,7 +15,18 @@ Example::
     model.save("skill.mlcur", scalar="f32", covariance=False)
 """
 
-from ._estimators import EIM, EM, KNN, MDN, Flow, MlCur, Trajectory, load
+from ._estimators import (
+    EIM,
+    EM,
+    KNN,
+    MDN,
+    ConvergenceWarning,
+    FitWarning,
+    Flow,
+    MlCur,
+    Trajectory,
+    load,
+)
 from ._native import DEFAULT_N_INIT, __version__
 
 __all__ = [
@@ -27,6 +38,8 @@ __all__ = [
     "KNN",
     "Trajectory",
     "load",
+    "ConvergenceWarning",
+    "FitWarning",
     "DEFAULT_N_INIT",
     "__version__",
 ]

@@ -3,12 +3,23 @@
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
 import numpy as np
 
 from . import _native
+
+
+class ConvergenceWarning(UserWarning):
+    """A mixture's fit stopped at ``max_iter`` before its objective changed by less than
+    ``tol`` (scikit-learn's name for it; the CLI's summary says "NOT converged")."""
+
+
+class FitWarning(UserWarning):
+    """Something the fit adjusted or could not hold (n_eff lowered to fit K x n_eff in N, an
+    alpha at its bound); the same text is in ``warnings_`` and the CLI's summary."""
 
 
 def _floats(x, name: str) -> np.ndarray:
@@ -305,6 +316,17 @@ class _Mixture(_Estimator):
         if curricula is not None:
             self.curricula_ = curricula
             self.n_eff_ = r["n_eff"]
+        # stacklevel 3: the user's fit or fit_demos call (_fit <- fit <- user).
+        for message in self.warnings_:
+            warnings.warn(message, FitWarning, stacklevel=3)
+        # tol 0 asks for every iteration: not converging is then what was asked.
+        if not self.converged_ and self.tol > 0:
+            warnings.warn(
+                f"{type(self).__name__} did not converge in {self.n_iter_} iterations (tol "
+                f"{self.tol}): raise max_iter or tol",
+                ConvergenceWarning,
+                stacklevel=3,
+            )
         return self
 
     def predict_peak(self, contexts) -> np.ndarray:

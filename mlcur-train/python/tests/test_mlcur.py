@@ -309,6 +309,30 @@ def test_scikit_learn_model_selection_runs_the_estimators(sample_files):
     assert search.best_estimator_.n_components_ == search.best_params_["n_components"]
 
 
+def test_a_fit_warns_as_the_cli_summary_does(sample_files):
+    import warnings
+
+    c, w, _ = sample_files
+    with pytest.warns(mlcur.ConvergenceWarning, match=r"MlCur did not converge in 2 iterations") as caught:
+        est = mlcur.MlCur(n_components=2, max_iter=2, random_state=0).fit(c, w)
+    assert not est.converged_
+    # The warning points at the caller's line, not into the package.
+    assert all(Path(r.filename).name == "test_mlcur.py" for r in caught), [r.filename for r in caught]
+    with pytest.warns(mlcur.FitWarning, match="n_eff lowered") as caught:
+        est = mlcur.MlCur(n_components=4, n_eff="40%", adjust_n_eff=True, random_state=0).fit(c, w)
+    assert [str(r.message) for r in caught if r.category is mlcur.FitWarning] == est.warnings_
+    # A fit that converges with nothing to report is silent.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        est = mlcur.EM(n_components=2, random_state=0).fit(c, w)
+    assert est.converged_ and est.warnings_ == []
+    # tol 0 asks for every iteration, so running them all is no news.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        est = mlcur.MlCur(n_components=2, max_iter=3, tol=0.0, random_state=0).fit(c, w)
+    assert not est.converged_ and est.n_iter_ == 3
+
+
 def test_bad_inputs_raise_value_error_with_the_cli_message_and_leave_no_file(tmp_path):
     c, w = samples(n=100)
     cases = []
