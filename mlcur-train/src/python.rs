@@ -33,8 +33,14 @@ use crate::{
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn err(e: TrainError) -> PyErr {
-    // `{:#}`-style: the message and every source, as the CLI's `error:` line shows them.
-    let mut message = e.to_string();
+    // `{:#}`-style: the message and every source, as the CLI's `error:` line shows them, with
+    // the CLI's names for parameters as the estimators spell them.
+    let mut message = match &e {
+        TrainError::InvalidParameter { name, reason } => {
+            format!("invalid parameter {}: {}", parameter(name), pythonic(reason))
+        }
+        _ => pythonic(&e.to_string()),
+    };
     let mut source = std::error::Error::source(&e);
     while let Some(s) = source {
         message.push_str(&format!(": {s}"));
@@ -44,6 +50,73 @@ fn err(e: TrainError) -> PyErr {
         TrainError::Io { .. } => PyOSError::new_err(message),
         _ => PyValueError::new_err(message),
     }
+}
+
+/// A parameter as the estimators name it, from the CLI's name for it (`n-eff` is `n_eff`).
+fn parameter(cli: &str) -> String {
+    match cli {
+        "components" | "k-components" => "n_components".into(),
+        "seed" => "random_state".into(),
+        "adjust-n-eff" => "adjust_n_eff=True".into(),
+        "no-covariance" => "covariance=False".into(),
+        other => other.replace('-', "_"),
+    }
+}
+
+/// A library message as a Python user reads it: Python has no flags, so the CLI's flags in a
+/// hint become the estimators' parameters (`--n-eff 45` reads `n_eff=45`) and the CLI's
+/// memory flag the package's function.
+fn pythonic(message: &str) -> String {
+    let message = message
+        .replace("--max-memory, or mlcur_train::memory::set_limit", "mlcur.set_max_memory")
+        .replace("--method em or mlcur", "mlcur.EM or mlcur.MlCur");
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message.as_str();
+    while let Some(at) = rest.find("--") {
+        out.push_str(&rest[..at]);
+        let after = &rest[at + 2..];
+        let len = after
+            .bytes()
+            .take_while(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || *c == b'-')
+            .count();
+        let flag = after[..len].trim_end_matches('-');
+        // A flag starts a word ("a--b" in a file name is not one).
+        let starts_word = out.chars().last().is_none_or(|c| c.is_whitespace() || c == '(');
+        if !starts_word || !flag.starts_with(|c: char| c.is_ascii_lowercase()) {
+            out.push_str("--");
+            rest = after;
+            continue;
+        }
+        let name = parameter(flag);
+        rest = &after[flag.len()..];
+        // A value after the flag is the parameter's: "--n-eff 45" reads "n_eff=45".
+        let value = rest.strip_prefix(' ').map_or(0, |v| {
+            v.bytes().take_while(|c| c.is_ascii_digit() || *c == b'.' || *c == b'%').count()
+        });
+        out.push_str(&name);
+        if value > 0 && !name.contains('=') {
+            out.push('=');
+            out.push_str(&rest[1..1 + value]);
+            rest = &rest[1 + value..];
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+/// Sets the memory limit reading, projection and fitting check their estimates against: bytes,
+/// or a size such as "8G"; `None` restores the default (75 % of physical memory).
+#[pyfunction]
+#[pyo3(signature = (limit = None))]
+fn set_max_memory(limit: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    let bytes = match limit {
+        None => None,
+        Some(v) => Some(match v.extract::<u64>() {
+            Ok(b) => b,
+            Err(_) => crate::memory::parse_size(&v.str()?.to_string_lossy()).map_err(err)?,
+        }),
+    };
+    crate::memory::set_limit(bytes).map_err(err)
 }
 
 fn value_error(m: impl Into<String>) -> PyErr {
@@ -546,6 +619,8 @@ fn fit<'py>(
     if let Some(p) = promp {
         model.promp = Some(p.settings.clone());
     }
+    let mut report = report;
+    report.warnings = report.warnings.iter().map(|w| pythonic(w)).collect();
     let json = serde_json::to_string(&report).map_err(|e| value_error(e.to_string()))?;
     let curricula = curricula.map(|w| {
         let rows = w.rows();
@@ -587,6 +662,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(project_demos, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(knn_predict, m)?)?;
+    m.add_function(wrap_pyfunction!(set_max_memory, m)?)?;
     m.add_class::<networks::NetworkModel>()?;
     m.add_function(wrap_pyfunction!(networks::fit_eim, m)?)?;
     m.add_function(wrap_pyfunction!(networks::fit_network, m)?)?;

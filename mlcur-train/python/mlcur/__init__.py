@@ -27,7 +27,7 @@ from ._estimators import (
     Trajectory,
     load,
 )
-from ._native import DEFAULT_N_INIT, __version__
+from ._native import DEFAULT_N_INIT, __version__, set_max_memory
 
 __all__ = [
     "MlCur",
@@ -38,6 +38,7 @@ __all__ = [
     "KNN",
     "Trajectory",
     "load",
+    "set_max_memory",
     "ConvergenceWarning",
     "FitWarning",
     "DEFAULT_N_INIT",

@@ -355,11 +355,37 @@ def test_bad_inputs_raise_value_error_with_the_cli_message_and_leave_no_file(tmp
             est.fit(cc, ww)
         message = str(info.value)
         assert says in message, message
-        # Past the file name the CLI prints the same message.
-        assert message.split("arrays: ")[-1] in err, (message, err)
+        # Past the file name the CLI prints the same message, up to its hints: Python has no
+        # flags, so a hint names the estimator's parameters instead.
+        assert "--" not in message, message
+        assert message.split("arrays: ")[-1].split(" Use ")[0] in err, (message, err)
+        if name == "overcommit":
+            assert "(e.g. n_eff=" in message and "or adjust_n_eff=True" in message, message
+            assert "(e.g. --n-eff " in err and "or --adjust-n-eff" in err, err
         with pytest.raises(ValueError, match="not fitted"):
             est.save(out)
         assert not out.exists()
+    # A parameter outside its domain is named as the estimator spells it.
+    for est, says in [
+        (mlcur.MlCur(n_eff=0), "invalid parameter n_eff: must be at least 1 sample"),
+        (mlcur.MlCur(n_components=0), "invalid parameter n_components: must be at least 1"),
+        (mlcur.EM(max_iter=0), "invalid parameter max_iter: must be at least 1"),
+        (mlcur.MDN(batch_size=0), "invalid parameter batch_size: must be at least 1"),
+    ]:
+        with pytest.raises(ValueError, match=f"^{says}$"):
+            est.fit(c, w)
+    # The memory limit a refusal names is the package's to set.
+    mlcur.set_max_memory("1K")
+    try:
+        with pytest.raises(ValueError, match=r"memory limit is 1\.0 KiB \(raise it with mlcur\.set_max_memory\)$"):
+            mlcur.MlCur(random_state=0).fit(c, w)
+    finally:
+        mlcur.set_max_memory(None)
+    mlcur.MlCur(random_state=0, max_iter=2).fit(c, w)
+    with pytest.raises(ValueError, match="invalid parameter max_memory: '8X' is not a size"):
+        mlcur.set_max_memory("8X")
+    with pytest.raises(ValueError, match="must be more than 0 bytes"):
+        mlcur.set_max_memory(0)
     # Wrong shapes name the argument.
     with pytest.raises(ValueError, match=r"weights has shape \[100\], expected 2-D .*weights.reshape\(-1, 1\)"):
         mlcur.MlCur().fit(c, w[:, 0])
