@@ -163,11 +163,11 @@ fn planar_starts_runs_ml_cur_at_each_n_eff_and_em_once() {
     );
 
     // A value the learner refuses is refused before any fit, naming the flag; nothing written.
-    let dir = tmp("starts-bad-n-eff");
+    let dir = tmp("starts-bad-n-eff").join("out");
     let d = dir.to_str().unwrap();
     let out = sim(&["planar-starts", "--seeds", "1", "--n-eff", "150%", "--out", d]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(stderr.contains("--n-eff '150%'") && stderr.contains("(0, 1]"), "{stderr}");
-    assert!(!dir.join("starts.json").exists());
+    assert!(!dir.exists(), "a refused run made its folder");
 }

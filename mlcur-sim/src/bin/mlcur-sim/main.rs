@@ -395,7 +395,6 @@ fn planar_starts(
 ) -> anyhow::Result<()> {
     use mlcur_sim::planar::starts::{self, StartsConfig};
     use mlcur_train::{Alpha, EffectiveSamples, MlCurParams};
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut cfg = StartsConfig { seeds, sizes, ..Default::default() };
     if !only.is_empty() {
         let known: Vec<String> = cfg.policies.iter().map(|p| p.label()).collect();
@@ -423,6 +422,8 @@ fn planar_starts(
             cfg.n_eff.push(Some((text.clone(), e)));
         }
     }
+    // Only once every argument is known good: a refused run leaves nothing behind.
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let t = std::time::Instant::now();
     let rows = starts::study(&cfg, &mut |shares, n, seed| {
         eprintln!("shares {shares:?} N = {n} seed {seed} done ({:.0} s)", t.elapsed().as_secs_f64())
