@@ -55,10 +55,8 @@ fn err(e: TrainError) -> PyErr {
 /// A parameter as the estimators name it, from the CLI's name for it (`n-eff` is `n_eff`).
 fn parameter(cli: &str) -> String {
     match cli {
-        "components" | "k-components" => "n_components".into(),
-        "seed" => "random_state".into(),
+        "components" => "n_components".into(),
         "adjust-n-eff" => "adjust_n_eff=True".into(),
-        "no-covariance" => "covariance=False".into(),
         other => other.replace('-', "_"),
     }
 }
@@ -117,6 +115,15 @@ fn set_max_memory(limit: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         }),
     };
     crate::memory::set_limit(bytes).map_err(err)
+}
+
+/// `__reduce__` of a native model: rebuilt by its class's `from_bytes` from its file's bytes.
+fn pickled<'py>(
+    slf: &Bound<'py, PyAny>,
+    bytes: &[u8],
+) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+    let from_bytes = slf.get_type().getattr("from_bytes")?;
+    Ok((from_bytes, (pyo3::types::PyBytes::new(slf.py(), bytes),)))
 }
 
 fn value_error(m: impl Into<String>) -> PyErr {
@@ -271,8 +278,7 @@ impl Model {
         slf: &Bound<'py, Self>,
     ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
         let bytes = slf.get().inner.to_bytes(mlcur_core::ScalarType::F64).map_err(err)?;
-        let from_bytes = slf.get_type().getattr("from_bytes")?;
-        Ok((from_bytes, (pyo3::types::PyBytes::new(slf.py(), &bytes),)))
+        pickled(slf.as_any(), &bytes)
     }
 
     /// The model file's bytes.
@@ -585,7 +591,7 @@ fn fit<'py>(
         reg_covar,
         store_covariance: covariance,
     };
-    let (mut model, report, curricula) = match method {
+    let (mut model, mut report, curricula) = match method {
         "mlcur" => {
             let alpha = match (alpha, n_eff) {
                 (Some(_), Some(_)) => {
@@ -619,7 +625,6 @@ fn fit<'py>(
     if let Some(p) = promp {
         model.promp = Some(p.settings.clone());
     }
-    let mut report = report;
     report.warnings = report.warnings.iter().map(|w| pythonic(w)).collect();
     let json = serde_json::to_string(&report).map_err(|e| value_error(e.to_string()))?;
     let curricula = curricula.map(|w| {

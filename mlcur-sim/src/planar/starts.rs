@@ -160,6 +160,10 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
+fn worst(v: &[f64]) -> f64 {
+    v.iter().copied().fold(0.0, f64::max)
+}
+
 impl StartsRow {
     /// Mean collision rate over the seeds.
     pub fn collisions_mean(&self) -> f64 {
@@ -167,7 +171,7 @@ impl StartsRow {
     }
     /// Worst seed's collision rate.
     pub fn collisions_worst(&self) -> f64 {
-        self.collision_rate.iter().copied().fold(0.0, f64::max)
+        worst(&self.collision_rate)
     }
     /// Mean distance over the seeds.
     pub fn distance_mean(&self) -> f64 {
@@ -175,7 +179,7 @@ impl StartsRow {
     }
     /// Worst seed's share of targets at which every expert collides.
     pub fn all_experts_collide_worst(&self) -> f64 {
-        self.all_experts_collide.iter().copied().fold(0.0, f64::max)
+        worst(&self.all_experts_collide)
     }
     /// Median fit time over the seeds (s).
     pub fn fit_median(&self) -> f64 {

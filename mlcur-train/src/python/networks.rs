@@ -6,8 +6,8 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
 use super::{
-    Model, PredictionArrays, ProMpHandle, TrajectoryArrays, choice, err, matrix, prediction_arrays,
-    sample_set, trajectory_arrays, value_error,
+    Model, PredictionArrays, ProMpHandle, TrajectoryArrays, choice, err, matrix, pickled,
+    prediction_arrays, sample_set, trajectory_arrays, value_error,
 };
 use crate::nn::{EimParams, FlowParams, HostModel, MdnParams, NetParams, eim, flow, mdn};
 use crate::predict::play_predictions;
@@ -184,8 +184,7 @@ impl NetworkModel {
         slf: &Bound<'py, Self>,
     ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
         let bytes = slf.get().inner.to_bytes().map_err(err)?;
-        let from_bytes = slf.get_type().getattr("from_bytes")?;
-        Ok((from_bytes, (pyo3::types::PyBytes::new(slf.py(), &bytes),)))
+        pickled(slf.as_any(), &bytes)
     }
 
     /// The file's bytes (the same model always gives the same bytes).
