@@ -170,4 +170,17 @@ fn planar_starts_runs_ml_cur_at_each_n_eff_and_em_once() {
     assert!(!out.status.success());
     assert!(stderr.contains("--n-eff '150%'") && stderr.contains("(0, 1]"), "{stderr}");
     assert!(!dir.exists(), "a refused run made its folder");
+    let out = sim(&["planar-starts", "--seeds", "1", "--gating", "curricula,bogus", "--out", d]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("--gating 'bogus'") && stderr.contains("give curricula or"),
+        "{stderr}"
+    );
+    assert!(!dir.exists(), "a refused run made its folder");
+
+    // Each gating fit is a row of its own; EM has none.
+    let both = run("starts-gating", &["--gating", "curricula,responsibilities"]);
+    let gating = |g: &str| both.iter().filter(|r| r["gating"] == g).count();
+    assert_eq!((gating("curricula"), gating("responsibilities"), gating("-")), (4, 4, 4));
 }

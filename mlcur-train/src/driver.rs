@@ -102,6 +102,7 @@ impl<R> Restarts<R> {
             seed: common.seed,
             n_eff,
             warnings: self.warnings.iter().cloned().chain(warnings).collect(),
+            gating: None,
         }
     }
 }

@@ -70,6 +70,21 @@ pub enum Overcommit {
     Adjust,
 }
 
+/// What ML-Cur fits each component's context Gaussian p(c|o), its gating, to. Serialised by the
+/// names the CLI's `--gating` and Python's `gating` take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GatingFit {
+    /// The paper's: to the component's curriculum (eq. 7). Outside every curriculum the
+    /// Gaussians' tails decide, which can send a context to an expert that never saw its like.
+    #[default]
+    Curricula,
+    /// Not in the paper: after the fit, to the demonstrations each expert explains, weighted by
+    /// p(o | w_i, c_i) proportional to p(w_i | c_i, o). The experts stay as fitted; a context
+    /// goes to the expert that reproduced the demonstrations near it.
+    Responsibilities,
+}
+
 /// How components start. Serialised by the names the CLI's `--init` and Python's `init` take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -89,6 +104,36 @@ pub enum Init {
     /// k-means++ on the standardised samples w alone, which separate the ways of a task
     /// where the contexts do not.
     KMeansSamples,
+}
+
+impl GatingFit {
+    /// Every choice, in the order the CLI lists them.
+    pub const ALL: [GatingFit; 2] = [GatingFit::Curricula, GatingFit::Responsibilities];
+
+    /// The name the CLI's `--gating` and Python's `gating` take.
+    pub fn name(self) -> &'static str {
+        match self {
+            GatingFit::Curricula => "curricula",
+            GatingFit::Responsibilities => "responsibilities",
+        }
+    }
+}
+
+impl std::fmt::Display for GatingFit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for GatingFit {
+    type Err = TrainError;
+
+    /// [`GatingFit::name`]'s names.
+    fn from_str(s: &str) -> Result<Self, TrainError> {
+        GatingFit::ALL.into_iter().find(|g| g.name() == s).ok_or_else(|| {
+            TrainError::param("gating", format!("'{s}': give curricula or responsibilities"))
+        })
+    }
 }
 
 impl std::str::FromStr for Init {
@@ -277,6 +322,8 @@ pub struct MlCurParams {
     pub overcommit: Overcommit,
     /// Ablations.
     pub ablation: Ablation,
+    /// What the context Gaussians (the gating) are fitted to.
+    pub gating: GatingFit,
 }
 
 /// ML-Cur parameters that passed [`MlCurParams::check`].
@@ -303,6 +350,7 @@ impl MlCurParams {
             alpha: Alpha::Auto(EffectiveSamples::Fraction(n_eff)),
             overcommit: Overcommit::Error,
             ablation: Ablation::default(),
+            gating: GatingFit::Curricula,
         }
     }
 
@@ -323,6 +371,12 @@ impl MlCurParams {
     /// Ablations.
     pub fn ablation(mut self, v: Ablation) -> Self {
         self.ablation = v;
+        self
+    }
+
+    /// What the context Gaussians (the gating) are fitted to.
+    pub fn gating(mut self, v: GatingFit) -> Self {
+        self.gating = v;
         self
     }
 

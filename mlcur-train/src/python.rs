@@ -22,8 +22,8 @@ use crate::data::{Demonstration, SampleSet};
 use crate::predict::{Choice, Predictions, predict_all, trajectories};
 use crate::promp_fit::{BasisSpec, ProjectionParams, project};
 use crate::{
-    Ablation, Alpha, CommonParams, EmParams, Init, MixtureModel, MlCurParams, Overcommit,
-    TrainError, em, mlcur,
+    Ablation, Alpha, CommonParams, EmParams, GatingFit, Init, MixtureModel, MlCurParams,
+    Overcommit, TrainError, em, mlcur,
 };
 
 /// The CLI's allocator for the module's Rust code too (see the `mimalloc` feature): a fit's
@@ -554,7 +554,8 @@ fn ablation(names: &[String]) -> PyResult<Ablation> {
 #[pyfunction]
 #[pyo3(signature = (method, contexts, weights, n_components, n_eff = None, alpha = None,
     adjust_n_eff = false, max_iter = 50, tol = 1e-6, n_init = None, init = None, seed = 0,
-    reg_covar = 1e-6, ablation = Vec::new(), gating_l2 = 1e-3, covariance = true, promp = None))]
+    reg_covar = 1e-6, ablation = Vec::new(), gating = None, gating_l2 = 1e-3, covariance = true,
+    promp = None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn fit<'py>(
     py: Python<'py>,
@@ -572,6 +573,7 @@ fn fit<'py>(
     seed: u64,
     reg_covar: f64,
     ablation: Vec<String>,
+    gating: Option<String>,
     gating_l2: f64,
     covariance: bool,
     promp: Option<PyRef<'py, ProMpHandle>>,
@@ -607,6 +609,10 @@ fn fit<'py>(
                 .alpha(alpha)
                 .overcommit(if adjust_n_eff { Overcommit::Adjust } else { Overcommit::Error })
                 .ablation(self::ablation(&ablation)?)
+                .gating(match gating {
+                    Some(g) => g.parse().map_err(err)?,
+                    None => GatingFit::Curricula,
+                })
                 .check()
                 .map_err(err)?;
             let f = py.detach(|| mlcur::fit(&set, &params)).map_err(err)?;

@@ -153,6 +153,8 @@ pub struct FitReport {
     pub n_eff: Option<f64>,
     /// Adjustments and conditions the user should know about.
     pub warnings: Vec<String>,
+    /// What ML-Cur's context Gaussians were fitted to (`None` for the other learners).
+    pub gating: Option<crate::params::GatingFit>,
 }
 
 impl FitReport {

@@ -458,3 +458,37 @@ fn output_into_a_closed_pipe_ends_quietly() {
     assert!(out.status.success(), "status {:?}: {stderr}", out.status);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn the_summary_says_what_the_gating_was_fitted_to_and_em_refuses_the_option() {
+    let data = tmp("gating.npz");
+    write_samples(&data, 400, None);
+    let d = data.to_str().unwrap();
+    let (paper, refit) = (tmp("gating-paper.mlcur"), tmp("gating-refit.mlcur"));
+    let fit = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["fit", "--samples", d, "-k", "2", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        ok(&args)
+    };
+    let summary = fit(&paper, &[]);
+    assert!(summary.contains("gating     context Gaussians fitted to the curricula"), "{summary}");
+    let summary = fit(&refit, &["--gating", "responsibilities"]);
+    assert!(summary.contains("refitted to the demonstrations each expert explains"), "{summary}");
+    assert_ne!(std::fs::read(&paper).unwrap(), std::fs::read(&refit).unwrap());
+    let json = fit(&refit, &["--gating", "responsibilities", "--json"]);
+    assert!(json.contains("\"gating\": \"responsibilities\""), "{json}");
+    let em = tmp("gating-em.mlcur");
+    let err = fails(&[
+        "fit",
+        "--samples",
+        d,
+        "--method",
+        "em",
+        "--gating",
+        "responsibilities",
+        "--out",
+        em.to_str().unwrap(),
+    ]);
+    assert!(err.contains("--gating are ML-Cur options"), "{err}");
+    assert!(!em.exists());
+}

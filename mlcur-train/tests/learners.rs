@@ -348,3 +348,80 @@ fn every_learner_fits_through_its_checked_parameters_and_a_timer_sees_every_step
         times.m_step > std::time::Duration::ZERO && times.curriculum > std::time::Duration::ZERO
     );
 }
+
+/// ln N(w | A^T [c; 1], L L^T) up to the constant every expert shares.
+fn expert_log_density(e: &mlcur_train::Expert, c: &[f64], w: &[f64]) -> f64 {
+    let a = &e.matrix;
+    let l = e.covariance_cholesky.as_ref().unwrap();
+    let d = w.len();
+    let mut y = vec![0.0; d];
+    for i in 0..d {
+        let mean = (0..c.len()).map(|j| a[(j, i)] * c[j]).sum::<f64>() + a[(c.len(), i)];
+        let r = w[i] - mean - (0..i).map(|j| l[(i, j)] * y[j]).sum::<f64>();
+        y[i] = r / l[(i, i)];
+    }
+    -0.5 * y.iter().map(|v| v * v).sum::<f64>() - (0..d).map(|i| l[(i, i)].ln()).sum::<f64>()
+}
+
+#[test]
+fn the_gating_refit_keeps_the_experts_and_fits_each_context_gaussian_to_what_its_expert_explains() {
+    use mlcur_train::{GatingFit, GatingModel};
+    let data = two_mode_data(300, 2);
+    let params = |g: GatingFit| MlCurParams::new(2).seed(1).gating(g).check().unwrap();
+    let paper = mlcur::fit(&data, &params(GatingFit::Curricula)).unwrap();
+    let refit = mlcur::fit(&data, &params(GatingFit::Responsibilities)).unwrap();
+    assert_eq!(paper.model.experts, refit.model.experts);
+    assert_eq!(paper.report.objective(), refit.report.objective());
+    assert_eq!(refit.report.gating, Some(GatingFit::Responsibilities));
+    let (n, cdim) = (data.len(), data.context_dim());
+    let row = |m: &Mat<f64>, i: usize| (0..m.ncols()).map(|j| m[(i, j)]).collect::<Vec<f64>>();
+    // p(o | w_i, c_i) from the experts alone, and the weighted mean and covariance of c.
+    let mut resp = vec![[0.0; 2]; n];
+    for (i, r) in resp.iter_mut().enumerate() {
+        let (c, w) = (row(&data.contexts, i), row(&data.samples, i));
+        let l: Vec<f64> =
+            refit.model.experts.iter().map(|e| expert_log_density(e, &c, &w)).collect();
+        let top = l[0].max(l[1]);
+        let z: f64 = l.iter().map(|v| (v - top).exp()).sum();
+        for o in 0..2 {
+            r[o] = (l[o] - top).exp() / z;
+        }
+    }
+    let GatingModel::Context { means, precision_cholesky, prior } = &refit.model.gating else {
+        panic!("ML-Cur has a context gating");
+    };
+    assert_eq!(prior, &vec![0.5, 0.5]);
+    let GatingModel::Context { means: paper_means, .. } = &paper.model.gating else {
+        panic!("ML-Cur has a context gating");
+    };
+    for o in 0..2 {
+        let mass: f64 = resp.iter().map(|r| r[o]).sum();
+        assert!(mass > 30.0, "component {o} explains {mass} samples");
+        let mean: Vec<f64> = (0..cdim)
+            .map(|j| (0..n).map(|i| resp[i][o] * data.contexts[(i, j)]).sum::<f64>() / mass)
+            .collect();
+        for j in 0..cdim {
+            assert!((means[o][j] - mean[j]).abs() < 1e-9, "{} against {}", means[o][j], mean[j]);
+        }
+        assert_ne!(means[o], paper_means[o], "the refit moved nothing");
+        // The precision L L^T inverts the weighted covariance (plus the covariance floor).
+        let cov = Mat::from_fn(cdim, cdim, |a, b| {
+            let s: f64 = (0..n)
+                .map(|i| {
+                    resp[i][o]
+                        * (data.contexts[(i, a)] - mean[a])
+                        * (data.contexts[(i, b)] - mean[b])
+                })
+                .sum();
+            s / mass + if a == b { 1e-6 } else { 0.0 }
+        });
+        let l = &precision_cholesky[o];
+        let product = &cov * (l * l.transpose());
+        for a in 0..cdim {
+            for b in 0..cdim {
+                let want = if a == b { 1.0 } else { 0.0 };
+                assert!((product[(a, b)] - want).abs() < 1e-8, "{:?}", product);
+            }
+        }
+    }
+}

@@ -6,7 +6,8 @@ use std::time::Instant;
 
 use mlcur_core::ScalarType;
 use mlcur_train::{
-    Alpha, CommonParams, EffectiveSamples, EmParams, Init, MlCurParams, SampleSet, em, mlcur,
+    Alpha, CommonParams, EffectiveSamples, EmParams, GatingFit, Init, MlCurParams, SampleSet, em,
+    mlcur,
 };
 use serde::Serialize;
 
@@ -113,17 +114,27 @@ impl StartPolicy {
         common
     }
 
-    /// ML-Cur's settings: this start, and n_eff when one is given (the default otherwise).
-    fn ml_cur(&self, seed: u64, n_eff: Option<EffectiveSamples>) -> MlCurParams {
+    /// ML-Cur's settings: this start, with n_eff when one is given (the default otherwise) and
+    /// the gating fit.
+    fn ml_cur(&self, seed: u64, setting: Setting) -> MlCurParams {
         let p = MlCurParams::new(2);
-        let alpha = n_eff.map_or(p.alpha, Alpha::Auto);
+        let alpha = setting.n_eff.map_or(p.alpha, Alpha::Auto);
         MlCurParams { common: self.apply(p.common.clone(), seed), alpha, ..p }
+            .gating(setting.gating)
     }
 
     fn em(&self, seed: u64) -> EmParams {
         let p = EmParams::new(2);
         EmParams { common: self.apply(p.common.clone(), seed), ..p }
     }
+}
+
+/// What besides the start an ML-Cur row varies (EM has neither).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Setting {
+    /// n_eff; `None` is the learner's default.
+    n_eff: Option<EffectiveSamples>,
+    gating: GatingFit,
 }
 
 /// One cell of the study: a share of the ways, a data size, a method and a policy over seeds.
@@ -142,6 +153,9 @@ pub struct StartsRow {
     /// ML-Cur's n_eff as given ("10%", "0.2", "30"); "default" for the learner's default, and
     /// for EM, which has none.
     pub n_eff: String,
+    /// What ML-Cur's context Gaussians were fitted to ("curricula", "responsibilities"); "-"
+    /// for EM.
+    pub gating: String,
     /// Collision rate of the mode predictions, per seed.
     pub collision_rate: Vec<f64>,
     /// Mean end-effector distance of the mode predictions (links), per seed.
@@ -207,6 +221,9 @@ pub struct StartsConfig {
     /// ML-Cur's n_eff values, each with its text; `None` is the learner's default. Every ML-Cur
     /// policy runs with each; EM runs once.
     pub n_eff: Vec<Option<(String, EffectiveSamples)>>,
+    /// What ML-Cur's context Gaussians are fitted to; every ML-Cur policy and n_eff runs with
+    /// each.
+    pub gatings: Vec<GatingFit>,
 }
 
 impl Default for StartsConfig {
@@ -236,6 +253,7 @@ impl Default for StartsConfig {
             ],
             methods: vec!["ML-Cur".into(), "EM".into()],
             n_eff: vec![None],
+            gatings: vec![GatingFit::Curricula],
         }
     }
 }
@@ -255,13 +273,13 @@ struct Scored {
 fn score_fit(
     method: &str,
     policy: &StartPolicy,
-    n_eff: Option<EffectiveSamples>,
+    setting: Setting,
     set: &SampleSet,
     ctx: &[Vec<f64>],
     seed: u64,
 ) -> anyhow::Result<Scored> {
     if !policy.oracle {
-        return score_one(method, policy, n_eff, set, ctx, seed);
+        return score_one(method, policy, setting, set, ctx, seed);
     }
     let init = policy.init.map_or(MlCurParams::new(2).common.init, InitName::init);
     let mut best: Option<Scored> = None;
@@ -270,7 +288,7 @@ fn score_fit(
         // Restart r of a fit: seed + r, and the kind of start that restart makes.
         let name = InitName::of(init.for_restart(r));
         let single = StartPolicy::of(name, 1);
-        let scored = score_one(method, &single, n_eff, set, ctx, seed.wrapping_add(r as u64))?;
+        let scored = score_one(method, &single, setting, set, ctx, seed.wrapping_add(r as u64))?;
         seconds += scored.fit_seconds;
         let key = |s: &Scored| (s.collision_rate, s.mean_distance);
         if best.as_ref().is_none_or(|b| key(&scored) < key(b)) {
@@ -285,7 +303,7 @@ fn score_fit(
 fn score_one(
     method: &str,
     policy: &StartPolicy,
-    n_eff: Option<EffectiveSamples>,
+    setting: Setting,
     set: &SampleSet,
     ctx: &[Vec<f64>],
     seed: u64,
@@ -295,7 +313,7 @@ fn score_one(
         let fit = em::fit(set, &policy.em(seed).check()?)?;
         (fit.model, fit.report.objective())
     } else {
-        let fit = mlcur::fit(set, &policy.ml_cur(seed, n_eff).check()?)?;
+        let fit = mlcur::fit(set, &policy.ml_cur(seed, setting).check()?)?;
         (fit.model, fit.report.objective())
     };
     let seconds = t.elapsed().as_secs_f64();
@@ -326,11 +344,15 @@ pub fn study(
             let first = rows.len();
             let mut settings = Vec::new();
             for method in &cfg.methods {
-                // EM has no n_eff: it runs once.
-                let n_effs = if method == "EM" { &[None][..] } else { &cfg.n_eff[..] };
-                for n_eff in n_effs {
+                // EM has no n_eff and no gating fit: it runs once.
+                let em = method == "EM";
+                let n_effs = if em { &[None][..] } else { &cfg.n_eff[..] };
+                let gatings = if em { &[GatingFit::Curricula][..] } else { &cfg.gatings[..] };
+                for (n_eff, &gating) in
+                    n_effs.iter().flat_map(|e| gatings.iter().map(move |g| (e, g)))
+                {
                     for policy in &cfg.policies {
-                        settings.push(n_eff.as_ref().map(|e| e.1));
+                        settings.push(Setting { n_eff: n_eff.as_ref().map(|e| e.1), gating });
                         rows.push(StartsRow {
                             shares: *shares,
                             n_train: n,
@@ -338,6 +360,7 @@ pub fn study(
                             policy: policy.label(),
                             start: *policy,
                             n_eff: n_eff.as_ref().map_or("default".into(), |e| e.0.clone()),
+                            gating: if em { "-".into() } else { gating.to_string() },
                             collision_rate: Vec::new(),
                             mean_distance: Vec::new(),
                             fit_seconds: Vec::new(),
@@ -351,8 +374,8 @@ pub fn study(
                 let train = demonstrator.generate(n, seed);
                 let test = demonstrator.generate(cfg.n_test, seed.wrapping_add(0x5EED_0000));
                 let (set, ctx) = (sample_set(&train), contexts(&test));
-                for (row, n_eff) in rows[first..].iter_mut().zip(&settings) {
-                    let s = score_fit(&row.method, &row.start, *n_eff, &set, &ctx, seed)?;
+                for (row, setting) in rows[first..].iter_mut().zip(&settings) {
+                    let s = score_fit(&row.method, &row.start, *setting, &set, &ctx, seed)?;
                     row.collision_rate.push(s.collision_rate);
                     row.mean_distance.push(s.mean_distance);
                     row.fit_seconds.push(s.fit_seconds);
@@ -369,11 +392,11 @@ pub fn study(
 /// The rows as a Markdown table.
 pub fn markdown(rows: &[StartsRow]) -> String {
     let mut out = String::from(
-        "| shares | N | method | start | n_eff | collisions, mean | worst seed | mean distance (links) | every expert collides, worst seed | fit (ms, median) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| shares | N | method | start | n_eff | gating | collisions, mean | worst seed | mean distance (links) | every expert collides, worst seed | fit (ms, median) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out.push_str(&format!(
-            "| {:.0}/{:.0}/{:.0} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |\n",
+            "| {:.0}/{:.0}/{:.0} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |\n",
             100.0 * r.shares[0],
             100.0 * r.shares[1],
             100.0 * r.shares[2],
@@ -381,6 +404,7 @@ pub fn markdown(rows: &[StartsRow]) -> String {
             r.method,
             r.policy,
             r.n_eff,
+            r.gating,
             r.collisions_mean(),
             r.collisions_worst(),
             r.distance_mean(),
@@ -417,12 +441,18 @@ mod tests {
         let singles: Vec<Scored> = (0..4)
             .map(|r| {
                 let one = StartPolicy::of(InitName::Random, 1);
-                score_one("ML-Cur", &one, None, &set, &ctx, seed + r).unwrap()
+                score_one("ML-Cur", &one, Setting::default(), &set, &ctx, seed + r).unwrap()
             })
             .collect();
-        let oracle =
-            score_fit("ML-Cur", &StartPolicy::oracle(InitName::Random, 4), None, &set, &ctx, seed)
-                .unwrap();
+        let oracle = score_fit(
+            "ML-Cur",
+            &StartPolicy::oracle(InitName::Random, 4),
+            Setting::default(),
+            &set,
+            &ctx,
+            seed,
+        )
+        .unwrap();
         let key = |s: &Scored| (s.collision_rate, s.mean_distance);
         let best = singles.iter().min_by(|a, b| key(a).partial_cmp(&key(b)).unwrap()).unwrap();
         assert_eq!(Scored { fit_seconds: 0.0, ..oracle }, Scored { fit_seconds: 0.0, ..*best });
@@ -431,7 +461,7 @@ mod tests {
     }
 
     #[test]
-    fn the_expert_bound_counts_only_targets_that_every_component_misses() {
+    fn the_expert_bound_counts_only_targets_every_component_misses_and_the_refit_reaches_it() {
         // The study's worst cell for the default (34/33/33, N = 300, seed 4): the gating sends
         // the lowest targets to the component over the upper box, whose mean collides, while
         // the other component's mean reaches them.
@@ -441,10 +471,20 @@ mod tests {
         let test = demonstrator.generate(200, seed.wrapping_add(0x5EED_0000));
         let (set, ctx) = (sample_set(&train), contexts(&test));
         for method in ["ML-Cur", "EM"] {
-            let s = score_one(method, &StartPolicy::DEFAULT, None, &set, &ctx, seed).unwrap();
+            let s = score_one(method, &StartPolicy::DEFAULT, Setting::default(), &set, &ctx, seed)
+                .unwrap();
             assert!(s.all_experts_collide <= s.collision_rate, "{method}: {s:?}");
         }
-        let s = score_one("ML-Cur", &StartPolicy::DEFAULT, None, &set, &ctx, seed).unwrap();
-        assert!(s.collision_rate > 0.02 && s.all_experts_collide == 0.0, "{s:?}");
+        // The gating refitted to the experts: the same experts, so the same floor, and it
+        // reaches the floor.
+        let with = |gating| {
+            let setting = Setting { gating, ..Setting::default() };
+            score_one("ML-Cur", &StartPolicy::DEFAULT, setting, &set, &ctx, seed).unwrap()
+        };
+        let (paper, refit) = (with(GatingFit::Curricula), with(GatingFit::Responsibilities));
+        assert_eq!(paper.objective, refit.objective);
+        assert_eq!(paper.all_experts_collide, refit.all_experts_collide);
+        assert!(paper.collision_rate > 0.02 && paper.all_experts_collide == 0.0, "{paper:?}");
+        assert_eq!(refit.collision_rate, refit.all_experts_collide, "{refit:?}");
     }
 }

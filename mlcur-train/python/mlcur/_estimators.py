@@ -352,7 +352,9 @@ class MlCur(_Mixture):
     instead, ``n_init`` restarts keeping the best objective (None: DEFAULT_N_INIT), ``init``
     one of "kmeans", "random", "mixed", "local", "kmeans-samples" (None: "kmeans"),
     ``ablation`` names from "no-data-weights", "no-context-components",
-    "no-responsibilities".
+    "no-responsibilities", ``gating`` what the context Gaussians are fitted to: "curricula"
+    (the paper's, the default) or "responsibilities" (not in the paper: refitted after the fit
+    to the demonstrations each expert explains).
     """
 
     _method = "mlcur"
@@ -368,6 +370,7 @@ class MlCur(_Mixture):
         "random_state",
         "reg_covar",
         "ablation",
+        "gating",
         "covariance",
     )
 
@@ -384,6 +387,7 @@ class MlCur(_Mixture):
         random_state: Optional[int] = None,
         reg_covar: float = 1e-6,
         ablation: Sequence[str] = (),
+        gating: str = "curricula",
         covariance: bool = True,
     ):
         self.n_components = n_components
@@ -397,6 +401,7 @@ class MlCur(_Mixture):
         self.random_state = random_state
         self.reg_covar = reg_covar
         self.ablation = ablation
+        self.gating = gating
         self.covariance = covariance
 
     def _fit_args(self) -> dict:
@@ -409,6 +414,7 @@ class MlCur(_Mixture):
             "alpha": None if self.alpha is None else float(self.alpha),
             "adjust_n_eff": bool(self.adjust_n_eff),
             "ablation": ablation,
+            "gating": str(self.gating),
         }
 
 

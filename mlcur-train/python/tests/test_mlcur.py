@@ -333,6 +333,25 @@ def test_a_fit_warns_as_the_cli_summary_does(sample_files):
     assert not est.converged_ and est.n_iter_ == 3
 
 
+def test_the_gating_refit_has_the_cli_bytes_and_keeps_the_experts(sample_files, tmp_path):
+    c, w, path = sample_files
+    paper = mlcur.MlCur(n_components=2, random_state=1).fit(c, w)
+    refit = mlcur.MlCur(n_components=2, random_state=1, gating="responsibilities").fit(c, w)
+    assert paper.report_["gating"] == "curricula" and refit.report_["gating"] == "responsibilities"
+    cli_model = tmp_path / "refit.mlcur"
+    cli("fit", "--samples", path, "-k", 2, "--seed", 1, "--gating", "responsibilities", "--out", cli_model, "-q")
+    assert refit.to_bytes() == cli_model.read_bytes()
+    assert refit.to_bytes() != paper.to_bytes()
+    # Only the gating moved: where both pick the same component they predict the same bits.
+    same = paper.predict_component(c) == refit.predict_component(c)
+    assert same.any()
+    assert same_bits(paper.predict(c)[same], refit.predict(c)[same])
+    assert not np.array_equal(paper.predict_proba(c), refit.predict_proba(c))
+    assert mlcur.MlCur(gating="responsibilities").get_params()["gating"] == "responsibilities"
+    with pytest.raises(ValueError, match="gating: 'bogus': give curricula or responsibilities"):
+        mlcur.MlCur(gating="bogus").fit(c, w)
+
+
 def test_bad_inputs_raise_value_error_with_the_cli_message_and_leave_no_file(tmp_path):
     c, w = samples(n=100)
     cases = []

@@ -9,9 +9,11 @@
 //!    weighted maximum likelihood.
 //!
 //! With a 0-dimensional context it is ML-Cur for a plain Gaussian mixture over the samples. The
-//! equations are the functions of `mlcur/curriculum.rs`; `mlcur/kernels.rs` runs them.
+//! equations are the functions of `mlcur/curriculum.rs`; `mlcur/kernels.rs` runs them. An
+//! option outside the paper refits the gating to the experts after the fit (`mlcur/gating.rs`).
 
 mod curriculum;
+mod gating;
 mod kernels;
 
 pub use curriculum::CurriculumWeights;
@@ -28,7 +30,7 @@ use crate::export::to_model;
 use crate::fastexp::exp_in_place;
 use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
-use crate::params::{Ablation, Alpha, Init, MlCurValidParams, Overcommit};
+use crate::params::{Ablation, Alpha, GatingFit, Init, MlCurValidParams, Overcommit};
 use crate::report::{FitReport, Iteration, Observer, Step, Unobserved, timed};
 use curriculum::AlphaSettings;
 use kernels::{
@@ -106,8 +108,18 @@ fn fit_on_worker(
     if let Some(bound) = alpha_at_bound(&runs.best.trace, n_eff) {
         warnings.push(bound);
     }
-    let report = runs.report(&p.common, runs.best.trace.clone(), n_eff, warnings);
-    let Finished { run, .. } = runs.best;
+    let mut report = runs.report(&p.common, runs.best.trace.clone(), n_eff, warnings);
+    report.gating = Some(p.gating);
+    let Finished { mut run, .. } = runs.best;
+    if p.gating == GatingFit::Responsibilities {
+        gating::refit_to_experts(
+            &prepared,
+            &mut run.components,
+            &run.maps,
+            p.common.reg_covar,
+            &mut report.warnings,
+        )?;
+    }
     let model = to_model(data, &run.components, None, p.common.store_covariance)?;
     Ok(MlCurFit { model, report, weights: run.nu })
 }

@@ -90,6 +90,10 @@ enum Command {
         /// (a count "30", a fraction "0.2" or a percentage "20%"); EM runs once.
         #[arg(long, value_delimiter = ',')]
         n_eff: Vec<String>,
+        /// What ML-Cur's context Gaussians are fitted to ("curricula", the paper's and the
+        /// default, or "responsibilities"), comma separated to compare both; EM runs once.
+        #[arg(long, value_delimiter = ',')]
+        gating: Vec<String>,
     },
     /// Fit time of EM and ML-Cur (default settings) against the data size and the component
     /// count, on planar-reacher data: fit-times.png and results.json.
@@ -392,9 +396,10 @@ fn planar_starts(
     only: &[String],
     method: Option<String>,
     n_eff: &[String],
+    gating: &[String],
 ) -> anyhow::Result<()> {
     use mlcur_sim::planar::starts::{self, StartsConfig};
-    use mlcur_train::{Alpha, EffectiveSamples, MlCurParams};
+    use mlcur_train::{Alpha, EffectiveSamples, GatingFit, MlCurParams};
     let mut cfg = StartsConfig { seeds, sizes, ..Default::default() };
     if !only.is_empty() {
         let known: Vec<String> = cfg.policies.iter().map(|p| p.label()).collect();
@@ -421,6 +426,12 @@ fn planar_starts(
             p.check().with_context(|| format!("--n-eff '{text}'"))?;
             cfg.n_eff.push(Some((text.clone(), e)));
         }
+    }
+    if !gating.is_empty() {
+        cfg.gatings = gating
+            .iter()
+            .map(|g| g.parse::<GatingFit>().with_context(|| format!("--gating '{g}'")))
+            .collect::<anyhow::Result<_>>()?;
     }
     // Only once every argument is known good: a refused run leaves nothing behind.
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -671,8 +682,8 @@ fn main() -> std::process::ExitCode {
         Command::FitTimes { out, sizes, components, seeds, output } => {
             fit_times(&out, &sizes, &components, seeds, output)
         }
-        Command::PlanarStarts { out, seeds, sizes, only, method, n_eff } => {
-            planar_starts(&out, seeds, sizes, &only, method, &n_eff)
+        Command::PlanarStarts { out, seeds, sizes, only, method, n_eff, gating } => {
+            planar_starts(&out, seeds, sizes, &only, method, &n_eff, &gating)
         }
         Command::PandaFirmware { rust } => panda_run::scene()
             .map_err(anyhow::Error::from)

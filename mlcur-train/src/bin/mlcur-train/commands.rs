@@ -13,12 +13,12 @@ use mlcur_train::promp_fit::{ProjectionParams, project_onto};
 use mlcur_train::scores::{JointScores, WeightScores, joint_scores, weight_scores};
 use mlcur_train::synthetic::{Shape, random_model};
 use mlcur_train::{
-    Ablation, Alpha, CommonParams, Demonstration, EffectiveSamples, EmParams, FitReport,
+    Ablation, Alpha, CommonParams, Demonstration, EffectiveSamples, EmParams, FitReport, GatingFit,
     GatingModel, Init, MixtureModel, MlCurParams, Overcommit, SampleSet, em, knn::Knn, mlcur,
 };
 use serde::Serialize;
 
-use crate::{AblationArg, Command, FitArgs, InitArg, Method, inputs};
+use crate::{AblationArg, Command, FitArgs, GatingArg, InitArg, Method, inputs};
 
 pub fn run(command: Command) -> Result<()> {
     match command {
@@ -212,15 +212,24 @@ fn fit(a: &FitArgs) -> Result<()> {
                 .alpha(alpha)
                 .overcommit(if a.adjust_n_eff { Overcommit::Adjust } else { Overcommit::Error })
                 .ablation(ablation)
+                .gating(match a.gating {
+                    Some(GatingArg::Responsibilities) => GatingFit::Responsibilities,
+                    Some(GatingArg::Curricula) | None => GatingFit::Curricula,
+                })
                 .check()?;
             let fit = mlcur::fit_observed(set, &params, &observe)?;
             (fit.model, fit.report, Some(fit.weights))
         }
         // The other methods returned above.
         Method::Em | Method::Eim | Method::Mdn | Method::Flow => {
-            if !a.ablation.is_empty() || a.alpha.is_some() || a.n_eff.is_some() || a.adjust_n_eff {
+            if !a.ablation.is_empty()
+                || a.alpha.is_some()
+                || a.n_eff.is_some()
+                || a.adjust_n_eff
+                || a.gating.is_some()
+            {
                 bail!(
-                    "--ablation, --alpha, --n-eff and --adjust-n-eff are ML-Cur options; drop them for --method em"
+                    "--ablation, --alpha, --n-eff, --adjust-n-eff and --gating are ML-Cur options; drop them for --method em"
                 );
             }
             let params =
@@ -371,6 +380,16 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
              (to -1e8 and below when n_eff < W): judge the model by its prediction error (eval) or \
              the task, not this number"
         );
+    }
+    match r.gating {
+        Some(GatingFit::Curricula) => {
+            println!("gating     context Gaussians fitted to the curricula (the paper's)")
+        }
+        Some(GatingFit::Responsibilities) => println!(
+            "gating     context Gaussians refitted to the demonstrations each expert explains \
+             (--gating responsibilities, not the paper's)"
+        ),
+        None => {}
     }
     let n = set.len();
     if let Some(n_eff) = r.n_eff {

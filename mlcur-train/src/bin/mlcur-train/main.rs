@@ -150,6 +150,16 @@ enum InitArg {
     KmeansSamples,
 }
 
+#[derive(Clone, Copy, ValueEnum, Debug, PartialEq)]
+enum GatingArg {
+    /// The paper's: each context Gaussian fitted to its component's curriculum.
+    Curricula,
+    /// Not in the paper: refitted after the fit to the demonstrations each expert explains
+    /// (experts unchanged), so contexts outside every curriculum go to an expert that
+    /// reproduced demonstrations near them.
+    Responsibilities,
+}
+
 // The variants spell the CLI values (no-data-weights, ...), so they share the prefix.
 #[allow(clippy::enum_variant_names)]
 #[derive(Clone, Copy, ValueEnum, Debug, PartialEq)]
@@ -208,6 +218,9 @@ struct FitArgs {
     /// Ablations of ML-Cur (paper Table I), comma separated.
     #[arg(long, value_enum, value_delimiter = ',')]
     ablation: Vec<AblationArg>,
+    /// What ML-Cur's context Gaussians (its gating) are fitted to. Default: curricula.
+    #[arg(long, value_enum)]
+    gating: Option<GatingArg>,
     /// L2 penalty of EM's softmax gating.
     #[arg(long, default_value_t = 1e-3)]
     gating_l2: f64,

@@ -25,6 +25,7 @@ fn foreign_options(a: &FitArgs) -> Vec<&'static str> {
         ("--alpha", a.alpha.is_some()),
         ("--n-eff", a.n_eff.is_some()),
         ("--adjust-n-eff", a.adjust_n_eff),
+        ("--gating", a.gating.is_some()),
         ("--curricula", a.curricula.is_some()),
         ("--init", a.init.is_some()),
         ("--n-init", a.n_init.is_some()),
