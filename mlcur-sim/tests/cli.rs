@@ -101,6 +101,26 @@ fn panda_evaluates_a_users_model_file_in_mujoco() {
 }
 
 #[test]
+fn panda_starts_both_mixtures_as_init_says_and_records_it() {
+    let dir = tmp("panda-init");
+    let d = dir.to_str().unwrap();
+    let args = ["panda", "--train", "60", "--test", "4", "--out", d, "--json", "-q", "--init"];
+    let start = |extra: &[&str]| {
+        let results = json(&sim(&[&args[..], extra].concat()));
+        results["config"]["start"].clone()
+    };
+    assert_eq!(
+        start(&["kmeans-residuals"]),
+        serde_json::json!({"init": "kmeans-residuals", "n_init": 1})
+    );
+    let ten = start(&["random", "--default-start"]);
+    assert_eq!(ten, serde_json::json!({"init": "random", "n_init": mlcur_train::DEFAULT_N_INIT}));
+    let out = sim(&[&args[..], &["bogus"]].concat());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("kmeans-residuals"), "{stderr}");
+}
+
+#[test]
 fn table_tennis_keeps_the_baselines_rows_and_a_rerun_reuses_them() {
     let dir = tmp("table-tennis");
     let d = dir.to_str().unwrap();

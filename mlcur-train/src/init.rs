@@ -1,6 +1,6 @@
 //! Initial curricula: random (as the reference implementation), k-means++ clusters of the
-//! standardised [c, w] or of w alone, or local neighbourhoods of k-means++ seeds, turned into
-//! per-component data weights.
+//! standardised [c, w], of w alone or of [c, w's residuals from one linear fit], or local
+//! neighbourhoods of k-means++ seeds, turned into per-component data weights.
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
 use crate::error::TrainError;
+use crate::linalg;
 use crate::params::Init;
 
 /// Every mixture learner needs at least max(K, 2) samples.
@@ -77,9 +78,14 @@ pub(crate) fn start(
             let comps = p.fit(&rows, reg_covar)?;
             Ok(Start { components: comps, weights: w, labels: None })
         }
-        Init::KMeansPlusPlus | Init::Mixed | Init::KMeansSamples => {
-            let with_contexts = !matches!(init, Init::KMeansSamples);
-            let labels = kmeans_plus_plus(p.data, k, with_contexts, rng);
+        Init::KMeansPlusPlus | Init::Mixed | Init::KMeansSamples | Init::KMeansResiduals => {
+            let labels = match init {
+                Init::KMeansResiduals => {
+                    kmeans_plus_plus(&residual_set(p, reg_covar)?, k, true, rng)
+                }
+                Init::KMeansSamples => kmeans_plus_plus(p.data, k, false, rng),
+                _ => kmeans_plus_plus(p.data, k, true, rng),
+            };
             let w = weights_from_labels(&labels, k);
             let rows: Vec<&[f64]> = w.iter().map(Vec::as_slice).collect();
             let comps = p.fit(&rows, reg_covar)?;
@@ -348,6 +354,18 @@ pub(crate) fn distinct_indices(n: usize, k: usize, rng: &mut ChaCha8Rng) -> Vec<
     idx
 }
 
+/// The contexts with the samples' residuals w - A^T [c; 1] from one linear expert fitted to all
+/// of them: what is left of w once its trend in the context is taken out, which is where a
+/// task's ways differ, while the contexts keep the clusters local.
+fn residual_set(p: &Prepared<'_>, reg_covar: f64) -> Result<SampleSet, TrainError> {
+    let n = p.data.len();
+    let uniform = vec![1.0 / n as f64; n];
+    let all = p.fit(&[&uniform], reg_covar)?;
+    let expert = &all[0].expert;
+    let samples = linalg::residuals(p.design.as_ref(), p.data.samples.as_ref(), expert.as_ref());
+    Ok(SampleSet { contexts: p.data.contexts.clone(), samples })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,5 +401,30 @@ mod tests {
             assert_eq!((got.0, got.1.to_bits()), (want.0, want.1.to_bits()), "sample {i}");
             assert_ne!(got.0, 5, "a tie went to the later centre");
         }
+    }
+
+    /// Two ways along one steep trend in the context: [c, w] clusters split the trend (low
+    /// against high contexts), the residual start splits the ways.
+    #[test]
+    fn the_residual_start_splits_the_ways_where_the_contexts_dominate() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n = 200;
+        let way: Vec<usize> = (0..n).map(|i| i % 2).collect();
+        let c: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..1.0)).collect();
+        let smp = faer::Mat::from_fn(n, 3, |i, _| {
+            8.0 * c[i] + if way[i] == 0 { 0.6 } else { -0.6 } + rng.random_range(-0.05..0.05)
+        });
+        let set = SampleSet::new(faer::Mat::from_fn(n, 1, |i, _| c[i]), smp, "t".as_ref()).unwrap();
+        let p = Prepared::new(&set);
+        // The share of samples a clustering puts with their way, up to the labels' order.
+        let agreement = |labels: &[usize]| {
+            let same = labels.iter().zip(&way).filter(|(l, w)| l == w).count();
+            same.max(n - same) as f64 / n as f64
+        };
+        let start = |init| start(&p, init, 2, 20, 1e-6, &mut ChaCha8Rng::seed_from_u64(1));
+        let residuals = start(Init::KMeansResiduals).unwrap().labels.unwrap();
+        let plain = start(Init::KMeansPlusPlus).unwrap().labels.unwrap();
+        assert_eq!(agreement(&residuals), 1.0);
+        assert!(agreement(&plain) < 0.75, "{}", agreement(&plain));
     }
 }

@@ -103,7 +103,13 @@ pub enum Init {
     Local,
     /// k-means++ on the standardised samples w alone, which separate the ways of a task
     /// where the contexts do not.
+    #[serde(rename = "kmeans-samples")]
     KMeansSamples,
+    /// k-means++ on the standardised [c, r], r = w - A^T [c; 1] the residuals of one linear
+    /// expert fitted to all the data: with the context trend taken out of w, the clusters
+    /// follow the ways of a task rather than the contexts, and the contexts keep them local.
+    #[serde(rename = "kmeans-residuals")]
+    KMeansResiduals,
 }
 
 impl GatingFit {
@@ -139,7 +145,7 @@ impl std::str::FromStr for GatingFit {
 impl std::str::FromStr for Init {
     type Err = TrainError;
 
-    /// The CLI's names: kmeans, random, mixed, local, kmeans-samples.
+    /// The CLI's names: kmeans, random, mixed, local, kmeans-samples, kmeans-residuals.
     fn from_str(s: &str) -> Result<Self, TrainError> {
         Ok(match s {
             "kmeans" => Init::KMeansPlusPlus,
@@ -147,10 +153,13 @@ impl std::str::FromStr for Init {
             "mixed" => Init::Mixed,
             "local" => Init::Local,
             "kmeans-samples" => Init::KMeansSamples,
+            "kmeans-residuals" => Init::KMeansResiduals,
             _ => {
                 return Err(TrainError::param(
                     "init",
-                    format!("'{s}': give kmeans, random, mixed, local or kmeans-samples"),
+                    format!(
+                        "'{s}': give kmeans, random, mixed, local, kmeans-samples or kmeans-residuals"
+                    ),
                 ));
             }
         })

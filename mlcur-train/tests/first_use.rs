@@ -484,6 +484,11 @@ fn the_summary_explains_ml_curs_log_likelihood() {
     // The default start, as the summary reports it.
     let starts = format!("{n} restart(s) ({n} k-means++)", n = mlcur_train::DEFAULT_N_INIT);
     assert!(out.contains(&starts), "{out}");
+    // Another start kind, named as --help names it.
+    let (s, m) = (set.to_str().unwrap(), model.to_str().unwrap());
+    let out =
+        ok(&["fit", "--samples", s, "--out", m, "--init", "kmeans-residuals", "--n-init", "2"]);
+    assert!(out.contains("2 restart(s) (2 k-means++ on residuals)"), "{out}");
     let out = ok(&["eval", "--model", model.to_str().unwrap(), "--data", set.to_str().unwrap()]);
     assert!(out.contains("ignores the rest on purpose") && out.contains("median"), "{out}");
 }

@@ -43,6 +43,8 @@ pub enum InitName {
     Local,
     /// [`Init::KMeansSamples`].
     KMeansSamples,
+    /// [`Init::KMeansResiduals`].
+    KMeansResiduals,
 }
 
 impl InitName {
@@ -53,6 +55,7 @@ impl InitName {
             Init::Mixed => InitName::Mixed,
             Init::Local => InitName::Local,
             Init::KMeansSamples => InitName::KMeansSamples,
+            Init::KMeansResiduals => InitName::KMeansResiduals,
         }
     }
 
@@ -63,6 +66,7 @@ impl InitName {
             InitName::Mixed => Init::Mixed,
             InitName::Local => Init::Local,
             InitName::KMeansSamples => Init::KMeansSamples,
+            InitName::KMeansResiduals => Init::KMeansResiduals,
         }
     }
 }
@@ -99,6 +103,7 @@ impl StartPolicy {
                     Some(InitName::Mixed) => "mixed",
                     Some(InitName::Local) => "local",
                     Some(InitName::KMeansSamples) => "k-means++ on w",
+                    Some(InitName::KMeansResiduals) => "k-means++ on residuals",
                     None => "default",
                 },
                 n.map_or("default".into(), |n| n.to_string())
@@ -250,6 +255,8 @@ impl Default for StartsConfig {
                 StartPolicy::oracle(KMeansPlusPlus, 10),
                 StartPolicy::oracle(Random, 10),
                 StartPolicy::oracle(KMeansPlusPlus, 30),
+                StartPolicy::of(KMeansResiduals, 1),
+                StartPolicy::of(KMeansResiduals, 10),
             ],
             methods: vec!["ML-Cur".into(), "EM".into()],
             n_eff: vec![None],

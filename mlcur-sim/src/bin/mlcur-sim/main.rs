@@ -147,6 +147,11 @@ enum Command {
         /// the one k-means++ start the shipped models were trained from.
         #[arg(long, conflicts_with_all = ["ship", "ship_checked"])]
         default_start: bool,
+        /// Start both mixtures this way (kmeans, random, mixed, local, kmeans-samples or
+        /// kmeans-residuals): one start, or the default number of restarts with
+        /// --default-start.
+        #[arg(long, value_name = "INIT", value_parser = parse_init, conflicts_with_all = ["ship", "ship_checked"])]
+        init: Option<mlcur_train::Init>,
         /// Also run the firmware check at safety distances from 0 to 20 mm (safety.png, and
         /// "safety" in results.json).
         #[arg(long)]
@@ -155,7 +160,7 @@ enum Command {
         /// `mlcur-train fit --demos out/panda/train-demos.npz --sample-period 0.01`, any
         /// method, host models too) on the test contexts in MuJoCo instead of fitting the
         /// methods.
-        #[arg(long, value_name = "FILE", conflicts_with_all = ["compare", "ship", "ship_checked", "default_start", "safety_sweep"])]
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["compare", "ship", "ship_checked", "default_start", "init", "safety_sweep"])]
         model: Option<PathBuf>,
         /// Also fit and play the paper's other baselines: EIM and MDN (12 components) and the
         /// conditional flow (minutes per seed).
@@ -574,7 +579,9 @@ struct PandaExtras {
 fn panda_config(cfg: &PandaConfig) -> serde_json::Value {
     serde_json::json!({ "n_train": cfg.n_train, "n_test": cfg.n_test, "seed": cfg.seed,
         "n_eff": cfg.n_eff, "components": panda_fits::K, "max_iter": cfg.max_iter,
-        "rate_hz": cfg.rate })
+        "rate_hz": cfg.rate,
+        // How both mixtures started; null for the learners' default.
+        "start": cfg.start.map(|(init, n_init)| serde_json::json!({ "init": init, "n_init": n_init })) })
 }
 
 /// A user's model file in the Panda task.
@@ -622,6 +629,11 @@ fn mujoco_messages_to_stderr() {
     }
 }
 
+/// A start kind by the name `mlcur-train fit --init` takes.
+fn parse_init(s: &str) -> Result<mlcur_train::Init, mlcur_train::TrainError> {
+    s.parse()
+}
+
 fn main() -> std::process::ExitCode {
     mujoco_messages_to_stderr();
     mlcur_train::pipe::exit_quietly_on_broken_pipe();
@@ -654,6 +666,7 @@ fn main() -> std::process::ExitCode {
             compare,
             physics,
             default_start,
+            init,
             safety_sweep,
             model,
             baselines,
@@ -670,6 +683,10 @@ fn main() -> std::process::ExitCode {
             };
             if default_start {
                 cfg.start = None;
+            }
+            if let Some(init) = init {
+                let n_init = if default_start { mlcur_train::DEFAULT_N_INIT } else { 1 };
+                cfg.start = Some((init, n_init));
             }
             match model {
                 Some(model) => panda_file(&out, &cfg, &model, output),

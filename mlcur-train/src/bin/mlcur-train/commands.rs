@@ -172,6 +172,7 @@ fn fit(a: &FitArgs) -> Result<()> {
         Some(InitArg::Mixed) => Init::Mixed,
         Some(InitArg::Local) => Init::Local,
         Some(InitArg::KmeansSamples) => Init::KMeansSamples,
+        Some(InitArg::KmeansResiduals) => Init::KMeansResiduals,
         None => defaults.init,
     };
     let n_init = a.n_init.unwrap_or(defaults.n_init);
@@ -347,14 +348,16 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
         Init::Mixed => "mixed",
         Init::Local => "local",
         Init::KMeansSamples => "k-means++ on w",
+        Init::KMeansResiduals => "k-means++ on residuals",
     };
     let starts: Vec<&str> = r.init_kinds.iter().map(|&i| kind(i)).collect();
     let count = |k: &str| starts.iter().filter(|s| **s == k).count();
-    let kinds: Vec<String> = ["k-means++", "random", "local", "k-means++ on w"]
-        .iter()
-        .filter(|k| count(k) > 0)
-        .map(|k| format!("{} {k}", count(k)))
-        .collect();
+    let kinds: Vec<String> =
+        ["k-means++", "random", "local", "k-means++ on w", "k-means++ on residuals"]
+            .iter()
+            .filter(|k| count(k) > 0)
+            .map(|k| format!("{} {k}", count(k)))
+            .collect();
     println!(
         "method     {:?}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
         a.method,

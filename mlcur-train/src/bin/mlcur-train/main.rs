@@ -148,6 +148,9 @@ enum InitArg {
     Local,
     /// k-means++ clusters of the standardised samples w alone.
     KmeansSamples,
+    /// k-means++ clusters of the standardised [c, r], r the residuals of w from one linear fit
+    /// to all the data: clusters that follow the ways of a task rather than the contexts.
+    KmeansResiduals,
 }
 
 #[derive(Clone, Copy, ValueEnum, Debug, PartialEq)]
