@@ -1,6 +1,7 @@
 //! Initial curricula: random (as the reference implementation), k-means++ clusters of the
-//! standardised [c, w], of w alone or of [c, w's residuals from one linear fit], or local
-//! neighbourhoods of k-means++ seeds, turned into per-component data weights.
+//! standardised [c, w] (one seeding or the best of several), of w alone or of [c, w's residuals
+//! from one linear fit], or local neighbourhoods of k-means++ seeds, turned into per-component
+//! data weights.
 
 use rand::RngExt;
 use rand::rngs::ChaCha8Rng;
@@ -10,7 +11,7 @@ use crate::component::{Component, Prepared};
 use crate::data::SampleSet;
 use crate::error::TrainError;
 use crate::linalg;
-use crate::params::Init;
+use crate::params::{Init, KMEANS_SEEDINGS};
 
 /// Every mixture learner needs at least max(K, 2) samples.
 pub(crate) fn require_samples(n: usize, k: usize) -> Result<(), TrainError> {
@@ -78,8 +79,13 @@ pub(crate) fn start(
             let comps = p.fit(&rows, reg_covar)?;
             Ok(Start { components: comps, weights: w, labels: None })
         }
-        Init::KMeansPlusPlus | Init::Mixed | Init::KMeansSamples | Init::KMeansResiduals => {
+        Init::KMeansPlusPlus
+        | Init::Mixed
+        | Init::KMeansBest
+        | Init::KMeansSamples
+        | Init::KMeansResiduals => {
             let labels = match init {
+                Init::KMeansBest => best_kmeans(p.data, k, KMEANS_SEEDINGS, rng),
                 Init::KMeansResiduals => {
                     kmeans_plus_plus(&residual_set(p, reg_covar)?, k, true, rng)
                 }
@@ -293,10 +299,45 @@ pub(crate) fn kmeans_plus_plus(
     with_contexts: bool,
     rng: &mut ChaCha8Rng,
 ) -> Vec<usize> {
-    let f = Features::new(data, with_contexts);
+    lloyd(&Features::new(data, with_contexts), k, rng)
+}
+
+/// The clustering of [c, w] with the lowest within-cluster sum of squares over `seedings`
+/// k-means++ runs; ties keep the earlier run, so the choice depends on the seed alone.
+fn best_kmeans(data: &SampleSet, k: usize, seedings: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let f = Features::new(data, true);
+    let mut best: Option<(f64, Vec<usize>)> = None;
+    for _ in 0..seedings.max(1) {
+        let labels = lloyd(&f, k, rng);
+        let sse = within_sum_of_squares(&f, &labels, k);
+        if best.as_ref().is_none_or(|(b, _)| sse < *b) {
+            best = Some((sse, labels));
+        }
+    }
+    best.map(|(_, labels)| labels).unwrap_or_default()
+}
+
+/// Sum over the samples of the squared distance to their cluster's mean, in sample order.
+fn within_sum_of_squares(f: &Features, labels: &[usize], k: usize) -> f64 {
+    let mut means = vec![vec![0.0; f.m]; k];
+    let mut counts = vec![0usize; k];
+    for (i, &l) in labels.iter().enumerate() {
+        counts[l] += 1;
+        for (s, x) in means[l].iter_mut().zip(f.sample(i)) {
+            *s += x;
+        }
+    }
+    for (mean, &count) in means.iter_mut().zip(&counts) {
+        mean.iter_mut().for_each(|x| *x /= count.max(1) as f64);
+    }
+    labels.iter().enumerate().map(|(i, &l)| dist2_direct(&f.sample(i), &means[l])).sum()
+}
+
+/// k-means++ seeding and Lloyd iterations on `f`; a cluster label per sample.
+fn lloyd(f: &Features, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
     let (n, m) = (f.n, f.m);
     let groups = n.div_ceil(LANES);
-    let mut centres = seed_centres(&f, k, rng);
+    let mut centres = seed_centres(f, k, rng);
     let mut labels = vec![0usize; groups * LANES];
     // A few Lloyd rounds suffice: the clusters only seed the curricula, which ML-Cur then reshapes.
     for _ in 0..10 {
@@ -305,7 +346,7 @@ pub(crate) fn kmeans_plus_plus(
             .with_min_len(min_groups(k, m))
             .enumerate()
             .map(|(g, labels)| {
-                let best = pulp::Arch::new().dispatch(Nearest { f: &f, g, centres: &centres });
+                let best = pulp::Arch::new().dispatch(Nearest { f, g, centres: &centres });
                 let mut changed = false;
                 for (l, (label, b)) in labels.iter_mut().zip(best).enumerate() {
                     // Padding lanes past n take labels too, but do not count.
@@ -401,6 +442,40 @@ mod tests {
             assert_eq!((got.0, got.1.to_bits()), (want.0, want.1.to_bits()), "sample {i}");
             assert_ne!(got.0, 5, "a tie went to the later centre");
         }
+    }
+
+    /// Each seeding's clustering is a candidate, so the best of ten has the lowest sum of
+    /// squares of them; on data where one seeding can stop short, some seed shows it.
+    #[test]
+    fn the_best_of_ten_seedings_is_the_lowest_sum_of_squares() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        // Five blobs of unequal size in 2-D, K = 5: k-means++ can seed two centres in one blob.
+        let centres = [(0.0, 0.0), (3.0, 0.0), (0.0, 3.0), (3.0, 3.0), (1.5, 1.5)];
+        let n = 250;
+        let pts: Vec<(f64, f64)> = (0..n)
+            .map(|i| {
+                let (x, y) = centres[[0, 0, 0, 0, 1, 1, 1, 2, 2, 3, 4][i % 11]];
+                (x + rng.random_range(-0.6..0.6), y + rng.random_range(-0.6..0.6))
+            })
+            .collect();
+        let ctx = faer::Mat::from_fn(n, 1, |i, _| pts[i].0);
+        let smp = faer::Mat::from_fn(n, 1, |i, _| pts[i].1);
+        let set = SampleSet::new(ctx, smp, "t".as_ref()).unwrap();
+        let f = Features::new(&set, true);
+        let mut improved = 0;
+        for seed in 0..20 {
+            let best = best_kmeans(&set, 5, KMEANS_SEEDINGS, &mut ChaCha8Rng::seed_from_u64(seed));
+            let again = best_kmeans(&set, 5, KMEANS_SEEDINGS, &mut ChaCha8Rng::seed_from_u64(seed));
+            assert_eq!(best, again, "seed {seed}");
+            let best = within_sum_of_squares(&f, &best, 5);
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let each: Vec<f64> = (0..KMEANS_SEEDINGS)
+                .map(|_| within_sum_of_squares(&f, &lloyd(&f, 5, &mut rng), 5))
+                .collect();
+            assert_eq!(best, each.iter().cloned().fold(f64::INFINITY, f64::min), "seed {seed}");
+            improved += usize::from(best < each[0]);
+        }
+        assert!(improved > 0, "no seed's first seeding was beaten");
     }
 
     /// Two ways along one steep trend in the context: [c, w] clusters split the trend (low

@@ -58,7 +58,7 @@ pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings};
 pub use output::{Outputs, write_atomically};
 pub use params::{
     Ablation, Alpha, CommonParams, DEFAULT_N_INIT, EffectiveSamples, EmParams, EmValidParams,
-    GatingFit, Init, MAX_COMPONENTS, MAX_ITER, MAX_N_INIT, MlCurParams, MlCurValidParams,
-    Overcommit,
+    GatingFit, Init, KMEANS_SEEDINGS, MAX_COMPONENTS, MAX_ITER, MAX_N_INIT, MlCurParams,
+    MlCurValidParams, Overcommit,
 };
 pub use report::{FitReport, Iteration, Observer, Step, StepTimer, StepTimes, Unobserved};

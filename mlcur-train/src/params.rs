@@ -94,6 +94,12 @@ pub enum Init {
     /// k-means++ on the standardised [c, w], then weighted fits (0.95 / 0.05 weights).
     #[serde(rename = "kmeans")]
     KMeansPlusPlus,
+    /// k-means++ on the standardised [c, w] as [`Init::KMeansPlusPlus`], but
+    /// [`KMEANS_SEEDINGS`](crate::KMEANS_SEEDINGS) seedings, keeping the clustering with the
+    /// lowest within-cluster sum of squares: one seeding often stops in a poor clustering, and
+    /// the curricula inherit it.
+    #[serde(rename = "kmeans-best")]
+    KMeansBest,
     /// Restarts alternate the two kinds: k-means++ first, then random, and so on. k-means++
     /// clusters split the data where it is densest, which can put two ways around an obstacle
     /// into one cluster; random starts do not share that bias, and the best objective decides.
@@ -145,10 +151,12 @@ impl std::str::FromStr for GatingFit {
 impl std::str::FromStr for Init {
     type Err = TrainError;
 
-    /// The CLI's names: kmeans, random, mixed, local, kmeans-samples, kmeans-residuals.
+    /// The CLI's names: kmeans, kmeans-best, random, mixed, local, kmeans-samples,
+    /// kmeans-residuals.
     fn from_str(s: &str) -> Result<Self, TrainError> {
         Ok(match s {
             "kmeans" => Init::KMeansPlusPlus,
+            "kmeans-best" => Init::KMeansBest,
             "random" => Init::Random,
             "mixed" => Init::Mixed,
             "local" => Init::Local,
@@ -158,7 +166,8 @@ impl std::str::FromStr for Init {
                 return Err(TrainError::param(
                     "init",
                     format!(
-                        "'{s}': give kmeans, random, mixed, local, kmeans-samples or kmeans-residuals"
+                        "'{s}': give kmeans, kmeans-best, random, mixed, local, kmeans-samples or \
+                         kmeans-residuals"
                     ),
                 ));
             }
@@ -167,6 +176,17 @@ impl std::str::FromStr for Init {
 }
 
 impl Init {
+    /// Every start, in the order `--init` lists them.
+    pub const ALL: [Init; 7] = [
+        Init::KMeansPlusPlus,
+        Init::KMeansBest,
+        Init::Random,
+        Init::Mixed,
+        Init::Local,
+        Init::KMeansSamples,
+        Init::KMeansResiduals,
+    ];
+
     /// The kind of start restart `r` (0-based) makes.
     pub fn for_restart(self, r: usize) -> Init {
         match self {
@@ -188,10 +208,13 @@ pub struct Ablation {
     pub no_responsibilities: bool,
 }
 
-/// Restarts by default: on the planar reacher (shares of the three ways and data sizes varied,
-/// 10 seeds each) ten k-means++ starts collided least of every start policy measured, for
-/// ML-Cur and EM alike (BENCHMARKS.md, "Starts").
+/// Restarts by default: of the start policies measured on the planar reacher and the Panda
+/// task, ten k-means++ starts are the one no other beats on both tasks for ML-Cur and EM alike
+/// (BENCHMARKS.md, "Starts").
 pub const DEFAULT_N_INIT: usize = 10;
+
+/// The k-means++ seedings [`Init::KMeansBest`] compares, as scikit-learn's `KMeans(n_init=10)`.
+pub const KMEANS_SEEDINGS: usize = 10;
 
 /// The most restarts a fit takes.
 pub const MAX_N_INIT: usize = 10_000;
@@ -473,6 +496,15 @@ impl EmParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A report's start names are what `--init` and Python's `init` take back.
+    #[test]
+    fn every_start_parses_from_the_name_it_is_serialised_by() {
+        for init in Init::ALL {
+            let name = serde_json::to_value(init).unwrap();
+            assert_eq!(name.as_str().unwrap().parse::<Init>().unwrap(), init, "{name}");
+        }
+    }
 
     #[test]
     fn every_rejected_parameter_is_named() {

@@ -489,6 +489,8 @@ fn the_summary_explains_ml_curs_log_likelihood() {
     let out =
         ok(&["fit", "--samples", s, "--out", m, "--init", "kmeans-residuals", "--n-init", "2"]);
     assert!(out.contains("2 restart(s) (2 k-means++ on residuals)"), "{out}");
+    let out = ok(&["fit", "--samples", s, "--out", m, "--init", "kmeans-best", "--n-init", "1"]);
+    assert!(out.contains("1 restart(s) (1 best-of-10 k-means++)"), "{out}");
     let out = ok(&["eval", "--model", model.to_str().unwrap(), "--data", set.to_str().unwrap()]);
     assert!(out.contains("ignores the rest on purpose") && out.contains("median"), "{out}");
 }

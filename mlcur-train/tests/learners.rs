@@ -187,15 +187,7 @@ fn too_many_effective_samples_is_an_error_or_a_reported_adjustment() {
 #[test]
 fn same_seed_same_model_bytes_and_restarts_keep_the_best() {
     let data = two_mode_data(100, 9);
-    let inits = [
-        Init::Random,
-        Init::KMeansPlusPlus,
-        Init::Mixed,
-        Init::Local,
-        Init::KMeansSamples,
-        Init::KMeansResiduals,
-    ];
-    for init in inits {
+    for init in Init::ALL {
         let p = MlCurParams::new(2).seed(11).init(init).n_init(3).check().unwrap();
         let a = mlcur::fit(&data, &p).unwrap();
         let b = mlcur::fit(&data, &p).unwrap();

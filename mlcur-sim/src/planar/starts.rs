@@ -37,6 +37,8 @@ pub enum InitName {
     KMeansPlusPlus,
     /// [`Init::Random`].
     Random,
+    /// [`Init::KMeansBest`].
+    KMeansBest,
     /// [`Init::Mixed`].
     Mixed,
     /// [`Init::Local`].
@@ -51,6 +53,7 @@ impl InitName {
     fn of(init: Init) -> InitName {
         match init {
             Init::KMeansPlusPlus => InitName::KMeansPlusPlus,
+            Init::KMeansBest => InitName::KMeansBest,
             Init::Random => InitName::Random,
             Init::Mixed => InitName::Mixed,
             Init::Local => InitName::Local,
@@ -62,6 +65,7 @@ impl InitName {
     fn init(self) -> Init {
         match self {
             InitName::KMeansPlusPlus => Init::KMeansPlusPlus,
+            InitName::KMeansBest => Init::KMeansBest,
             InitName::Random => Init::Random,
             InitName::Mixed => Init::Mixed,
             InitName::Local => Init::Local,
@@ -99,6 +103,7 @@ impl StartPolicy {
                 "{} x{}",
                 match init {
                     Some(InitName::KMeansPlusPlus) => "k-means++",
+                    Some(InitName::KMeansBest) => "best-of-10 k-means++",
                     Some(InitName::Random) => "random",
                     Some(InitName::Mixed) => "mixed",
                     Some(InitName::Local) => "local",
@@ -257,6 +262,8 @@ impl Default for StartsConfig {
                 StartPolicy::oracle(KMeansPlusPlus, 30),
                 StartPolicy::of(KMeansResiduals, 1),
                 StartPolicy::of(KMeansResiduals, 10),
+                StartPolicy::of(KMeansBest, 1),
+                StartPolicy::of(KMeansBest, 10),
             ],
             methods: vec!["ML-Cur".into(), "EM".into()],
             n_eff: vec![None],

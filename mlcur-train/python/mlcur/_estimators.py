@@ -350,8 +350,8 @@ class MlCur(_Mixture):
     samples per component (an int count, a float fraction of N or a string like "10%";
     None: 10 %, and all of the data for one component), ``alpha`` a static entropy scale
     instead, ``n_init`` restarts keeping the best objective (None: DEFAULT_N_INIT), ``init``
-    one of "kmeans", "random", "mixed", "local", "kmeans-samples", "kmeans-residuals"
-    (None: "kmeans"),
+    one of "kmeans", "kmeans-best", "random", "mixed", "local", "kmeans-samples",
+    "kmeans-residuals" (None: "kmeans"),
     ``ablation`` names from "no-data-weights", "no-context-components",
     "no-responsibilities", ``gating`` what the context Gaussians are fitted to: "curricula"
     (the paper's, the default) or "responsibilities" (not in the paper: refitted after the fit

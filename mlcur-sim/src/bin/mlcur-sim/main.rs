@@ -147,8 +147,8 @@ enum Command {
         /// the one k-means++ start the shipped models were trained from.
         #[arg(long, conflicts_with_all = ["ship", "ship_checked"])]
         default_start: bool,
-        /// Start both mixtures this way (kmeans, random, mixed, local, kmeans-samples or
-        /// kmeans-residuals): one start, or the default number of restarts with
+        /// Start both mixtures this way (kmeans, kmeans-best, random, mixed, local, kmeans-samples
+        /// or kmeans-residuals): one start, or the default number of restarts with
         /// --default-start.
         #[arg(long, value_name = "INIT", value_parser = parse_init, conflicts_with_all = ["ship", "ship_checked"])]
         init: Option<mlcur_train::Init>,

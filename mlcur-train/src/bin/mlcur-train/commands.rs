@@ -168,6 +168,7 @@ fn fit(a: &FitArgs) -> Result<()> {
     let defaults = MlCurParams::new(a.k()).common;
     let init = match a.init {
         Some(InitArg::Kmeans) => Init::KMeansPlusPlus,
+        Some(InitArg::KmeansBest) => Init::KMeansBest,
         Some(InitArg::Random) => Init::Random,
         Some(InitArg::Mixed) => Init::Mixed,
         Some(InitArg::Local) => Init::Local,
@@ -344,6 +345,7 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
     }
     let kind = |i: Init| match i {
         Init::KMeansPlusPlus => "k-means++",
+        Init::KMeansBest => "best-of-10 k-means++",
         Init::Random => "random",
         Init::Mixed => "mixed",
         Init::Local => "local",
@@ -352,12 +354,18 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
     };
     let starts: Vec<&str> = r.init_kinds.iter().map(|&i| kind(i)).collect();
     let count = |k: &str| starts.iter().filter(|s| **s == k).count();
-    let kinds: Vec<String> =
-        ["k-means++", "random", "local", "k-means++ on w", "k-means++ on residuals"]
-            .iter()
-            .filter(|k| count(k) > 0)
-            .map(|k| format!("{} {k}", count(k)))
-            .collect();
+    let kinds: Vec<String> = [
+        "k-means++",
+        "best-of-10 k-means++",
+        "random",
+        "local",
+        "k-means++ on w",
+        "k-means++ on residuals",
+    ]
+    .iter()
+    .filter(|k| count(k) > 0)
+    .map(|k| format!("{} {k}", count(k)))
+    .collect();
     println!(
         "method     {:?}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
         a.method,

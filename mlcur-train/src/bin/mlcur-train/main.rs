@@ -140,6 +140,9 @@ impl NetArgs {
 enum InitArg {
     /// k-means++ clusters of the standardised [c, w].
     Kmeans,
+    /// k-means++ clusters of the standardised [c, w], the best of ten seedings (the lowest
+    /// within-cluster sum of squares).
+    KmeansBest,
     /// The reference implementation's random start.
     Random,
     /// Restarts alternate k-means++ and random starts (k-means++ first).
