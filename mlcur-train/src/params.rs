@@ -187,6 +187,19 @@ impl Init {
         Init::KMeansResiduals,
     ];
 
+    /// How summaries and tables name the start.
+    pub fn label(self) -> &'static str {
+        match self {
+            Init::KMeansPlusPlus => "k-means++",
+            Init::KMeansBest => "best-of-10 k-means++",
+            Init::Random => "random",
+            Init::Mixed => "mixed",
+            Init::Local => "local",
+            Init::KMeansSamples => "k-means++ on w",
+            Init::KMeansResiduals => "k-means++ on residuals",
+        }
+    }
+
     /// The kind of start restart `r` (0-based) makes.
     pub fn for_restart(self, r: usize) -> Init {
         match self {

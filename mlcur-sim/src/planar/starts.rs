@@ -101,16 +101,7 @@ impl StartPolicy {
             (None, None) => "default".into(),
             (init, n) => format!(
                 "{} x{}",
-                match init {
-                    Some(InitName::KMeansPlusPlus) => "k-means++",
-                    Some(InitName::KMeansBest) => "best-of-10 k-means++",
-                    Some(InitName::Random) => "random",
-                    Some(InitName::Mixed) => "mixed",
-                    Some(InitName::Local) => "local",
-                    Some(InitName::KMeansSamples) => "k-means++ on w",
-                    Some(InitName::KMeansResiduals) => "k-means++ on residuals",
-                    None => "default",
-                },
+                init.map_or("default", |i| i.init().label()),
                 n.map_or("default".into(), |n| n.to_string())
             ),
         }

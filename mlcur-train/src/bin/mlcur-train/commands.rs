@@ -343,29 +343,13 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
             p.settings.duration.map(|d| format!(", mean duration {d:.3} s")).unwrap_or_default()
         );
     }
-    let kind = |i: Init| match i {
-        Init::KMeansPlusPlus => "k-means++",
-        Init::KMeansBest => "best-of-10 k-means++",
-        Init::Random => "random",
-        Init::Mixed => "mixed",
-        Init::Local => "local",
-        Init::KMeansSamples => "k-means++ on w",
-        Init::KMeansResiduals => "k-means++ on residuals",
-    };
-    let starts: Vec<&str> = r.init_kinds.iter().map(|&i| kind(i)).collect();
-    let count = |k: &str| starts.iter().filter(|s| **s == k).count();
-    let kinds: Vec<String> = [
-        "k-means++",
-        "best-of-10 k-means++",
-        "random",
-        "local",
-        "k-means++ on w",
-        "k-means++ on residuals",
-    ]
-    .iter()
-    .filter(|k| count(k) > 0)
-    .map(|k| format!("{} {k}", count(k)))
-    .collect();
+    let kinds: Vec<String> = Init::ALL
+        .iter()
+        .filter_map(|&i| {
+            let count = r.init_kinds.iter().filter(|&&k| k == i).count();
+            (count > 0).then(|| format!("{count} {}", i.label()))
+        })
+        .collect();
     println!(
         "method     {:?}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
         a.method,
@@ -374,7 +358,7 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
         r.init_objectives.len(),
         kinds.join(", "),
         r.best_init + 1,
-        starts.get(r.best_init).copied().unwrap_or("?")
+        r.init_kinds.get(r.best_init).map_or("?", |i| i.label())
     );
     println!(
         "fit        {} iterations, {}, objective {:.6}, train mean log-likelihood {:.4}, {:.2} s",
