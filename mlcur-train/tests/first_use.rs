@@ -481,7 +481,8 @@ fn the_summary_explains_ml_curs_log_likelihood() {
     let model = tmp("ll.mlcur");
     let out = ok(&["fit", "--samples", set.to_str().unwrap(), "--out", model.to_str().unwrap()]);
     assert!(out.contains("ignores the rest on purpose") && out.contains("not this number"));
-    // The default start, as the summary reports it.
+    // The method as --method names it, and the default start, as the summary reports it.
+    assert!(out.contains("method     mlcur, K = 2, seed 0,"), "{out}");
     let starts = format!("{n} restart(s) ({n} k-means++)", n = mlcur_train::DEFAULT_N_INIT);
     assert!(out.contains(&starts), "{out}");
     // Another start kind, named as --help names it.

@@ -351,8 +351,8 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
         })
         .collect();
     println!(
-        "method     {:?}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
-        a.method,
+        "method     {}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
+        a.method.name(),
         a.k(),
         r.seed,
         r.init_objectives.len(),
