@@ -53,6 +53,11 @@ fn fit_inspect_predict_eval_convert() {
 
     let info = ok(&["inspect", m]);
     assert!(info.contains("K=1 C=1 W=2 S=2") && info.contains("context-Gaussian gating"), "{info}");
+    // --model names the file as predict, eval and convert take it; not both ways at once.
+    assert_eq!(ok(&["inspect", "--model", m]), info);
+    let err = fails(&["inspect", m, "--model", m]);
+    assert!(err.contains("cannot be used with"), "{err}");
+    assert!(fails(&["inspect"]).contains("required"));
 
     // Same inputs and seed: the same bytes.
     let again = tmp("again.mlcur");

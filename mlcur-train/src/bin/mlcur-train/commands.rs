@@ -60,7 +60,11 @@ pub fn run(command: Command) -> Result<()> {
             };
             eval(model.as_deref(), knn, train.as_deref(), test, names, json)
         }
-        Command::Inspect { model, json } => inspect(&model, json),
+        Command::Inspect { model, model_flag, json } => {
+            // clap requires exactly one of the two.
+            let model = model.or(model_flag).context("inspect needs a model file")?;
+            inspect(&model, json)
+        }
         Command::Convert { model, out, scalar, no_covariance, no_log_det } => {
             check_target(&out).with_context(|| format!("--out {}", out.display()))?;
             let mut m = MixtureModel::load(&model)?;

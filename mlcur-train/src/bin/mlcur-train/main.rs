@@ -352,7 +352,11 @@ enum Command {
     /// Show a model file's header, dimensions and components.
     Inspect {
         /// Model file.
-        model: PathBuf,
+        #[arg(required_unless_present = "model_flag", conflicts_with = "model_flag")]
+        model: Option<PathBuf>,
+        /// Model file, as a flag (as predict, eval and convert take it).
+        #[arg(long = "model", id = "model_flag", value_name = "MODEL")]
+        model_flag: Option<PathBuf>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
