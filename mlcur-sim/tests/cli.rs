@@ -194,13 +194,17 @@ fn planar_starts_runs_ml_cur_at_each_n_eff_and_em_once() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(
-        stderr.contains("--gating 'bogus'") && stderr.contains("give curricula or"),
+        stderr.contains("--gating 'bogus'")
+            && stderr.contains("give curricula, responsibilities or widened"),
         "{stderr}"
     );
     assert!(!dir.exists(), "a refused run made its folder");
 
     // Each gating fit is a row of its own; EM has none.
-    let both = run("starts-gating", &["--gating", "curricula,responsibilities"]);
-    let gating = |g: &str| both.iter().filter(|r| r["gating"] == g).count();
-    assert_eq!((gating("curricula"), gating("responsibilities"), gating("-")), (4, 4, 4));
+    let all = run("starts-gating", &["--gating", "curricula,responsibilities,widened"]);
+    let gating = |g: &str| all.iter().filter(|r| r["gating"] == g).count();
+    assert_eq!(
+        (gating("curricula"), gating("responsibilities"), gating("widened"), gating("-")),
+        (4, 4, 4, 4)
+    );
 }

@@ -83,6 +83,12 @@ pub enum GatingFit {
     /// p(o | w_i, c_i) proportional to p(w_i | c_i, o). The experts stay as fitted; a context
     /// goes to the expert that reproduced the demonstrations near it.
     Responsibilities,
+    /// Not in the paper: after the fit, to the curriculum with a share
+    /// ([`WIDENING_SHARE`](crate::WIDENING_SHARE)) of [`GatingFit::Responsibilities`]'
+    /// weights mixed in. Each Gaussian stays where its curriculum is, and reaches as far as
+    /// the demonstrations its expert explains, so a context outside every curriculum goes to
+    /// the expert that reproduced its like rather than to the broadest tail.
+    Widened,
 }
 
 /// How components start. Serialised by the names the CLI's `--init` and Python's `init` take.
@@ -120,13 +126,15 @@ pub enum Init {
 
 impl GatingFit {
     /// Every choice, in the order the CLI lists them.
-    pub const ALL: [GatingFit; 2] = [GatingFit::Curricula, GatingFit::Responsibilities];
+    pub const ALL: [GatingFit; 3] =
+        [GatingFit::Curricula, GatingFit::Responsibilities, GatingFit::Widened];
 
     /// The name the CLI's `--gating` and Python's `gating` take.
     pub fn name(self) -> &'static str {
         match self {
             GatingFit::Curricula => "curricula",
             GatingFit::Responsibilities => "responsibilities",
+            GatingFit::Widened => "widened",
         }
     }
 }
@@ -143,7 +151,10 @@ impl std::str::FromStr for GatingFit {
     /// [`GatingFit::name`]'s names.
     fn from_str(s: &str) -> Result<Self, TrainError> {
         GatingFit::ALL.into_iter().find(|g| g.name() == s).ok_or_else(|| {
-            TrainError::param("gating", format!("'{s}': give curricula or responsibilities"))
+            TrainError::param(
+                "gating",
+                format!("'{s}': give curricula, responsibilities or widened"),
+            )
         })
     }
 }
@@ -228,6 +239,12 @@ pub const DEFAULT_N_INIT: usize = 10;
 
 /// The k-means++ seedings [`Init::KMeansBest`] compares, as scikit-learn's `KMeans(n_init=10)`.
 pub const KMEANS_SEEDINGS: usize = 10;
+
+/// The share of the experts' responsibilities in [`GatingFit::Widened`]'s weights, the rest
+/// the curriculum's, chosen on the planar grid (BENCHMARKS.md, "Starts"): with none the
+/// broadest tail decides outside the curricula, and a larger share pulls the Gaussians off
+/// them.
+pub const WIDENING_SHARE: f64 = 0.1;
 
 /// The most restarts a fit takes.
 pub const MAX_N_INIT: usize = 10_000;
@@ -516,6 +533,10 @@ mod tests {
         for init in Init::ALL {
             let name = serde_json::to_value(init).unwrap();
             assert_eq!(name.as_str().unwrap().parse::<Init>().unwrap(), init, "{name}");
+        }
+        for gating in GatingFit::ALL {
+            let name = serde_json::to_value(gating).unwrap();
+            assert_eq!(name.as_str().unwrap().parse::<GatingFit>().unwrap(), gating, "{name}");
         }
     }
 

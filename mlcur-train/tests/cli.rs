@@ -482,6 +482,12 @@ fn the_summary_says_what_the_gating_was_fitted_to_and_em_refuses_the_option() {
     assert_ne!(std::fs::read(&paper).unwrap(), std::fs::read(&refit).unwrap());
     let json = fit(&refit, &["--gating", "responsibilities", "--json"]);
     assert!(json.contains("\"gating\": \"responsibilities\""), "{json}");
+    // Widened: a third model, neither the paper's nor the refit's.
+    let widened = tmp("gating-widened.mlcur");
+    let summary = fit(&widened, &["--gating", "widened"]);
+    assert!(summary.contains("curricula with a share of 0.1 of the demonstrations"), "{summary}");
+    let bytes = std::fs::read(&widened).unwrap();
+    assert!(bytes != std::fs::read(&paper).unwrap() && bytes != std::fs::read(&refit).unwrap());
     let em = tmp("gating-em.mlcur");
     let err = fails(&[
         "fit",

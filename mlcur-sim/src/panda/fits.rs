@@ -6,8 +6,8 @@ use std::time::Instant;
 use crate::demonstration::demonstration;
 use mlcur_train::promp_fit::{BasisSpec, Projection, ProjectionParams, project};
 use mlcur_train::{
-    Alpha, Demonstration, EffectiveSamples, EmParams, Init, MixtureModel, MlCurParams, Overcommit,
-    em, mlcur,
+    Alpha, Demonstration, EffectiveSamples, EmParams, GatingFit, Init, MixtureModel, MlCurParams,
+    Overcommit, em, mlcur,
 };
 
 use super::demonstrator::PandaDemo;
@@ -50,6 +50,9 @@ pub struct PandaConfig {
     /// shipped models were trained from one k-means++ start, which the default keeps so that
     /// they, and the firmware checks built on them, stay as shipped.
     pub start: Option<(Init, usize)>,
+    /// What ML-Cur's context Gaussians are fitted to (the paper's curricula by default, as
+    /// the shipped models).
+    pub gating: GatingFit,
     /// Also fit and play the paper's other baselines: EIM, the MDN and the flow.
     pub baselines: bool,
 }
@@ -69,6 +72,7 @@ impl Default for PandaConfig {
             rate: 50.0,
             execution: Execution::Kinematic,
             start: Some(SHIPPED_START),
+            gating: GatingFit::Curricula,
             baselines: false,
         }
     }
@@ -121,6 +125,7 @@ pub fn fit_ml_cur(p: &Projection, cfg: &PandaConfig) -> anyhow::Result<Trained> 
         .alpha(Alpha::Auto(EffectiveSamples::Count(cfg.n_eff)))
         .overcommit(Overcommit::Adjust)
         .max_iter(cfg.max_iter)
+        .gating(cfg.gating)
         .seed(cfg.seed);
     if let Some((init, n_init)) = cfg.start {
         params = params.init(init).n_init(n_init);

@@ -154,8 +154,8 @@ pub struct StartsRow {
     /// ML-Cur's n_eff as given ("10%", "0.2", "30"); "default" for the learner's default, and
     /// for EM, which has none.
     pub n_eff: String,
-    /// What ML-Cur's context Gaussians were fitted to ("curricula", "responsibilities"); "-"
-    /// for EM.
+    /// What ML-Cur's context Gaussians were fitted to ("curricula", "responsibilities",
+    /// "widened"); "-" for EM.
     pub gating: String,
     /// Collision rate of the mode predictions, per seed.
     pub collision_rate: Vec<f64>,
@@ -491,5 +491,10 @@ mod tests {
         assert_eq!(paper.all_experts_collide, refit.all_experts_collide);
         assert!(paper.collision_rate > 0.02 && paper.all_experts_collide == 0.0, "{paper:?}");
         assert_eq!(refit.collision_rate, refit.all_experts_collide, "{refit:?}");
+        // Widened: the same experts again, and the curricula's Gaussians with tails where the
+        // experts explain demonstrations, which reach the floor here too.
+        let widened = with(GatingFit::Widened);
+        assert_eq!(paper.objective, widened.objective);
+        assert_eq!(widened.collision_rate, widened.all_experts_collide, "{widened:?}");
     }
 }

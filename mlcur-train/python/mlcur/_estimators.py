@@ -354,8 +354,9 @@ class MlCur(_Mixture):
     "kmeans-residuals" (None: "kmeans"),
     ``ablation`` names from "no-data-weights", "no-context-components",
     "no-responsibilities", ``gating`` what the context Gaussians are fitted to: "curricula"
-    (the paper's, the default) or "responsibilities" (not in the paper: refitted after the fit
-    to the demonstrations each expert explains).
+    (the paper's, the default), "responsibilities" (not in the paper: refitted after the fit
+    to the demonstrations each expert explains) or "widened" (not in the paper: the curricula
+    with a tenth of those responsibilities mixed in).
     """
 
     _method = "mlcur"

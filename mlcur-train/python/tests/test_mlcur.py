@@ -348,7 +348,12 @@ def test_the_gating_refit_has_the_cli_bytes_and_keeps_the_experts(sample_files, 
     assert same_bits(paper.predict(c)[same], refit.predict(c)[same])
     assert not np.array_equal(paper.predict_proba(c), refit.predict_proba(c))
     assert mlcur.MlCur(gating="responsibilities").get_params()["gating"] == "responsibilities"
-    with pytest.raises(ValueError, match="gating: 'bogus': give curricula or responsibilities"):
+    widened = mlcur.MlCur(n_components=2, random_state=1, gating="widened").fit(c, w)
+    assert widened.report_["gating"] == "widened"
+    cli("fit", "--samples", path, "-k", 2, "--seed", 1, "--gating", "widened", "--out", cli_model, "-q")
+    assert widened.to_bytes() == cli_model.read_bytes()
+    assert widened.to_bytes() not in (paper.to_bytes(), refit.to_bytes())
+    with pytest.raises(ValueError, match="gating: 'bogus': give curricula, responsibilities or widened"):
         mlcur.MlCur(gating="bogus").fit(c, w)
 
 

@@ -30,7 +30,9 @@ use crate::export::to_model;
 use crate::fastexp::exp_in_place;
 use crate::init::{require_samples, start};
 use crate::model::MixtureModel;
-use crate::params::{Ablation, Alpha, GatingFit, Init, MlCurValidParams, Overcommit};
+use crate::params::{
+    Ablation, Alpha, GatingFit, Init, MlCurValidParams, Overcommit, WIDENING_SHARE,
+};
 use crate::report::{FitReport, Iteration, Observer, Step, Unobserved, timed};
 use curriculum::AlphaSettings;
 use kernels::{
@@ -111,11 +113,17 @@ fn fit_on_worker(
     let mut report = runs.report(&p.common, runs.best.trace.clone(), n_eff, warnings);
     report.gating = Some(p.gating);
     let Finished { mut run, .. } = runs.best;
-    if p.gating == GatingFit::Responsibilities {
+    let share = match p.gating {
+        GatingFit::Curricula => None,
+        GatingFit::Responsibilities => Some(1.0),
+        GatingFit::Widened => Some(WIDENING_SHARE),
+    };
+    if let Some(share) = share {
         gating::refit_to_experts(
             &prepared,
             &mut run.components,
             &run.maps,
+            (&run.nu.slices(), share),
             p.common.reg_covar,
             &mut report.warnings,
         )?;

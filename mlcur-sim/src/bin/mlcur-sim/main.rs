@@ -91,7 +91,8 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         n_eff: Vec<String>,
         /// What ML-Cur's context Gaussians are fitted to ("curricula", the paper's and the
-        /// default, or "responsibilities"), comma separated to compare both; EM runs once.
+        /// default, "responsibilities" or "widened"), comma separated to compare several; EM
+        /// runs once.
         #[arg(long, value_delimiter = ',')]
         gating: Vec<String>,
     },
@@ -152,6 +153,10 @@ enum Command {
         /// --default-start.
         #[arg(long, value_name = "INIT", value_parser = parse_init, conflicts_with_all = ["ship", "ship_checked"])]
         init: Option<mlcur_train::Init>,
+        /// What ML-Cur's context Gaussians are fitted to: curricula (the paper's, as the
+        /// shipped models), responsibilities or widened.
+        #[arg(long, value_name = "GATING", value_parser = parse_gating, conflicts_with_all = ["ship", "ship_checked"])]
+        gating: Option<mlcur_train::GatingFit>,
         /// Also run the firmware check at safety distances from 0 to 20 mm (safety.png, and
         /// "safety" in results.json).
         #[arg(long)]
@@ -160,7 +165,7 @@ enum Command {
         /// `mlcur-train fit --demos out/panda/train-demos.npz --sample-period 0.01`, any
         /// method, host models too) on the test contexts in MuJoCo instead of fitting the
         /// methods.
-        #[arg(long, value_name = "FILE", conflicts_with_all = ["compare", "ship", "ship_checked", "default_start", "init", "safety_sweep"])]
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["compare", "ship", "ship_checked", "default_start", "init", "gating", "safety_sweep"])]
         model: Option<PathBuf>,
         /// Also fit and play the paper's other baselines: EIM and MDN (12 components) and the
         /// conditional flow (minutes per seed).
@@ -634,6 +639,10 @@ fn parse_init(s: &str) -> Result<mlcur_train::Init, mlcur_train::TrainError> {
     s.parse()
 }
 
+fn parse_gating(s: &str) -> Result<mlcur_train::GatingFit, mlcur_train::TrainError> {
+    s.parse()
+}
+
 fn main() -> std::process::ExitCode {
     mujoco_messages_to_stderr();
     mlcur_train::pipe::exit_quietly_on_broken_pipe();
@@ -667,6 +676,7 @@ fn main() -> std::process::ExitCode {
             physics,
             default_start,
             init,
+            gating,
             safety_sweep,
             model,
             baselines,
@@ -679,6 +689,7 @@ fn main() -> std::process::ExitCode {
                 seed,
                 execution,
                 baselines,
+                gating: gating.unwrap_or_default(),
                 ..Default::default()
             };
             if default_start {

@@ -220,6 +220,7 @@ fn fit(a: &FitArgs) -> Result<()> {
                 .ablation(ablation)
                 .gating(match a.gating {
                     Some(GatingArg::Responsibilities) => GatingFit::Responsibilities,
+                    Some(GatingArg::Widened) => GatingFit::Widened,
                     Some(GatingArg::Curricula) | None => GatingFit::Curricula,
                 })
                 .check()?;
@@ -387,6 +388,11 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
         Some(GatingFit::Responsibilities) => println!(
             "gating     context Gaussians refitted to the demonstrations each expert explains \
              (--gating responsibilities, not the paper's)"
+        ),
+        Some(GatingFit::Widened) => println!(
+            "gating     context Gaussians refitted to the curricula with a share of {} of the \
+             demonstrations each expert explains (--gating widened, not the paper's)",
+            mlcur_train::WIDENING_SHARE
         ),
         None => {}
     }

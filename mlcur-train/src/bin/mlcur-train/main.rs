@@ -164,6 +164,10 @@ enum GatingArg {
     /// (experts unchanged), so contexts outside every curriculum go to an expert that
     /// reproduced demonstrations near them.
     Responsibilities,
+    /// Not in the paper: refitted after the fit to the curriculum with a tenth of the
+    /// responsibilities mixed in, so each Gaussian stays on its curriculum and reaches the
+    /// demonstrations its expert explains outside it.
+    Widened,
 }
 
 // The variants spell the CLI values (no-data-weights, ...), so they share the prefix.
