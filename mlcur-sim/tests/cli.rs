@@ -107,14 +107,15 @@ fn panda_starts_both_mixtures_as_init_says_and_records_it() {
     let args = ["panda", "--train", "60", "--test", "4", "--out", d, "--json", "-q", "--init"];
     let start = |extra: &[&str]| {
         let results = json(&sim(&[&args[..], extra].concat()));
-        results["config"]["start"].clone()
+        (results["config"]["start"].clone(), results["config"]["gating"].clone())
     };
-    assert_eq!(
-        start(&["kmeans-residuals"]),
-        serde_json::json!({"init": "kmeans-residuals", "n_init": 1})
-    );
-    let ten = start(&["random", "--default-start"]);
-    assert_eq!(ten, serde_json::json!({"init": "random", "n_init": mlcur_train::DEFAULT_N_INIT}));
+    let one = |init: &str| serde_json::json!({"init": init, "n_init": 1});
+    // As shipped unless told: one start and the paper's gating.
+    assert_eq!(start(&["kmeans-residuals"]), (one("kmeans-residuals"), "curricula".into()));
+    // --default-start takes the learner's gating too; --gating overrides either.
+    assert_eq!(start(&["random", "--default-start"]), (one("random"), "widened".into()));
+    let given = start(&["random", "--default-start", "--gating", "responsibilities"]);
+    assert_eq!(given, (one("random"), "responsibilities".into()));
     let out = sim(&[&args[..], &["bogus"]].concat());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("kmeans-residuals"), "{stderr}");

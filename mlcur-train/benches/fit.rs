@@ -1,14 +1,16 @@
 //! ML-Cur fit times on this machine: the paper's planar reacher size and a scaling grid, with
 //! where the time goes. A bench binary (not criterion): the grid's cells take up to a second
 //! each, so each figure is the median of a few runs. `cargo bench -p mlcur-train --bench fit`;
-//! `-- --quick` for the planar case only; `-- --starts` for the default start (ten k-means++
-//! restarts) against one start, interleaved. The grid times one start, a fit's own cost.
+//! `-- --quick` for the planar case only; `-- --starts` for the default settings against one
+//! k-means++ start and against ten, interleaved. The grid times one k-means++ start with the
+//! paper's gating, a fit's own cost.
 
 use std::time::{Duration, Instant};
 
 use faer::Mat;
 use mlcur_train::{
-    Alpha, EffectiveSamples, MlCurParams, Overcommit, SampleSet, StepTimer, StepTimes, mlcur,
+    Alpha, EffectiveSamples, GatingFit, Init, MlCurParams, Overcommit, SampleSet, StepTimer,
+    StepTimes, mlcur,
 };
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -40,41 +42,52 @@ fn data(n: usize, c: usize, w: usize, seed: u64) -> SampleSet {
     SampleSet::new(ctx, samples, "bench".as_ref()).unwrap()
 }
 
-/// The bench's fit settings with `n_init` starts (None: the default).
-fn params(k: usize, n_init: Option<usize>) -> mlcur_train::MlCurValidParams {
+/// The bench's fit settings: `start` = (kind, restarts, gating), or None for the defaults.
+fn params(k: usize, start: Option<(Init, usize, GatingFit)>) -> mlcur_train::MlCurValidParams {
     let p = MlCurParams::new(k)
         .alpha(Alpha::Auto(EffectiveSamples::Fraction(0.1)))
         .overcommit(Overcommit::Adjust)
         .max_iter(20)
         .tol(0.0)
         .seed(1);
-    match n_init {
-        Some(n) => p.n_init(n),
+    match start {
+        Some((init, n, gating)) => p.init(init).n_init(n).gating(gating),
         None => p,
     }
     .check()
     .unwrap()
 }
 
-/// The default start against one k-means++ start, alternating run by run on the same data.
-fn starts(set: &SampleSet, k: usize, rounds: usize) -> (Duration, Duration) {
-    let (one, default) = (params(k, Some(1)), params(k, None));
-    let (mut a, mut b) = (Vec::new(), Vec::new());
+/// One k-means++ start with the paper's gating: the grid's fit.
+const ONE: Option<(Init, usize, GatingFit)> = Some((Init::KMeansPlusPlus, 1, GatingFit::Curricula));
+
+/// Median fit times of each of `settings`, the fits alternating run by run on the same data.
+fn interleaved(
+    set: &SampleSet,
+    k: usize,
+    rounds: usize,
+    settings: &[Option<(Init, usize, GatingFit)>],
+) -> Vec<Duration> {
+    let params: Vec<_> = settings.iter().map(|&s| params(k, s)).collect();
+    let mut times = vec![Vec::new(); params.len()];
     for _ in 0..rounds {
-        let t = Instant::now();
-        mlcur::fit(set, &one).unwrap();
-        a.push(t.elapsed());
-        let t = Instant::now();
-        mlcur::fit(set, &default).unwrap();
-        b.push(t.elapsed());
+        for (p, t) in params.iter().zip(&mut times) {
+            let start = Instant::now();
+            mlcur::fit(set, p).unwrap();
+            t.push(start.elapsed());
+        }
     }
-    a.sort();
-    b.sort();
-    (a[rounds / 2], b[rounds / 2])
+    times
+        .into_iter()
+        .map(|mut t| {
+            t.sort();
+            t[rounds / 2]
+        })
+        .collect()
 }
 
 fn fit_time(set: &SampleSet, k: usize, runs: usize) -> (Duration, StepTimes, usize) {
-    let params = params(k, Some(1));
+    let params = params(k, ONE);
     let mut times = Vec::new();
     let mut iters = 0;
     for _ in 0..runs {
@@ -139,19 +152,25 @@ fn main() {
     println!("threads: {} (rayon)", rayon::current_num_threads());
     if std::env::args().any(|a| a == "--starts") {
         println!(
-            "default start ({} k-means++ restarts) against one, interleaved:",
-            mlcur_train::DEFAULT_N_INIT
+            "the defaults (one start from the best of {} k-means++ seedings, gating {}) against \
+             one k-means++ start and ten (the paper's gating), interleaved:",
+            mlcur_train::KMEANS_SEEDINGS,
+            mlcur_train::DEFAULT_GATING.name()
         );
+        let ten = Some((Init::KMeansPlusPlus, 10, GatingFit::Curricula));
         for (name, set, k, rounds) in [
             ("planar size N=1780 C=2 W=10 K=2", data(1780, 2, 10, 7), 2, 31),
             ("largest cell N=16000 C=4 W=30 K=16", data(16000, 4, 30, 11), 16, 5),
         ] {
-            let (one, default) = starts(&set, k, rounds);
+            let t = interleaved(&set, k, rounds, &[ONE, ten, None]);
             println!(
-                "{name}: one start {:.1} ms, default {:.1} ms, ratio {:.2} (medians of {rounds})",
-                ms(one),
-                ms(default),
-                default.as_secs_f64() / one.as_secs_f64()
+                "{name}: one k-means++ start {:.1} ms, ten {:.1} ms, defaults {:.1} ms; \
+                 defaults / ten {:.2}, defaults / one {:.2} (medians of {rounds})",
+                ms(t[0]),
+                ms(t[1]),
+                ms(t[2]),
+                t[2].as_secs_f64() / t[1].as_secs_f64(),
+                t[2].as_secs_f64() / t[0].as_secs_f64()
             );
         }
         return;

@@ -57,8 +57,8 @@ pub use mlcur::CurriculumWeights;
 pub use model::{Expert, GatingModel, MixtureModel, ProMpSettings};
 pub use output::{Outputs, write_atomically};
 pub use params::{
-    Ablation, Alpha, CommonParams, DEFAULT_N_INIT, EffectiveSamples, EmParams, EmValidParams,
-    GatingFit, Init, KMEANS_SEEDINGS, MAX_COMPONENTS, MAX_ITER, MAX_N_INIT, MlCurParams,
-    MlCurValidParams, Overcommit, WIDENING_SHARE,
+    Ablation, Alpha, CommonParams, DEFAULT_GATING, DEFAULT_INIT, DEFAULT_N_INIT, EffectiveSamples,
+    EmParams, EmValidParams, GatingFit, Init, KMEANS_SEEDINGS, MAX_COMPONENTS, MAX_ITER,
+    MAX_N_INIT, MlCurParams, MlCurValidParams, Overcommit, WIDENING_SHARE,
 };
 pub use report::{FitReport, Iteration, Observer, Step, StepTimer, StepTimes, Unobserved};

@@ -77,7 +77,6 @@ pub enum Overcommit {
 pub enum GatingFit {
     /// The paper's: to the component's curriculum (eq. 7). Outside every curriculum the
     /// Gaussians' tails decide, which can send a context to an expert that never saw its like.
-    #[default]
     Curricula,
     /// Not in the paper: after the fit, to the demonstrations each expert explains, weighted by
     /// p(o | w_i, c_i) proportional to p(w_i | c_i, o). The experts stay as fitted; a context
@@ -87,7 +86,9 @@ pub enum GatingFit {
     /// ([`WIDENING_SHARE`](crate::WIDENING_SHARE)) of [`GatingFit::Responsibilities`]'
     /// weights mixed in. Each Gaussian stays where its curriculum is, and reaches as far as
     /// the demonstrations its expert explains, so a context outside every curriculum goes to
-    /// the expert that reproduced its like rather than to the broadest tail.
+    /// the expert that reproduced its like rather than to the broadest tail. The default
+    /// ([`DEFAULT_GATING`](crate::DEFAULT_GATING)).
+    #[default]
     Widened,
 }
 
@@ -232,10 +233,20 @@ pub struct Ablation {
     pub no_responsibilities: bool,
 }
 
-/// Restarts by default: of the start policies measured on the planar reacher and the Panda
-/// task, ten k-means++ starts are the one no other beats on both tasks for ML-Cur and EM alike
-/// (BENCHMARKS.md, "Starts").
-pub const DEFAULT_N_INIT: usize = 10;
+/// Restarts by default: one, from [`DEFAULT_INIT`]. Every restart of that start finds the same
+/// clustering on the planar reacher, so more add time and nothing else there (BENCHMARKS.md,
+/// "Starts"); give more for data where they differ.
+pub const DEFAULT_N_INIT: usize = 1;
+
+/// The start by default, for ML-Cur and EM alike: the best of [`KMEANS_SEEDINGS`] k-means++
+/// clusterings. With [`DEFAULT_GATING`] it is the only setting measured whose worst seed
+/// stays at or under 2 % collisions in every cell of the planar grid (BENCHMARKS.md, "Starts").
+pub const DEFAULT_INIT: Init = Init::KMeansBest;
+
+/// ML-Cur's gating by default: [`GatingFit::Widened`], not the paper's curricula alone,
+/// which send contexts outside every curriculum to the broadest tail (BENCHMARKS.md,
+/// "Starts"). [`GatingFit::Curricula`] gives the paper's.
+pub const DEFAULT_GATING: GatingFit = GatingFit::Widened;
 
 /// The k-means++ seedings [`Init::KMeansBest`] compares, as scikit-learn's `KMeans(n_init=10)`.
 pub const KMEANS_SEEDINGS: usize = 10;
@@ -284,7 +295,7 @@ impl CommonParams {
             max_iter: 50,
             tol: 1e-6,
             n_init: DEFAULT_N_INIT,
-            init: Init::KMeansPlusPlus,
+            init: DEFAULT_INIT,
             seed: 0,
             reg_covar: 1e-6,
             store_covariance: true,
@@ -403,8 +414,8 @@ impl MlCurParams {
     /// Defaults: autotuned alpha with n_eff = 10% of N (the paper's planar reacher setting),
     /// or every sample weighted equally for a single component (K = 1 is then one plain fit
     /// over all the data, which is what one component is expected to be; give n_eff to let it
-    /// ignore data), [`DEFAULT_N_INIT`] k-means++ starts keeping the best objective, 50
-    /// iterations, tol 1e-6, seed 0.
+    /// ignore data), [`DEFAULT_N_INIT`] start from [`DEFAULT_INIT`], the gating
+    /// [`DEFAULT_GATING`], 50 iterations, tol 1e-6, seed 0.
     pub fn new(n_components: usize) -> Self {
         let n_eff = if n_components == 1 { 1.0 } else { 0.1 };
         MlCurParams {
@@ -412,7 +423,7 @@ impl MlCurParams {
             alpha: Alpha::Auto(EffectiveSamples::Fraction(n_eff)),
             overcommit: Overcommit::Error,
             ablation: Ablation::default(),
-            gating: GatingFit::Curricula,
+            gating: DEFAULT_GATING,
         }
     }
 
@@ -494,8 +505,8 @@ impl EmValidParams {
 }
 
 impl EmParams {
-    /// Defaults as for ML-Cur ([`DEFAULT_N_INIT`] k-means++ starts, 50 iterations, tol 1e-6,
-    /// seed 0), gating L2 penalty 1e-3.
+    /// Defaults as for ML-Cur ([`DEFAULT_N_INIT`] start from [`DEFAULT_INIT`], 50 iterations,
+    /// tol 1e-6, seed 0), gating L2 penalty 1e-3.
     pub fn new(n_components: usize) -> Self {
         EmParams { common: CommonParams::new(n_components), gating_l2: 1e-3 }
     }

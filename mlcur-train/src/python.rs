@@ -22,8 +22,8 @@ use crate::data::{Demonstration, SampleSet};
 use crate::predict::{Choice, Predictions, predict_all, trajectories};
 use crate::promp_fit::{BasisSpec, ProjectionParams, project};
 use crate::{
-    Ablation, Alpha, CommonParams, EmParams, GatingFit, Init, MixtureModel, MlCurParams,
-    Overcommit, TrainError, em, mlcur,
+    Ablation, Alpha, CommonParams, EmParams, Init, MixtureModel, MlCurParams, Overcommit,
+    TrainError, em, mlcur,
 };
 
 /// The CLI's allocator for the module's Rust code too (see the `mimalloc` feature): a fit's
@@ -611,7 +611,7 @@ fn fit<'py>(
                 .ablation(self::ablation(&ablation)?)
                 .gating(match gating {
                     Some(g) => g.parse().map_err(err)?,
-                    None => GatingFit::Curricula,
+                    None => crate::DEFAULT_GATING,
                 })
                 .check()
                 .map_err(err)?;

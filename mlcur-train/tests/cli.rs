@@ -475,7 +475,7 @@ fn the_summary_says_what_the_gating_was_fitted_to_and_em_refuses_the_option() {
         args.extend_from_slice(extra);
         ok(&args)
     };
-    let summary = fit(&paper, &[]);
+    let summary = fit(&paper, &["--gating", "curricula"]);
     assert!(summary.contains("gating     context Gaussians fitted to the curricula"), "{summary}");
     let summary = fit(&refit, &["--gating", "responsibilities"]);
     assert!(summary.contains("refitted to the demonstrations each expert explains"), "{summary}");
@@ -488,6 +488,11 @@ fn the_summary_says_what_the_gating_was_fitted_to_and_em_refuses_the_option() {
     assert!(summary.contains("curricula with a share of 0.1 of the demonstrations"), "{summary}");
     let bytes = std::fs::read(&widened).unwrap();
     assert!(bytes != std::fs::read(&paper).unwrap() && bytes != std::fs::read(&refit).unwrap());
+    // Widened is the default: the same model, and the summary says it is the default.
+    let default = tmp("gating-default.mlcur");
+    let summary = fit(&default, &[]);
+    assert!(summary.contains("(the default, not the paper's: --gating curricula)"), "{summary}");
+    assert_eq!(std::fs::read(&default).unwrap(), bytes);
     let em = tmp("gating-em.mlcur");
     let err = fails(&[
         "fit",

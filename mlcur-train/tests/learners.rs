@@ -265,26 +265,32 @@ fn nearest_neighbours() {
 fn the_thread_count_does_not_change_the_model() {
     // 1,200 samples: 10 chunks in 3 blocks, so the partial sums really are split across threads.
     let data = two_mode_data(1200, 13);
-    // The default: ten restarts, run in parallel.
-    let p = MlCurParams::new(3).seed(2).check().unwrap();
-    assert_eq!(p.get().common.n_init, mlcur_train::DEFAULT_N_INIT);
-    let bytes = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            mlcur::fit(&data, &p).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap()
-        })
-    };
-    let one = bytes(1);
-    assert_eq!(one, bytes(2));
-    assert_eq!(one, bytes(3));
-    let e = EmParams::new(2).check().unwrap();
-    let em_bytes = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            em::fit(&data, &e).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap()
-        })
-    };
-    assert_eq!(em_bytes(1), em_bytes(2));
+    // The default (one start from the best of ten seedings, the widened gating), and four
+    // restarts of it, which run in parallel.
+    let default = MlCurParams::new(3).seed(2);
+    assert_eq!(default.common.n_init, mlcur_train::DEFAULT_N_INIT);
+    for p in [default.clone(), default.n_init(4)] {
+        let p = p.check().unwrap();
+        let bytes = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                mlcur::fit(&data, &p).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap()
+            })
+        };
+        let one = bytes(1);
+        assert_eq!(one, bytes(2));
+        assert_eq!(one, bytes(3));
+    }
+    for e in [EmParams::new(2), EmParams::new(2).n_init(3)] {
+        let e = e.check().unwrap();
+        let em_bytes = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                em::fit(&data, &e).unwrap().model.to_bytes(mlcur_core::ScalarType::F64).unwrap()
+            })
+        };
+        assert_eq!(em_bytes(1), em_bytes(2));
+    }
 }
 
 /// Extreme magnitudes made argmin's line search (which has no iteration limit) run forever in

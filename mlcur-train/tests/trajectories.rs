@@ -270,7 +270,8 @@ fn fit_writes_curricula_and_json_and_inspect_json() {
     assert_eq!(v["data"]["n"], 40);
     assert_eq!(v["promp"]["basis"], 8);
     assert_eq!(v["components"], 2);
-    assert_eq!(v["report"]["init_kinds"][0], "kmeans");
+    assert_eq!(v["report"]["init_kinds"][0], "kmeans-best");
+    assert_eq!(v["report"]["gating"], "widened");
     assert_eq!(v["report"]["n_eff"], 15.0);
     let n_iter = v["report"]["n_iter"].as_u64().unwrap() as usize;
     assert_eq!(v["report"]["trace"].as_array().unwrap().len(), n_iter);

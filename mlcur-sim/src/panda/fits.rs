@@ -50,8 +50,8 @@ pub struct PandaConfig {
     /// shipped models were trained from one k-means++ start, which the default keeps so that
     /// they, and the firmware checks built on them, stay as shipped.
     pub start: Option<(Init, usize)>,
-    /// What ML-Cur's context Gaussians are fitted to (the paper's curricula by default, as
-    /// the shipped models).
+    /// What ML-Cur's context Gaussians are fitted to ([`SHIPPED_GATING`] by default, as the
+    /// start).
     pub gating: GatingFit,
     /// Also fit and play the paper's other baselines: EIM, the MDN and the flow.
     pub baselines: bool,
@@ -59,6 +59,9 @@ pub struct PandaConfig {
 
 /// The start the shipped Panda models were trained from.
 pub const SHIPPED_START: (Init, usize) = (Init::KMeansPlusPlus, 1);
+
+/// The gating the shipped Panda models were trained with: the paper's.
+pub const SHIPPED_GATING: GatingFit = GatingFit::Curricula;
 
 impl Default for PandaConfig {
     fn default() -> Self {
@@ -72,7 +75,7 @@ impl Default for PandaConfig {
             rate: 50.0,
             execution: Execution::Kinematic,
             start: Some(SHIPPED_START),
-            gating: GatingFit::Curricula,
+            gating: SHIPPED_GATING,
             baselines: false,
         }
     }

@@ -258,7 +258,7 @@ impl Default for StartsConfig {
             ],
             methods: vec!["ML-Cur".into(), "EM".into()],
             n_eff: vec![None],
-            gatings: vec![GatingFit::Curricula],
+            gatings: vec![mlcur_train::DEFAULT_GATING],
         }
     }
 }
@@ -467,24 +467,24 @@ mod tests {
 
     #[test]
     fn the_expert_bound_counts_only_targets_every_component_misses_and_the_refit_reaches_it() {
-        // The study's worst cell for the default (34/33/33, N = 300, seed 4): the gating sends
-        // the lowest targets to the component over the upper box, whose mean collides, while
-        // the other component's mean reaches them.
+        // The study's worst cell for ten k-means++ starts (34/33/33, N = 300, seed 4): the
+        // paper's gating sends the lowest targets to the component over the upper box, whose
+        // mean collides, while the other component's mean reaches them.
+        let ten = StartPolicy::of(InitName::KMeansPlusPlus, 10);
         let demonstrator = Demonstrator { shares: [0.34, 0.33, 0.33], ..Demonstrator::default() };
         let seed = 4;
         let train = demonstrator.generate(300, seed);
         let test = demonstrator.generate(200, seed.wrapping_add(0x5EED_0000));
         let (set, ctx) = (sample_set(&train), contexts(&test));
         for method in ["ML-Cur", "EM"] {
-            let s = score_one(method, &StartPolicy::DEFAULT, Setting::default(), &set, &ctx, seed)
-                .unwrap();
+            let s = score_one(method, &ten, Setting::default(), &set, &ctx, seed).unwrap();
             assert!(s.all_experts_collide <= s.collision_rate, "{method}: {s:?}");
         }
         // The gating refitted to the experts: the same experts, so the same floor, and it
         // reaches the floor.
         let with = |gating| {
             let setting = Setting { gating, ..Setting::default() };
-            score_one("ML-Cur", &StartPolicy::DEFAULT, setting, &set, &ctx, seed).unwrap()
+            score_one("ML-Cur", &ten, setting, &set, &ctx, seed).unwrap()
         };
         let (paper, refit) = (with(GatingFit::Curricula), with(GatingFit::Responsibilities));
         assert_eq!(paper.objective, refit.objective);

@@ -11,7 +11,8 @@ use mlcur_train::nn::{AnyModel, HostModel};
 use mlcur_train::predict::Choice;
 use mlcur_train::promp_fit::Projection;
 use mlcur_train::{
-    Ablation, Alpha, EffectiveSamples, EmParams, MixtureModel, MlCurParams, Overcommit, em, mlcur,
+    Ablation, Alpha, EffectiveSamples, EmParams, GatingFit, Init, MixtureModel, MlCurParams,
+    Overcommit, em, mlcur,
 };
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
@@ -303,6 +304,9 @@ impl Method {
                     .alpha(Alpha::Auto(n_eff))
                     .overcommit(Overcommit::Adjust)
                     .ablation(ablation)
+                    .init(MEASURED_START.0)
+                    .n_init(MEASURED_START.1)
+                    .gating(MEASURED_GATING)
                     .max_iter(max_iter)
                     .seed(seed)
                     .check()?;
@@ -310,7 +314,12 @@ impl Method {
                 Ok((firmware(fit.model)?, fit.report.n_eff))
             }
             Method::Em { components } => {
-                let params = EmParams::new(components).max_iter(max_iter).seed(seed).check()?;
+                let params = EmParams::new(components)
+                    .init(MEASURED_START.0)
+                    .n_init(MEASURED_START.1)
+                    .max_iter(max_iter)
+                    .seed(seed)
+                    .check()?;
                 Ok((firmware(em::fit(&p.samples, &params)?.model)?, None))
             }
             Method::Eim { components } => {
@@ -737,7 +746,9 @@ pub fn curricula(
             let params = MlCurParams::new(components)
                 .alpha(Alpha::Auto(EffectiveSamples::Fraction(cfg.n_eff)))
                 .overcommit(Overcommit::Adjust)
+                .init(MEASURED_START.0)
                 .n_init(1)
+                .gating(GatingFit::Curricula)
                 .tol(0.0)
                 .max_iter(t)
                 .seed(run.seed)
@@ -758,6 +769,14 @@ fn gaussians_of_f64<const K: usize>(bytes: &[u8]) -> anyhow::Result<Vec<ContextG
 fn gaussians_of_f32<const K: usize>(bytes: &[u8]) -> anyhow::Result<Vec<ContextGaussian>> {
     gaussians_of_model::<f32, K>(bytes)
 }
+
+/// How the mixtures start here (kind, restarts): ten k-means++ starts, with which this task's
+/// tables in BENCHMARKS.md were measured and the shipped models fitted; the learners' default
+/// start was chosen on the planar reacher and not run on this task.
+pub const MEASURED_START: (Init, usize) = (Init::KMeansPlusPlus, 10);
+
+/// ML-Cur's gating here: the paper's, as [`MEASURED_START`].
+pub const MEASURED_GATING: GatingFit = GatingFit::Curricula;
 
 /// Component counts of the shipped model files (the paper's Table I and its largest K).
 pub const SHIPPED_COMPONENTS: [usize; 2] = [20, 60];

@@ -349,14 +349,14 @@ class MlCur(_Mixture):
     Parameters follow ``mlcur-train fit``: ``n_eff`` is the minimum number of effective
     samples per component (an int count, a float fraction of N or a string like "10%";
     None: 10 %, and all of the data for one component), ``alpha`` a static entropy scale
-    instead, ``n_init`` restarts keeping the best objective (None: DEFAULT_N_INIT), ``init``
-    one of "kmeans", "kmeans-best", "random", "mixed", "local", "kmeans-samples",
-    "kmeans-residuals" (None: "kmeans"),
+    instead, ``n_init`` restarts keeping the best objective (None: DEFAULT_N_INIT, one),
+    ``init`` one of "kmeans", "kmeans-best", "random", "mixed", "local", "kmeans-samples",
+    "kmeans-residuals" (None: "kmeans-best", the best of ten k-means++ clusterings),
     ``ablation`` names from "no-data-weights", "no-context-components",
     "no-responsibilities", ``gating`` what the context Gaussians are fitted to: "curricula"
-    (the paper's, the default), "responsibilities" (not in the paper: refitted after the fit
-    to the demonstrations each expert explains) or "widened" (not in the paper: the curricula
-    with a tenth of those responsibilities mixed in).
+    (the paper's), "responsibilities" (not in the paper: refitted after the fit to the
+    demonstrations each expert explains) or "widened" (not in the paper: the curricula with a
+    tenth of those responsibilities mixed in; None, the default).
     """
 
     _method = "mlcur"
@@ -389,7 +389,7 @@ class MlCur(_Mixture):
         random_state: Optional[int] = None,
         reg_covar: float = 1e-6,
         ablation: Sequence[str] = (),
-        gating: str = "curricula",
+        gating: Optional[str] = None,
         covariance: bool = True,
     ):
         self.n_components = n_components
@@ -416,7 +416,7 @@ class MlCur(_Mixture):
             "alpha": None if self.alpha is None else float(self.alpha),
             "adjust_n_eff": bool(self.adjust_n_eff),
             "ablation": ablation,
-            "gating": str(self.gating),
+            "gating": None if self.gating is None else str(self.gating),
         }
 
 

@@ -335,7 +335,7 @@ def test_a_fit_warns_as_the_cli_summary_does(sample_files):
 
 def test_the_gating_refit_has_the_cli_bytes_and_keeps_the_experts(sample_files, tmp_path):
     c, w, path = sample_files
-    paper = mlcur.MlCur(n_components=2, random_state=1).fit(c, w)
+    paper = mlcur.MlCur(n_components=2, random_state=1, gating="curricula").fit(c, w)
     refit = mlcur.MlCur(n_components=2, random_state=1, gating="responsibilities").fit(c, w)
     assert paper.report_["gating"] == "curricula" and refit.report_["gating"] == "responsibilities"
     cli_model = tmp_path / "refit.mlcur"
@@ -353,6 +353,10 @@ def test_the_gating_refit_has_the_cli_bytes_and_keeps_the_experts(sample_files, 
     cli("fit", "--samples", path, "-k", 2, "--seed", 1, "--gating", "widened", "--out", cli_model, "-q")
     assert widened.to_bytes() == cli_model.read_bytes()
     assert widened.to_bytes() not in (paper.to_bytes(), refit.to_bytes())
+    # Widened is the default, as the CLI's.
+    default = mlcur.MlCur(n_components=2, random_state=1).fit(c, w)
+    assert default.get_params()["gating"] is None and default.report_["gating"] == "widened"
+    assert default.to_bytes() == widened.to_bytes()
     with pytest.raises(ValueError, match="gating: 'bogus': give curricula, responsibilities or widened"):
         mlcur.MlCur(gating="bogus").fit(c, w)
 

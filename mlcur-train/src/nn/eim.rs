@@ -260,6 +260,7 @@ pub fn fit_observed(
     let (n, c, w, k) = (data.len(), data.context_dim(), data.sample_dim(), p.n_components);
     let start = EmParams::new(k)
         .seed(p.net.seed)
+        .init(crate::Init::KMeansPlusPlus)
         .n_init(1)
         .max_iter(START_ITERATIONS)
         .reg_covar(p.reg_covar)

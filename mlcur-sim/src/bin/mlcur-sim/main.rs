@@ -90,9 +90,9 @@ enum Command {
         /// (a count "30", a fraction "0.2" or a percentage "20%"); EM runs once.
         #[arg(long, value_delimiter = ',')]
         n_eff: Vec<String>,
-        /// What ML-Cur's context Gaussians are fitted to ("curricula", the paper's and the
-        /// default, "responsibilities" or "widened"), comma separated to compare several; EM
-        /// runs once.
+        /// What ML-Cur's context Gaussians are fitted to ("curricula", the paper's,
+        /// "responsibilities" or "widened", the learner's default), comma separated to compare
+        /// several; EM runs once.
         #[arg(long, value_delimiter = ',')]
         gating: Vec<String>,
     },
@@ -144,17 +144,17 @@ enum Command {
         /// Execute trajectories in the physics (PD tracking) instead of kinematic playback.
         #[arg(long)]
         physics: bool,
-        /// Start both mixtures as the learners' default does (ten k-means++ starts) instead of
-        /// the one k-means++ start the shipped models were trained from.
+        /// Fit both mixtures with the learners' defaults (the best of ten k-means++ clusterings,
+        /// one start, and ML-Cur's widened gating) instead of the one k-means++ start and the
+        /// paper's gating the shipped models were trained with.
         #[arg(long, conflicts_with_all = ["ship", "ship_checked"])]
         default_start: bool,
         /// Start both mixtures this way (kmeans, kmeans-best, random, mixed, local, kmeans-samples
-        /// or kmeans-residuals): one start, or the default number of restarts with
-        /// --default-start.
+        /// or kmeans-residuals): one start.
         #[arg(long, value_name = "INIT", value_parser = parse_init, conflicts_with_all = ["ship", "ship_checked"])]
         init: Option<mlcur_train::Init>,
         /// What ML-Cur's context Gaussians are fitted to: curricula (the paper's, as the
-        /// shipped models), responsibilities or widened.
+        /// shipped models), responsibilities or widened (the learner's default).
         #[arg(long, value_name = "GATING", value_parser = parse_gating, conflicts_with_all = ["ship", "ship_checked"])]
         gating: Option<mlcur_train::GatingFit>,
         /// Also run the firmware check at safety distances from 0 to 20 mm (safety.png, and
@@ -586,7 +586,8 @@ fn panda_config(cfg: &PandaConfig) -> serde_json::Value {
         "n_eff": cfg.n_eff, "components": panda_fits::K, "max_iter": cfg.max_iter,
         "rate_hz": cfg.rate,
         // How both mixtures started; null for the learners' default.
-        "start": cfg.start.map(|(init, n_init)| serde_json::json!({ "init": init, "n_init": n_init })) })
+        "start": cfg.start.map(|(init, n_init)| serde_json::json!({ "init": init, "n_init": n_init })),
+        "gating": cfg.gating })
 }
 
 /// A user's model file in the Panda task.
@@ -689,15 +690,17 @@ fn main() -> std::process::ExitCode {
                 seed,
                 execution,
                 baselines,
-                gating: gating.unwrap_or_default(),
                 ..Default::default()
             };
             if default_start {
                 cfg.start = None;
+                cfg.gating = mlcur_train::DEFAULT_GATING;
             }
             if let Some(init) = init {
-                let n_init = if default_start { mlcur_train::DEFAULT_N_INIT } else { 1 };
-                cfg.start = Some((init, n_init));
+                cfg.start = Some((init, mlcur_train::DEFAULT_N_INIT));
+            }
+            if let Some(gating) = gating {
+                cfg.gating = gating;
             }
             match model {
                 Some(model) => panda_file(&out, &cfg, &model, output),

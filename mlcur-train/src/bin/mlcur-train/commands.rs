@@ -219,9 +219,10 @@ fn fit(a: &FitArgs) -> Result<()> {
                 .overcommit(if a.adjust_n_eff { Overcommit::Adjust } else { Overcommit::Error })
                 .ablation(ablation)
                 .gating(match a.gating {
+                    Some(GatingArg::Curricula) => GatingFit::Curricula,
                     Some(GatingArg::Responsibilities) => GatingFit::Responsibilities,
                     Some(GatingArg::Widened) => GatingFit::Widened,
-                    Some(GatingArg::Curricula) | None => GatingFit::Curricula,
+                    None => mlcur_train::DEFAULT_GATING,
                 })
                 .check()?;
             let fit = mlcur::fit_observed(set, &params, &observe)?;
@@ -383,7 +384,9 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
     }
     match r.gating {
         Some(GatingFit::Curricula) => {
-            println!("gating     context Gaussians fitted to the curricula (the paper's)")
+            println!(
+                "gating     context Gaussians fitted to the curricula (--gating curricula, the paper's)"
+            )
         }
         Some(GatingFit::Responsibilities) => println!(
             "gating     context Gaussians refitted to the demonstrations each expert explains \
@@ -391,8 +394,9 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
         ),
         Some(GatingFit::Widened) => println!(
             "gating     context Gaussians refitted to the curricula with a share of {} of the \
-             demonstrations each expert explains (--gating widened, not the paper's)",
-            mlcur_train::WIDENING_SHARE
+             demonstrations each expert explains ({}, not the paper's: --gating curricula)",
+            mlcur_train::WIDENING_SHARE,
+            if a.gating.is_none() { "the default" } else { "--gating widened" }
         ),
         None => {}
     }

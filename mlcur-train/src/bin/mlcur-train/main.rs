@@ -164,8 +164,8 @@ enum GatingArg {
     /// (experts unchanged), so contexts outside every curriculum go to an expert that
     /// reproduced demonstrations near them.
     Responsibilities,
-    /// Not in the paper: refitted after the fit to the curriculum with a tenth of the
-    /// responsibilities mixed in, so each Gaussian stays on its curriculum and reaches the
+    /// Not in the paper, the default: refitted after the fit to the curriculum with a tenth of
+    /// the responsibilities mixed in, so each Gaussian stays on its curriculum and reaches the
     /// demonstrations its expert explains outside it.
     Widened,
 }
@@ -213,10 +213,11 @@ struct FitArgs {
     #[arg(long, default_value_t = 1e-6)]
     tol: f64,
     /// Restarts; the best objective is kept. They run in parallel where cores allow, with the
-    /// same result for any thread count. Default: 10 (mlcur_train::DEFAULT_N_INIT).
+    /// same result for any thread count. Default: 1 (mlcur_train::DEFAULT_N_INIT): the default
+    /// start already compares ten k-means++ seedings.
     #[arg(long)]
     n_init: Option<usize>,
-    /// Initialisation. Default: kmeans.
+    /// Initialisation. Default: kmeans-best.
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// Seed of every random choice.
@@ -228,7 +229,8 @@ struct FitArgs {
     /// Ablations of ML-Cur (paper Table I), comma separated.
     #[arg(long, value_enum, value_delimiter = ',')]
     ablation: Vec<AblationArg>,
-    /// What ML-Cur's context Gaussians (its gating) are fitted to. Default: curricula.
+    /// What ML-Cur's context Gaussians (its gating) are fitted to. Default: widened (not the
+    /// paper's; curricula is).
     #[arg(long, value_enum)]
     gating: Option<GatingArg>,
     /// L2 penalty of EM's softmax gating.
