@@ -483,17 +483,17 @@ fn the_summary_explains_ml_curs_log_likelihood() {
     assert!(out.contains("ignores the rest on purpose") && out.contains("not this number"));
     // The method as --method names it, and the default start, as the summary reports it.
     assert!(out.contains("method     mlcur, K = 2, seed 0,"), "{out}");
-    let (n, init) = (mlcur_train::DEFAULT_N_INIT, mlcur_train::DEFAULT_INIT.label());
-    assert!(out.contains(&format!("{n} restart(s) ({n} {init})")), "{out}");
+    let init = mlcur_train::DEFAULT_INIT.label();
+    assert!(out.contains(&format!("seed 0, one {init} start\n")), "{out}");
     // The default gating is not the paper's, and the summary says how to get the paper's.
     assert!(out.contains("(the default, not the paper's: --gating curricula)"), "{out}");
     // Another start kind, named as --help names it.
     let (s, m) = (set.to_str().unwrap(), model.to_str().unwrap());
     let out =
         ok(&["fit", "--samples", s, "--out", m, "--init", "kmeans-residuals", "--n-init", "2"]);
-    assert!(out.contains("2 restart(s) (2 k-means++ on residuals)"), "{out}");
+    assert!(out.contains("2 starts (2 k-means++ on residuals), kept #"), "{out}");
     let out = ok(&["fit", "--samples", s, "--out", m, "--init", "kmeans", "--n-init", "3"]);
-    assert!(out.contains("3 restart(s) (3 k-means++)"), "{out}");
+    assert!(out.contains("3 starts (3 k-means++), kept #"), "{out}");
     let out = ok(&["eval", "--model", model.to_str().unwrap(), "--data", set.to_str().unwrap()]);
     assert!(out.contains("ignores the rest on purpose") && out.contains("median"), "{out}");
 }

@@ -356,16 +356,17 @@ fn summary(a: &FitArgs, loaded: &inputs::Loaded, r: &FitReport, secs: f64) -> Re
             (count > 0).then(|| format!("{count} {}", i.label()))
         })
         .collect();
-    println!(
-        "method     {}, K = {}, seed {}, {} restart(s) ({}), kept #{} ({} start)",
-        a.method.name(),
-        a.k(),
-        r.seed,
-        r.init_objectives.len(),
-        kinds.join(", "),
-        r.best_init + 1,
-        r.init_kinds.get(r.best_init).map_or("?", |i| i.label())
-    );
+    let starts = match r.init_kinds.as_slice() {
+        [one] => format!("one {} start", one.label()),
+        _ => format!(
+            "{} starts ({}), kept #{} ({} start)",
+            r.init_objectives.len(),
+            kinds.join(", "),
+            r.best_init + 1,
+            r.init_kinds.get(r.best_init).map_or("?", |i| i.label())
+        ),
+    };
+    println!("method     {}, K = {}, seed {}, {starts}", a.method.name(), a.k(), r.seed);
     println!(
         "fit        {} iterations, {}, objective {:.6}, train mean log-likelihood {:.4}, {:.2} s",
         r.n_iter,
