@@ -90,20 +90,29 @@ mod tests {
     use super::*;
     use crate::data::SampleSet;
 
-    #[test]
-    fn a_component_that_explains_nothing_keeps_its_curriculum_gaussian_and_says_so() {
-        // w = 2c exactly; expert 0 is that map, expert 1 is off by 100 everywhere.
-        let n = 50;
+    /// n samples of w = 2c exactly, c evenly over [0, 1).
+    fn line(n: usize) -> SampleSet {
         let c = Mat::from_fn(n, 1, |i, _| i as f64 / n as f64);
         let w = Mat::from_fn(n, 1, |i, _| 2.0 * c[(i, 0)]);
-        let data = SampleSet { contexts: c, samples: w };
-        let prepared = Prepared::new(&data);
-        let component = |bias: f64, mean: f64| Component {
+        SampleSet { contexts: c, samples: w }
+    }
+
+    /// A component whose expert is w = 2c + bias, its context Gaussian at `mean`, sd 0.1.
+    fn component(bias: f64, mean: f64) -> Component {
+        Component {
             context_mean: vec![mean],
             context_cholesky: Mat::from_fn(1, 1, |_, _| 0.1),
             expert: Mat::from_fn(2, 1, |i, _| if i == 0 { 2.0 } else { bias }),
             expert_cholesky: Mat::from_fn(1, 1, |_, _| 0.5),
-        };
+        }
+    }
+
+    #[test]
+    fn a_component_that_explains_nothing_keeps_its_curriculum_gaussian_and_says_so() {
+        // Expert 0 is the data's map, expert 1 is off by 100 everywhere.
+        let n = 50;
+        let data = line(n);
+        let prepared = Prepared::new(&data);
         let mut comps = vec![component(0.0, 0.9), component(100.0, 0.2)];
         let maps = prepared.maps(&comps);
         let mut warnings = Vec::new();
@@ -125,17 +134,9 @@ mod tests {
     fn widened_weights_mix_the_curriculum_with_the_explained_share() {
         // Expert 0 explains every sample; its curriculum holds the first fifth only.
         let n = 50;
-        let c = Mat::from_fn(n, 1, |i, _| i as f64 / n as f64);
-        let w = Mat::from_fn(n, 1, |i, _| 2.0 * c[(i, 0)]);
-        let data = SampleSet { contexts: c, samples: w };
+        let data = line(n);
         let prepared = Prepared::new(&data);
-        let component = |bias: f64| Component {
-            context_mean: vec![0.5],
-            context_cholesky: Mat::from_fn(1, 1, |_, _| 0.1),
-            expert: Mat::from_fn(2, 1, |i, _| if i == 0 { 2.0 } else { bias }),
-            expert_cholesky: Mat::from_fn(1, 1, |_, _| 0.5),
-        };
-        let mut comps = vec![component(0.0), component(100.0)];
+        let mut comps = vec![component(0.0, 0.5), component(100.0, 0.5)];
         let maps = prepared.maps(&comps);
         let curriculum: Vec<f64> = (0..n).map(|i| if i < 10 { 0.1 } else { 0.0 }).collect();
         let nu = [curriculum.as_slice(), curriculum.as_slice()];
